@@ -1,0 +1,142 @@
+//! What a vehicle decides from its detectors (section III-B): when to switch
+//! to the hidden model, toward what, and when the task is over.
+//!
+//! A vehicle in the primary mode switches to the hidden model when it senses
+//! an object itself, or when it recognises the hidden signature of a
+//! teammate that was one of its control neighbours when it began to deviate
+//! (the paper's "neighbouring vehicles"), and the object estimated from it
+//! (eq:object_estimate) lies within `hidden.follow_range`. It stays on the task for `hidden.task_duration`,
+//! then returns to the primary model and ignores that object from then on.
+
+use crate::mission::HiddenParams;
+use crate::model::Vec2;
+use crate::observer::{Evidence, RobotId, Transition, Verdict};
+
+/// The control mode of a vehicle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Mode {
+    Primary,
+    Hidden {
+        /// Where the vehicle believes the object is.
+        target: Vec2,
+        /// When it switched, s.
+        since: f64,
+        /// Whose signature it followed; None when it sensed the object itself.
+        source: Option<RobotId>,
+    },
+}
+
+/// A change of mode, for the log and the report.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ModeChange {
+    pub stamp: f64,
+    pub mode: Mode,
+}
+
+/// A vehicle's task logic.
+#[derive(Clone, Debug)]
+pub struct Autonomy {
+    mode: Mode,
+    done: Vec<Vec2>,
+    params: HiddenParams,
+    /// The control neighbour set `S_i` of the last step.
+    neighbors: Vec<RobotId>,
+    /// Vehicles that were control neighbours when they became suspect.
+    suspected_neighbors: Vec<RobotId>,
+    /// Objects closer than this to a finished task count as the same object.
+    same_object: f64,
+}
+
+impl Autonomy {
+    pub fn new(params: HiddenParams, same_object: f64) -> Self {
+        Autonomy {
+            mode: Mode::Primary,
+            done: Vec::new(),
+            params,
+            neighbors: Vec::new(),
+            suspected_neighbors: Vec::new(),
+            same_object,
+        }
+    }
+
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    fn finished(&self, at: Vec2) -> bool {
+        self.done.iter().any(|d| (d - at).norm() < self.same_object)
+    }
+
+    /// The vehicle sensed an object at `object` (within `delta_r`).
+    pub fn sense(&mut self, stamp: f64, object: Vec2) -> Option<ModeChange> {
+        if self.mode != Mode::Primary || self.finished(object) {
+            return None;
+        }
+        self.mode = Mode::Hidden {
+            target: object,
+            since: stamp,
+            source: None,
+        };
+        Some(ModeChange {
+            stamp,
+            mode: self.mode,
+        })
+    }
+
+    /// The vehicle's control neighbour set of this step.
+    pub fn set_neighbors(&mut self, neighbors: &[RobotId]) {
+        self.neighbors.clear();
+        self.neighbors.extend_from_slice(neighbors);
+    }
+
+    /// One of the vehicle's own detector transitions.
+    pub fn on_transition(&mut self, own_position: Vec2, t: &Transition) -> Option<ModeChange> {
+        if t.to == Verdict::Suspect {
+            self.suspected_neighbors.retain(|j| *j != t.subject);
+            if self.neighbors.contains(&t.subject) {
+                self.suspected_neighbors.push(t.subject);
+            }
+            return None;
+        }
+        if !self.suspected_neighbors.contains(&t.subject) {
+            return None;
+        }
+        let Evidence::Signature {
+            object: Some(o), ..
+        } = t.evidence
+        else {
+            return None;
+        };
+        if t.to != Verdict::Hidden || self.mode != Mode::Primary {
+            return None;
+        }
+        let target = Vec2::new(o[0], o[1]);
+        if (target - own_position).norm() > self.params.follow_range || self.finished(target) {
+            return None;
+        }
+        self.mode = Mode::Hidden {
+            target,
+            since: t.stamp,
+            source: Some(t.subject),
+        };
+        Some(ModeChange {
+            stamp: t.stamp,
+            mode: self.mode,
+        })
+    }
+
+    /// Ends the task when its time is up.
+    pub fn tick(&mut self, stamp: f64) -> Option<ModeChange> {
+        if let Mode::Hidden { target, since, .. } = self.mode {
+            if stamp - since >= self.params.task_duration - 1e-9 {
+                self.done.push(target);
+                self.mode = Mode::Primary;
+                return Some(ModeChange {
+                    stamp,
+                    mode: self.mode,
+                });
+            }
+        }
+        None
+    }
+}

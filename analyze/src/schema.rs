@@ -1,0 +1,137 @@
+//! The log schema of DESIGN.md as plain Rust data: what a recording holds,
+//! independent of the format it was stored in.
+//!
+//! `ingest` decodes CDR straight into these types (and encodes them); the rest
+//! of `analyze` reads them. They mirror the ROS messages field for field so
+//! that nothing is lost between a log and the analysis.
+
+/// `builtin_interfaces/msg/Time`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct Time {
+    pub sec: i32,
+    pub nanosec: u32,
+}
+
+impl Time {
+    pub fn from_nanos(ns: i64) -> Self {
+        Time {
+            sec: ns.div_euclid(1_000_000_000) as i32,
+            nanosec: ns.rem_euclid(1_000_000_000) as u32,
+        }
+    }
+
+    pub fn as_nanos(self) -> i64 {
+        self.sec as i64 * 1_000_000_000 + self.nanosec as i64
+    }
+
+    pub fn as_secs_f64(self) -> f64 {
+        self.sec as f64 + self.nanosec as f64 * 1e-9
+    }
+}
+
+/// `std_msgs/msg/Header`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Header {
+    pub stamp: Time,
+    pub frame_id: String,
+}
+
+/// `meshwatch_msgs/msg/Broadcast`: one vehicle's broadcast as one vehicle
+/// received it (eq:spoofed_information). The log time of the record is when it
+/// was received; `header.stamp` is when the estimate is valid.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Broadcast {
+    pub header: Header,
+    /// Broadcasting robot, e.g. `robot4`.
+    pub sender: String,
+    /// Receiving robot; empty when recorded off the air by a ground station.
+    pub receiver: String,
+    /// Broadcast position estimate `p_hat` (z unused).
+    pub position: [f64; 3],
+    /// Broadcast velocity estimate `v_hat`, world frame.
+    pub velocity: [f64; 3],
+    /// Obstacle positions the sender observed (`O_j`).
+    pub obstacles: Vec<[f64; 3]>,
+    /// The sender's control neighbour set `S_j`.
+    pub neighbors: Vec<String>,
+}
+
+/// `geometry_msgs/msg/Pose`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pose {
+    pub position: [f64; 3],
+    /// Quaternion `[x, y, z, w]`.
+    pub orientation: [f64; 4],
+}
+
+impl Default for Pose {
+    fn default() -> Self {
+        Pose {
+            position: [0.0; 3],
+            orientation: [0.0, 0.0, 0.0, 1.0],
+        }
+    }
+}
+
+impl Pose {
+    /// Rotation about z of the orientation quaternion, in radians.
+    pub fn yaw(&self) -> f64 {
+        let [x, y, z, w] = self.orientation;
+        (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
+    }
+
+    /// A planar pose at `(x, y)` facing `yaw`.
+    pub fn planar(x: f64, y: f64, yaw: f64) -> Self {
+        Pose {
+            position: [x, y, 0.0],
+            orientation: [0.0, 0.0, (yaw / 2.0).sin(), (yaw / 2.0).cos()],
+        }
+    }
+}
+
+/// `nav_msgs/msg/Odometry` (REP 105: the twist is in `child_frame_id`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Odometry {
+    pub header: Header,
+    pub child_frame_id: String,
+    pub pose: Pose,
+    pub pose_covariance: [f64; 36],
+    /// Linear velocity in the body frame.
+    pub twist_linear: [f64; 3],
+    pub twist_angular: [f64; 3],
+    pub twist_covariance: [f64; 36],
+}
+
+impl Default for Odometry {
+    fn default() -> Self {
+        Odometry {
+            header: Header::default(),
+            child_frame_id: String::new(),
+            pose: Pose::default(),
+            pose_covariance: [0.0; 36],
+            twist_linear: [0.0; 3],
+            twist_angular: [0.0; 3],
+            twist_covariance: [0.0; 36],
+        }
+    }
+}
+
+/// `geometry_msgs/msg/PoseStamped`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PoseStamped {
+    pub header: Header,
+    pub pose: Pose,
+}
+
+/// `meshwatch_msgs/msg/Status`: what one robot decided on board.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Status {
+    pub header: Header,
+    pub robot: String,
+    /// `"primary"` or `"hidden"`.
+    pub mode: String,
+    /// Its compromised set `R_i`.
+    pub compromised: Vec<String>,
+    /// Meaningful when `mode == "hidden"`.
+    pub object_estimate: [f64; 3],
+}

@@ -1,0 +1,225 @@
+//! A mission resolved into the numbers the detectors run on: the Kalman
+//! gain, `E[A]`, `theta`, the bounds of Corollary 2, the hidden model's
+//! tables and the calibrated switch rate. Computed once per analysis and
+//! shared by every observer.
+
+use serde::Serialize;
+
+use crate::calibrate::{calibrate_switch_rate, SwitchCalibration};
+use crate::detect::bounds::{corollary2_bounds, switch_bounds, AlarmBounds};
+use crate::detect::chain::{self, MreDistribution};
+use crate::detect::sign_switch::{paper_switch_rate, paper_switch_variance};
+use crate::mission::{Computed, Mission};
+use crate::model::dynamics::DoubleIntegrator;
+use crate::model::hidden::HiddenProfile;
+use crate::model::kalman::SteadyKalman;
+
+/// Everything the detectors need, computed from a [`Mission`].
+#[derive(Clone, Debug)]
+pub struct DetectorSetup {
+    pub mission: Mission,
+    /// The model at the nominal period.
+    pub dynamics: DoubleIntegrator,
+    pub kalman: SteadyKalman,
+    /// `E[A+]` (Lemma lem:CUSIGN_exp_AR) at `p+ = 1/2`.
+    pub expected_plus: f64,
+    /// `E[A-]`.
+    pub expected_minus: f64,
+    /// `theta` used in the bounds.
+    pub theta: f64,
+    /// Where `theta` came from: `"renewal"` or `"mission"`.
+    pub theta_source: &'static str,
+    /// `[Omega-, Omega+]` for `A_hat+` in force (`detector.bounds`).
+    pub bounds_plus: AlarmBounds,
+    /// `[Omega-, Omega+]` for `A_hat-` in force.
+    pub bounds_minus: AlarmBounds,
+    /// `"budget"` or `"paper"`.
+    pub bounds_source: &'static str,
+    /// The paper's bounds (Corollary cor:CUSIGN_bounds), whichever are in force.
+    pub paper_bounds: AlarmBounds,
+    /// Expected exits of one honest pair from the bounds in force, per
+    /// pair-hour, from the exact MRE distribution: what the settings promise.
+    pub false_isolations_per_hour: f64,
+    /// The same for the paper's bounds.
+    pub paper_false_isolations_per_hour: f64,
+    /// The hidden model's expected behaviour `h` and `f`.
+    pub profile: HiddenProfile,
+    /// `E[H]` used.
+    pub switch_rate: f64,
+    /// `Var[H_hat]` used.
+    pub switch_variance: f64,
+    /// Where the switch rate came from: `"calibrated"`, `"paper"` or `"mission"`.
+    pub switch_source: &'static str,
+    /// The calibration run, when one was made.
+    pub calibration: Option<SwitchCalibration>,
+    /// `[Psi-, Psi+]` (Corollary cor:RoR_bounds).
+    pub switch_bounds: AlarmBounds,
+}
+
+/// The numbers of a [`DetectorSetup`] a report shows.
+#[derive(Clone, Debug, Serialize)]
+pub struct SetupSummary {
+    pub tau: u32,
+    pub ell: f64,
+    pub alpha: f64,
+    pub expected_alarm_rate_plus: f64,
+    pub expected_alarm_rate_minus: f64,
+    pub theta: f64,
+    pub theta_source: &'static str,
+    pub bounds_plus: AlarmBounds,
+    pub bounds_minus: AlarmBounds,
+    pub bounds_source: &'static str,
+    pub paper_bounds: AlarmBounds,
+    pub false_isolations_per_pair_hour: f64,
+    pub paper_false_isolations_per_pair_hour: f64,
+    pub residual_std: [f64; 4],
+    pub kalman_gain: [f64; 2],
+    pub switch_rate: f64,
+    pub switch_variance: f64,
+    pub switch_source: &'static str,
+    pub switch_bounds: AlarmBounds,
+    pub signature_ell: f64,
+    pub signature_window: u32,
+}
+
+impl DetectorSetup {
+    /// Resolves a validated mission. Calibration of the switch rate simulates
+    /// the hidden model (deterministic for the mission's seed).
+    pub fn new(mission: &Mission) -> Self {
+        let m = mission.model.clone();
+        let d = &mission.detector;
+        let kalman = SteadyKalman::solve(
+            m.dt,
+            mission.noise.process_std,
+            mission.noise.measurement_std,
+        );
+        let expected_plus = chain::expected_alarm_rate(d.tau, 0.5);
+        // Nominal residual signs are fair (eq:binomial_probs).
+        let expected_minus = expected_plus;
+        let (theta, theta_source) = match d.theta {
+            Computed::Value(v) => (v, "mission"),
+            Computed::Method(_) => (chain::theta(d.tau, 0.5, d.ell), "renewal"),
+        };
+        // Exits per sample of one MRE -> exits per pair-hour: every element
+        // and sign of a pair is watched (8 MREs). Elements whose signs agree
+        // (position and velocity of one axis under a Kalman filter) make this
+        // an upper bound.
+        let mres_per_pair = 8.0;
+        let samples_per_hour = 3600.0 / m.dt;
+        let per_hour = |per_sample: f64| per_sample * mres_per_pair * samples_per_hour;
+        let paper_bounds = corollary2_bounds(expected_plus, theta, d.ell, d.alpha);
+        let distribution = MreDistribution::new(d.tau, 0.5, d.ell);
+        let paper_rate = per_hour(distribution.exit_rate(paper_bounds.lower, paper_bounds.upper));
+        let (bounds_plus, bounds_source, rate) = if d.bounds == "paper" {
+            (paper_bounds, "paper", paper_rate)
+        } else {
+            let budget = d.false_isolations_per_hour / (mres_per_pair * samples_per_hour);
+            let b = distribution.bounds_for_exit_rate(budget);
+            (b.bounds, "budget", per_hour(b.exit_rate))
+        };
+        // p+ = p- = 1/2: the chain of S- is the mirror of S+'s.
+        let bounds_minus = bounds_plus;
+        let start = mission.hidden.follow_range.max(m.delta_r) + m.delta_c;
+        let profile = HiddenProfile::simulate(&mission.hidden, m.dt, start);
+        let s = &mission.signature;
+        let needs_calibration = matches!(s.switch_rate, Computed::Method(ref w) if w == "calibrated")
+            || matches!(s.switch_variance, Computed::Method(ref w) if w == "calibrated");
+        let calibration =
+            needs_calibration.then(|| calibrate_switch_rate(mission, &kalman, &profile));
+        let (switch_rate, rate_source) = match (&s.switch_rate, &calibration) {
+            (Computed::Value(v), _) => (*v, "mission"),
+            (Computed::Method(w), Some(c)) if w == "calibrated" => (c.rate, "calibrated"),
+            _ => (paper_switch_rate(), "paper"),
+        };
+        let switch_variance = match (&s.switch_variance, &calibration) {
+            (Computed::Value(v), _) => *v,
+            (Computed::Method(w), Some(c)) if w == "calibrated" => c.variance,
+            _ => paper_switch_variance(s.ell),
+        };
+        let switch_bounds = switch_bounds(switch_rate, switch_variance, s.alpha);
+        DetectorSetup {
+            mission: mission.clone(),
+            dynamics: DoubleIntegrator::new(m.dt),
+            kalman,
+            expected_plus,
+            expected_minus,
+            theta,
+            theta_source,
+            bounds_plus,
+            bounds_minus,
+            bounds_source,
+            paper_bounds,
+            false_isolations_per_hour: rate,
+            paper_false_isolations_per_hour: paper_rate,
+            profile,
+            switch_rate,
+            switch_variance,
+            switch_source: rate_source,
+            calibration,
+            switch_bounds,
+        }
+    }
+
+    pub fn summary(&self) -> SetupSummary {
+        let d = &self.mission.detector;
+        SetupSummary {
+            tau: d.tau,
+            ell: d.ell,
+            alpha: d.alpha,
+            expected_alarm_rate_plus: self.expected_plus,
+            expected_alarm_rate_minus: self.expected_minus,
+            theta: self.theta,
+            theta_source: self.theta_source,
+            bounds_plus: self.bounds_plus,
+            bounds_minus: self.bounds_minus,
+            bounds_source: self.bounds_source,
+            paper_bounds: self.paper_bounds,
+            false_isolations_per_pair_hour: self.false_isolations_per_hour,
+            paper_false_isolations_per_pair_hour: self.paper_false_isolations_per_hour,
+            residual_std: self.kalman.residual_std(),
+            kalman_gain: [self.kalman.k_p, self.kalman.k_v],
+            switch_rate: self.switch_rate,
+            switch_variance: self.switch_variance,
+            switch_source: self.switch_source,
+            switch_bounds: self.switch_bounds,
+            signature_ell: self.mission.signature.ell,
+            signature_window: self.mission.signature.window,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_bounds_keep_the_promised_false_isolation_budget() {
+        let setup = DetectorSetup::new(&Mission::default());
+        assert_eq!(setup.bounds_source, "budget");
+        assert!(
+            setup.false_isolations_per_hour <= 0.01,
+            "{}",
+            setup.false_isolations_per_hour
+        );
+        // Wider than the paper's bounds, whose exit rate is far above budget.
+        assert!(setup.bounds_plus.lower < setup.paper_bounds.lower);
+        assert!(setup.bounds_plus.upper > setup.paper_bounds.upper);
+        assert!(
+            setup.paper_false_isolations_per_hour > 1.0,
+            "{}",
+            setup.paper_false_isolations_per_hour
+        );
+    }
+
+    #[test]
+    fn paper_bounds_follow_corollary_2() {
+        let mut m = Mission::default();
+        m.set("detector.bounds=paper").unwrap();
+        let setup = DetectorSetup::new(&m);
+        let e = 1.0 / 12.0;
+        let sd = (setup.theta * e * (1.0 - e) / 199.0).sqrt();
+        let z = crate::detect::bounds::two_sided_z(1e-4);
+        assert!((setup.bounds_plus.upper - (e + z * sd)).abs() < 1e-12);
+        assert!((setup.bounds_plus.lower - (e - z * sd)).abs() < 1e-12);
+    }
+}

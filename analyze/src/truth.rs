@@ -1,0 +1,58 @@
+//! The ground truth a simulated (or instrumented) run records beside its
+//! messages: attack windows, objects and discoveries. A log embeds it as JSON
+//! so that an analysis can score itself.
+
+use serde::{Deserialize, Serialize};
+
+/// What really happened in a run. Times are seconds from the log's first
+/// message.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct GroundTruth {
+    /// The robots of the run, in id order.
+    pub robots: Vec<String>,
+    pub attacks: Vec<AttackWindow>,
+    pub objects: Vec<ObjectTruth>,
+    pub discoveries: Vec<Discovery>,
+}
+
+/// A man-in-the-middle attack on one robot's broadcasts (eq:spoofed_information).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AttackWindow {
+    pub robot: String,
+    /// `drift`, `offset`, `obstacles` or `neighbors`.
+    pub kind: String,
+    pub start_s: f64,
+    /// None: until the end of the run.
+    pub end_s: Option<f64>,
+}
+
+/// An object of interest.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ObjectTruth {
+    pub name: String,
+    pub position: [f64; 2],
+}
+
+/// A robot sensing an object and switching to the hidden model.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Discovery {
+    pub robot: String,
+    pub object: String,
+    pub t_s: f64,
+}
+
+impl GroundTruth {
+    pub fn to_json(&self) -> String {
+        serde_json::to_string(self).expect("ground truth always serialises")
+    }
+
+    pub fn from_json(text: &str) -> Result<Self, serde_json::Error> {
+        serde_json::from_str(text)
+    }
+
+    /// The attack windows on `robot`.
+    pub fn attacks_on<'a>(&'a self, robot: &'a str) -> impl Iterator<Item = &'a AttackWindow> + 'a {
+        self.attacks.iter().filter(move |a| a.robot == robot)
+    }
+}

@@ -1,0 +1,531 @@
+//! CDR, the wire format of ROS 2 messages, sans-io: an encoder into a
+//! `Vec<u8>` and a decoder over `&[u8]`.
+//!
+//! A payload opens with a 4-byte encapsulation header: `00 00` big-endian
+//! XCDR1, `00 01` little-endian XCDR1, `00 06` / `00 07` XCDR2 plain (BE / LE),
+//! then two option bytes. Primitives are aligned to their size, relative to the
+//! end of that header; XCDR2 caps the alignment at 4. Strings are a `u32`
+//! length that counts the terminating NUL, the bytes, and the NUL; sequences a
+//! `u32` element count, then the elements.
+//!
+//! The encoder always writes little-endian XCDR1 (`00 01 00 00`), as rosbag2
+//! and rosbags do. The decoder checks every length against what remains before
+//! it allocates, and names the field where it failed.
+
+use std::fmt;
+
+/// Encapsulation header of the payloads the encoder writes.
+pub const CDR_LE_HEADER: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
+
+/// The encapsulation kinds the decoder reads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Encapsulation {
+    /// XCDR1 big-endian (`00 00`).
+    CdrBe,
+    /// XCDR1 little-endian (`00 01`).
+    CdrLe,
+    /// XCDR2 plain big-endian (`00 06`).
+    Cdr2Be,
+    /// XCDR2 plain little-endian (`00 07`).
+    Cdr2Le,
+}
+
+impl Encapsulation {
+    fn from_id(id: [u8; 2]) -> Option<Self> {
+        match id {
+            [0, 0] => Some(Self::CdrBe),
+            [0, 1] => Some(Self::CdrLe),
+            [0, 6] => Some(Self::Cdr2Be),
+            [0, 7] => Some(Self::Cdr2Le),
+            _ => None,
+        }
+    }
+
+    fn big_endian(self) -> bool {
+        matches!(self, Self::CdrBe | Self::Cdr2Be)
+    }
+
+    /// The largest alignment a primitive gets: 8 in XCDR1, 4 in XCDR2.
+    fn max_align(self) -> usize {
+        match self {
+            Self::CdrBe | Self::CdrLe => 8,
+            Self::Cdr2Be | Self::Cdr2Le => 4,
+        }
+    }
+}
+
+/// Why a payload could not be decoded. Offsets count from the start of the
+/// payload (encapsulation header included); `field` is the field path.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum CdrError {
+    #[error("payload of {len} bytes is shorter than the 4-byte encapsulation header")]
+    NoHeader { len: usize },
+    #[error("unsupported encapsulation {id:02x?} (expected 00 00, 00 01, 00 06 or 00 07)")]
+    BadEncapsulation { id: [u8; 2] },
+    #[error("payload ends in {field} at offset {offset}: {needed} bytes needed, {remaining} left")]
+    UnexpectedEnd {
+        field: &'static str,
+        offset: usize,
+        needed: usize,
+        remaining: usize,
+    },
+    #[error("{field} at offset {offset} claims length {len}, but only {remaining} bytes remain")]
+    LengthTooLarge {
+        field: &'static str,
+        offset: usize,
+        len: u64,
+        remaining: usize,
+    },
+    #[error("string {field} at offset {offset} does not end with NUL")]
+    StringNotTerminated { field: &'static str, offset: usize },
+    #[error("string {field} at offset {offset} is not UTF-8")]
+    InvalidUtf8 { field: &'static str, offset: usize },
+}
+
+impl CdrError {
+    /// What went wrong without the offset, so that equal failures of many
+    /// messages group under one reason.
+    pub fn reason(&self) -> String {
+        match self {
+            CdrError::NoHeader { .. } => "payload shorter than the encapsulation header".into(),
+            CdrError::BadEncapsulation { id } => format!("unsupported encapsulation {id:02x?}"),
+            CdrError::UnexpectedEnd { field, .. } => format!("payload ends in {field}"),
+            CdrError::LengthTooLarge { field, .. } => format!("{field}: length past the end"),
+            CdrError::StringNotTerminated { field, .. } => format!("{field}: string without NUL"),
+            CdrError::InvalidUtf8 { field, .. } => format!("{field}: string not UTF-8"),
+        }
+    }
+}
+
+/// Writes little-endian XCDR1. Create it on the output buffer, write the
+/// fields in definition order.
+pub struct CdrWriter<'a> {
+    out: &'a mut Vec<u8>,
+    /// Index in `out` of the first byte after the encapsulation header.
+    origin: usize,
+}
+
+impl<'a> CdrWriter<'a> {
+    /// Appends the encapsulation header to `out`; alignment counts from there.
+    pub fn new(out: &'a mut Vec<u8>) -> Self {
+        out.extend_from_slice(&CDR_LE_HEADER);
+        let origin = out.len();
+        CdrWriter { out, origin }
+    }
+
+    fn align(&mut self, n: usize) {
+        let pos = self.out.len() - self.origin;
+        let pad = (n - pos % n) % n;
+        self.out.resize(self.out.len() + pad, 0);
+    }
+
+    pub fn u8(&mut self, v: u8) {
+        self.out.push(v);
+    }
+
+    pub fn bool(&mut self, v: bool) {
+        self.out.push(v as u8);
+    }
+
+    pub fn i32(&mut self, v: i32) {
+        self.align(4);
+        self.out.extend_from_slice(&v.to_le_bytes());
+    }
+
+    pub fn u32(&mut self, v: u32) {
+        self.align(4);
+        self.out.extend_from_slice(&v.to_le_bytes());
+    }
+
+    pub fn i64(&mut self, v: i64) {
+        self.align(8);
+        self.out.extend_from_slice(&v.to_le_bytes());
+    }
+
+    pub fn f64(&mut self, v: f64) {
+        self.align(8);
+        self.out.extend_from_slice(&v.to_le_bytes());
+    }
+
+    pub fn f64s(&mut self, vs: &[f64]) {
+        for &v in vs {
+            self.f64(v);
+        }
+    }
+
+    /// `u32` length including the NUL, the bytes, the NUL.
+    ///
+    /// # Panics
+    /// If `s` is longer than `u32::MAX - 1` bytes (no ROS string is).
+    pub fn string(&mut self, s: &str) {
+        let len = u32::try_from(s.len() + 1).expect("a CDR string is shorter than 4 GiB");
+        self.u32(len);
+        self.out.extend_from_slice(s.as_bytes());
+        self.out.push(0);
+    }
+
+    /// A sequence's element count.
+    ///
+    /// # Panics
+    /// If `n` exceeds `u32::MAX` (no ROS sequence does).
+    pub fn seq_len(&mut self, n: usize) {
+        self.u32(u32::try_from(n).expect("a CDR sequence has fewer than 2^32 elements"));
+    }
+}
+
+/// Reads one payload. Fields are read in definition order; each read names
+/// its field for the error.
+pub struct CdrReader<'a> {
+    /// The bytes after the encapsulation header.
+    body: &'a [u8],
+    pos: usize,
+    encapsulation: Encapsulation,
+}
+
+impl<'a> CdrReader<'a> {
+    /// Checks the encapsulation header and starts after it.
+    pub fn new(payload: &'a [u8]) -> Result<Self, CdrError> {
+        let Some((header, body)) = payload.split_first_chunk::<4>() else {
+            return Err(CdrError::NoHeader { len: payload.len() });
+        };
+        let id = [header[0], header[1]];
+        let encapsulation = Encapsulation::from_id(id).ok_or(CdrError::BadEncapsulation { id })?;
+        Ok(CdrReader {
+            body,
+            pos: 0,
+            encapsulation,
+        })
+    }
+
+    pub fn encapsulation(&self) -> Encapsulation {
+        self.encapsulation
+    }
+
+    /// Offset in the whole payload, for error messages.
+    fn offset(&self) -> usize {
+        self.pos + 4
+    }
+
+    pub fn remaining(&self) -> usize {
+        self.body.len() - self.pos
+    }
+
+    fn align(&mut self, n: usize, field: &'static str) -> Result<(), CdrError> {
+        let n = n.min(self.encapsulation.max_align());
+        let pad = (n - self.pos % n) % n;
+        self.take(pad, field).map(|_| ())
+    }
+
+    fn take(&mut self, n: usize, field: &'static str) -> Result<&'a [u8], CdrError> {
+        if n > self.remaining() {
+            return Err(CdrError::UnexpectedEnd {
+                field,
+                offset: self.offset(),
+                needed: n,
+                remaining: self.remaining(),
+            });
+        }
+        let bytes = &self.body[self.pos..self.pos + n];
+        self.pos += n;
+        Ok(bytes)
+    }
+
+    fn array<const N: usize>(&mut self, field: &'static str) -> Result<[u8; N], CdrError> {
+        self.align(N, field)?;
+        let bytes = self.take(N, field)?;
+        let mut out = [0; N];
+        out.copy_from_slice(bytes);
+        Ok(out)
+    }
+
+    pub fn u8(&mut self, field: &'static str) -> Result<u8, CdrError> {
+        Ok(self.take(1, field)?[0])
+    }
+
+    pub fn bool(&mut self, field: &'static str) -> Result<bool, CdrError> {
+        Ok(self.u8(field)? != 0)
+    }
+
+    pub fn u32(&mut self, field: &'static str) -> Result<u32, CdrError> {
+        let b = self.array::<4>(field)?;
+        Ok(if self.encapsulation.big_endian() {
+            u32::from_be_bytes(b)
+        } else {
+            u32::from_le_bytes(b)
+        })
+    }
+
+    pub fn i32(&mut self, field: &'static str) -> Result<i32, CdrError> {
+        let b = self.array::<4>(field)?;
+        Ok(if self.encapsulation.big_endian() {
+            i32::from_be_bytes(b)
+        } else {
+            i32::from_le_bytes(b)
+        })
+    }
+
+    pub fn i64(&mut self, field: &'static str) -> Result<i64, CdrError> {
+        let b = self.array::<8>(field)?;
+        Ok(if self.encapsulation.big_endian() {
+            i64::from_be_bytes(b)
+        } else {
+            i64::from_le_bytes(b)
+        })
+    }
+
+    pub fn f64(&mut self, field: &'static str) -> Result<f64, CdrError> {
+        let b = self.array::<8>(field)?;
+        Ok(if self.encapsulation.big_endian() {
+            f64::from_be_bytes(b)
+        } else {
+            f64::from_le_bytes(b)
+        })
+    }
+
+    pub fn f64s(&mut self, out: &mut [f64], field: &'static str) -> Result<(), CdrError> {
+        for v in out {
+            *v = self.f64(field)?;
+        }
+        Ok(())
+    }
+
+    /// Reads a string into `out`, reusing its capacity. A length of 0 (no
+    /// NUL) is accepted as the empty string, as some writers emit it.
+    pub fn string_into(&mut self, out: &mut String, field: &'static str) -> Result<(), CdrError> {
+        let len = self.u32(field)?;
+        let offset = self.offset();
+        if len as u64 > self.remaining() as u64 {
+            return Err(CdrError::LengthTooLarge {
+                field,
+                offset,
+                len: len.into(),
+                remaining: self.remaining(),
+            });
+        }
+        out.clear();
+        if len == 0 {
+            return Ok(());
+        }
+        let bytes = self.take(len as usize, field)?;
+        let (&nul, text) = bytes.split_last().expect("len >= 1 was checked");
+        if nul != 0 {
+            return Err(CdrError::StringNotTerminated { field, offset });
+        }
+        let text =
+            std::str::from_utf8(text).map_err(|_| CdrError::InvalidUtf8 { field, offset })?;
+        out.push_str(text);
+        Ok(())
+    }
+
+    /// Reads a sequence's element count and checks that `count` elements of
+    /// at least `min_element_size` bytes each fit in what remains.
+    pub fn seq_len(
+        &mut self,
+        min_element_size: usize,
+        field: &'static str,
+    ) -> Result<usize, CdrError> {
+        let count = self.u32(field)?;
+        let needed = count as u64 * min_element_size as u64;
+        if needed > self.remaining() as u64 {
+            return Err(CdrError::LengthTooLarge {
+                field,
+                offset: self.offset(),
+                len: count.into(),
+                remaining: self.remaining(),
+            });
+        }
+        Ok(count as usize)
+    }
+
+    /// Reads a sequence of strings into `out`, reusing its strings.
+    pub fn strings_into(
+        &mut self,
+        out: &mut Vec<String>,
+        field: &'static str,
+    ) -> Result<(), CdrError> {
+        let n = self.seq_len(4, field)?;
+        out.truncate(n);
+        for s in out.iter_mut() {
+            self.string_into(s, field)?;
+        }
+        while out.len() < n {
+            let mut s = String::new();
+            self.string_into(&mut s, field)?;
+            out.push(s);
+        }
+        Ok(())
+    }
+}
+
+impl fmt::Debug for CdrReader<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("CdrReader")
+            .field("encapsulation", &self.encapsulation)
+            .field("offset", &self.offset())
+            .field("remaining", &self.remaining())
+            .finish()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn float64_after_string_is_aligned_to_8_from_the_header_end() {
+        let mut buf = Vec::new();
+        let mut w = CdrWriter::new(&mut buf);
+        w.string("ab"); // 4 + 3 bytes -> position 7
+        w.f64(1.5); // pad to 8
+        assert_eq!(buf.len(), 4 + 8 + 8);
+        assert_eq!(&buf[..4], &CDR_LE_HEADER);
+        assert_eq!(&buf[4..8], &3u32.to_le_bytes());
+        assert_eq!(&buf[8..12], b"ab\0\0");
+        let mut r = CdrReader::new(&buf).unwrap();
+        let mut s = String::new();
+        r.string_into(&mut s, "s").unwrap();
+        assert_eq!(s, "ab");
+        assert_eq!(r.f64("x").unwrap(), 1.5);
+        assert_eq!(r.remaining(), 0);
+    }
+
+    #[test]
+    fn xcdr2_aligns_float64_to_4() {
+        // 00 07 = XCDR2 LE: a u32 then an f64 right after it.
+        let mut buf = vec![0x00, 0x07, 0x00, 0x00];
+        buf.extend_from_slice(&7u32.to_le_bytes());
+        buf.extend_from_slice(&2.25f64.to_le_bytes());
+        let mut r = CdrReader::new(&buf).unwrap();
+        assert_eq!(r.encapsulation(), Encapsulation::Cdr2Le);
+        assert_eq!(r.u32("a").unwrap(), 7);
+        assert_eq!(r.f64("b").unwrap(), 2.25);
+    }
+
+    #[test]
+    fn big_endian_payload_decodes() {
+        let mut buf = vec![0x00, 0x00, 0x00, 0x00];
+        buf.extend_from_slice(&(-5i32).to_be_bytes());
+        buf.extend_from_slice(&[0; 4]);
+        buf.extend_from_slice(&3.0f64.to_be_bytes());
+        buf.extend_from_slice(&2u32.to_be_bytes());
+        buf.extend_from_slice(b"x\0");
+        let mut r = CdrReader::new(&buf).unwrap();
+        assert_eq!(r.encapsulation(), Encapsulation::CdrBe);
+        assert_eq!(r.i32("a").unwrap(), -5);
+        assert_eq!(r.f64("b").unwrap(), 3.0);
+        let mut s = String::new();
+        r.string_into(&mut s, "c").unwrap();
+        assert_eq!(s, "x");
+    }
+
+    #[test]
+    fn unknown_encapsulation_is_rejected() {
+        assert_eq!(
+            CdrReader::new(&[0x00, 0x03, 0, 0]).unwrap_err(),
+            CdrError::BadEncapsulation { id: [0, 3] }
+        );
+        assert_eq!(
+            CdrReader::new(&[0x00]).unwrap_err(),
+            CdrError::NoHeader { len: 1 }
+        );
+    }
+
+    #[test]
+    fn string_length_past_the_end_is_reported_before_allocating() {
+        let mut buf = CDR_LE_HEADER.to_vec();
+        buf.extend_from_slice(&u32::MAX.to_le_bytes());
+        let mut r = CdrReader::new(&buf).unwrap();
+        let err = r.string_into(&mut String::new(), "sender").unwrap_err();
+        assert_eq!(
+            err,
+            CdrError::LengthTooLarge {
+                field: "sender",
+                offset: 8,
+                len: u32::MAX as u64,
+                remaining: 0
+            }
+        );
+    }
+
+    #[test]
+    fn sequence_count_past_the_end_is_reported() {
+        let mut buf = CDR_LE_HEADER.to_vec();
+        buf.extend_from_slice(&1000u32.to_le_bytes());
+        buf.extend_from_slice(&[0; 24]);
+        let mut r = CdrReader::new(&buf).unwrap();
+        let err = r.seq_len(24, "obstacles").unwrap_err();
+        assert!(matches!(
+            err,
+            CdrError::LengthTooLarge {
+                field: "obstacles",
+                len: 1000,
+                remaining: 24,
+                ..
+            }
+        ));
+    }
+
+    #[test]
+    fn truncated_primitive_names_field_and_offset() {
+        let mut buf = CDR_LE_HEADER.to_vec();
+        buf.extend_from_slice(&[1, 2]);
+        let mut r = CdrReader::new(&buf).unwrap();
+        assert_eq!(
+            r.u32("header.stamp.sec").unwrap_err(),
+            CdrError::UnexpectedEnd {
+                field: "header.stamp.sec",
+                offset: 4,
+                needed: 4,
+                remaining: 2
+            }
+        );
+    }
+
+    #[test]
+    fn unterminated_and_non_utf8_strings_are_errors() {
+        let mut buf = CDR_LE_HEADER.to_vec();
+        buf.extend_from_slice(&2u32.to_le_bytes());
+        buf.extend_from_slice(b"ab");
+        let mut r = CdrReader::new(&buf).unwrap();
+        assert!(matches!(
+            r.string_into(&mut String::new(), "s"),
+            Err(CdrError::StringNotTerminated { field: "s", .. })
+        ));
+        let mut buf = CDR_LE_HEADER.to_vec();
+        buf.extend_from_slice(&2u32.to_le_bytes());
+        buf.extend_from_slice(&[0xff, 0]);
+        let mut r = CdrReader::new(&buf).unwrap();
+        assert!(matches!(
+            r.string_into(&mut String::new(), "s"),
+            Err(CdrError::InvalidUtf8 { field: "s", .. })
+        ));
+    }
+
+    #[test]
+    fn empty_string_and_empty_sequence_round_trip() {
+        let mut buf = Vec::new();
+        let mut w = CdrWriter::new(&mut buf);
+        w.string("");
+        w.seq_len(0);
+        w.bool(true);
+        assert_eq!(&buf[4..], &[1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1]);
+        let mut r = CdrReader::new(&buf).unwrap();
+        let mut s = String::from("old");
+        r.string_into(&mut s, "s").unwrap();
+        assert_eq!(s, "");
+        let mut v = vec!["x".to_owned()];
+        r.strings_into(&mut v, "v").unwrap();
+        assert!(v.is_empty());
+        assert!(r.bool("b").unwrap());
+    }
+
+    #[test]
+    fn zero_length_string_reads_as_empty() {
+        let mut buf = CDR_LE_HEADER.to_vec();
+        buf.extend_from_slice(&0u32.to_le_bytes());
+        let mut r = CdrReader::new(&buf).unwrap();
+        let mut s = String::from("x");
+        r.string_into(&mut s, "s").unwrap();
+        assert_eq!(s, "");
+    }
+}

@@ -1,0 +1,14 @@
+//! rosbag2 bags: a directory holding `metadata.yaml` and storage files,
+//! sqlite3 (`.db3`) or MCAP (`.mcap`).
+//!
+//! Written as Jazzy writes them (metadata version 9, sqlite schema version 4
+//! with `message_definitions`), one storage file per bag. Read from metadata
+//! version 4 on, sqlite3 storage opened read-only.
+
+pub mod metadata;
+mod read;
+mod sqlite;
+mod write;
+
+pub use read::Rosbag2Reader;
+pub use write::Rosbag2Writer;

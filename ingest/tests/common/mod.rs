@@ -1,0 +1,239 @@
+//! Shared by the ingest integration tests: a small recording holding every
+//! message type of the log schema, and the Python peer.
+
+#![allow(dead_code)] // each test binary uses part of it
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use meshwatch_analyze::schema::{Broadcast, Header, Odometry, Pose, PoseStamped, Status, Time};
+use meshwatch_ingest::{Format, LogWriter, WriteSummary};
+
+pub fn header(ns: i64, frame: &str) -> Header {
+    Header {
+        stamp: Time::from_nanos(ns),
+        frame_id: frame.into(),
+    }
+}
+
+pub fn broadcast(k: u32) -> Broadcast {
+    let t = k as f64;
+    Broadcast {
+        header: header(1_000_000_000 + k as i64 * 100_000_000, "world"),
+        sender: format!("robot{}", k % 3 + 1),
+        receiver: "robot7".into(),
+        position: [1.5 + t, -2.25 * t, 0.0],
+        velocity: [0.125, 0.5 - t / 8.0, 0.0],
+        obstacles: (0..k % 3).map(|i| [i as f64, 4.0 + t, 0.0]).collect(),
+        neighbors: (0..(k + 1) % 3)
+            .map(|i| format!("robot{}", 10 - i))
+            .collect(),
+    }
+}
+
+pub fn odometry(k: u32) -> Odometry {
+    let mut odom = Odometry {
+        header: header(1_000_000_000 + k as i64 * 100_000_000, "odom"),
+        child_frame_id: "base_footprint".into(),
+        pose: Pose::planar(0.5 * k as f64, 1.0, 0.3),
+        twist_linear: [0.2, 0.0, 0.0],
+        twist_angular: [0.0, 0.0, -0.1],
+        ..Odometry::default()
+    };
+    for i in 0..36 {
+        odom.pose_covariance[i] = i as f64 / 64.0;
+        odom.twist_covariance[i] = -(i as f64) / 128.0;
+    }
+    odom
+}
+
+pub fn pose(k: u32) -> PoseStamped {
+    PoseStamped {
+        header: header(1_000_000_000 + k as i64 * 100_000_000, "world"),
+        pose: Pose::planar(-3.0, 2.0 + k as f64, -1.25),
+    }
+}
+
+pub fn status(k: u32) -> Status {
+    Status {
+        header: header(1_000_000_000 + k as i64 * 100_000_000, "world"),
+        robot: "robot7".into(),
+        mode: if k.is_multiple_of(2) {
+            "primary"
+        } else {
+            "hidden"
+        }
+        .into(),
+        compromised: (0..k % 3)
+            .map(|i| format!("robot{}", 4 * (i + 1)))
+            .collect(),
+        object_estimate: [10.0, 11.5 + k as f64, 0.0],
+    }
+}
+
+pub const STEPS: u32 = 20;
+
+pub fn mission_metadata() -> BTreeMap<String, String> {
+    BTreeMap::from([
+        ("mission.toml".to_owned(), "[model]\ndt = 0.1\n".to_owned()),
+        ("scenario".to_owned(), "test \"quoted\" ünïcode".to_owned()),
+    ])
+}
+
+/// Writes `STEPS` messages of each type, interleaved, plus two metadata maps.
+pub fn write_sample_log(path: &Path, format: Format) -> WriteSummary {
+    let mut log = LogWriter::create(path, format).expect("create log");
+    log.write_metadata("mission", &mission_metadata()).unwrap();
+    for k in 0..STEPS {
+        let t = 1_000_000_000 + k as u64 * 100_000_000;
+        log.write("/robot7/received", t + 1_000, &broadcast(k))
+            .unwrap();
+        log.write("/robot7/odom", t, &odometry(k)).unwrap();
+        log.write("/ground_truth/robot7/pose", t, &pose(k)).unwrap();
+        log.write("/robot7/status", t + 2_000, &status(k)).unwrap();
+    }
+    log.write_metadata(
+        "ground_truth",
+        &BTreeMap::from([("attacks".to_owned(), "[]".to_owned())]),
+    )
+    .unwrap();
+    log.finish().expect("finish log")
+}
+
+/// A fresh scratch path for one test.
+pub fn scratch(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("meshwatch-ingest");
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(name);
+    if path.is_dir() {
+        std::fs::remove_dir_all(&path).unwrap();
+    } else if path.exists() {
+        std::fs::remove_file(&path).unwrap();
+    }
+    path
+}
+
+/// The venv's python, or `None` when `MESHWATCH_SKIP_PYTHON=1`. Panics with
+/// the fix when the venv is missing: CI runs scripts/pyenv.sh first.
+pub fn python() -> Option<PathBuf> {
+    if std::env::var("MESHWATCH_SKIP_PYTHON").as_deref() == Ok("1") {
+        eprintln!("MESHWATCH_SKIP_PYTHON=1: skipping the Python peer check");
+        return None;
+    }
+    let python = match std::env::var_os("MESHWATCH_PYTHON") {
+        Some(p) => PathBuf::from(p),
+        None => repo_root().join(".venv/bin/python"),
+    };
+    assert!(
+        python.exists(),
+        "no Python peer at {}: run scripts/pyenv.sh (or set MESHWATCH_PYTHON, \
+         or MESHWATCH_SKIP_PYTHON=1 to skip this check)",
+        python.display()
+    );
+    Some(python)
+}
+
+pub fn repo_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("ingest/ sits in the repository root")
+        .to_owned()
+}
+
+// The messages as the Python peers decode them: nested objects named after
+// the ROS fields.
+
+use serde_json::{json, Value};
+
+fn point(p: &[f64; 3]) -> Value {
+    json!({"x": p[0], "y": p[1], "z": p[2]})
+}
+
+fn header_json(h: &Header) -> Value {
+    json!({"stamp": {"sec": h.stamp.sec, "nanosec": h.stamp.nanosec}, "frame_id": h.frame_id})
+}
+
+fn pose_json(p: &Pose) -> Value {
+    let q = p.orientation;
+    json!({"position": point(&p.position), "orientation": {"x": q[0], "y": q[1], "z": q[2], "w": q[3]}})
+}
+
+pub fn broadcast_json(m: &Broadcast) -> Value {
+    json!({
+        "header": header_json(&m.header),
+        "sender": m.sender,
+        "receiver": m.receiver,
+        "position": point(&m.position),
+        "velocity": point(&m.velocity),
+        "obstacles": m.obstacles.iter().map(point).collect::<Vec<_>>(),
+        "neighbors": m.neighbors,
+    })
+}
+
+pub fn odometry_json(m: &Odometry) -> Value {
+    json!({
+        "header": header_json(&m.header),
+        "child_frame_id": m.child_frame_id,
+        "pose": {"pose": pose_json(&m.pose), "covariance": m.pose_covariance.to_vec()},
+        "twist": {
+            "twist": {"linear": point(&m.twist_linear), "angular": point(&m.twist_angular)},
+            "covariance": m.twist_covariance.to_vec(),
+        },
+    })
+}
+
+pub fn pose_stamped_json(m: &PoseStamped) -> Value {
+    json!({"header": header_json(&m.header), "pose": pose_json(&m.pose)})
+}
+
+pub fn status_json(m: &Status) -> Value {
+    json!({
+        "header": header_json(&m.header),
+        "robot": m.robot,
+        "mode": m.mode,
+        "compromised": m.compromised,
+        "object_estimate": point(&m.object_estimate),
+    })
+}
+
+/// Every message `write_sample_log` wrote, by topic, as the peers decode them.
+pub fn sample_log_json() -> Value {
+    let all = |f: &dyn Fn(u32) -> Value| (0..STEPS).map(f).collect::<Vec<_>>();
+    json!({
+        "/robot7/received": all(&|k| broadcast_json(&broadcast(k))),
+        "/robot7/odom": all(&|k| odometry_json(&odometry(k))),
+        "/ground_truth/robot7/pose": all(&|k| pose_stamped_json(&pose(k))),
+        "/robot7/status": all(&|k| status_json(&status(k))),
+    })
+}
+
+/// Runs `python script args...`, panicking with its stderr when it fails,
+/// and parses its stdout as JSON.
+pub fn run_python_json(python: &Path, script: &str, args: &[&std::ffi::OsStr]) -> Value {
+    let script = repo_root().join(script);
+    let out = std::process::Command::new(python)
+        .arg(&script)
+        .args(args)
+        .output()
+        .expect("run the Python peer");
+    assert!(
+        out.status.success(),
+        "{} failed ({}):\n{}",
+        script.display(),
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("the peer prints JSON")
+}
+
+/// A decoded message as the peers print it; `None` for types outside the schema.
+pub fn message_json(m: &meshwatch_ingest::Message) -> Option<Value> {
+    use meshwatch_ingest::Message;
+    Some(match m {
+        Message::Broadcast(b) => broadcast_json(b),
+        Message::Odometry(o) => odometry_json(o),
+        Message::Pose(p) => pose_stamped_json(p),
+        Message::Status(s) => status_json(s),
+        Message::Other { .. } => return None,
+    })
+}

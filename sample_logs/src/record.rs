@@ -1,0 +1,178 @@
+//! Writing a run as a log of DESIGN.md's schema through `meshwatch-ingest`:
+//! `/<r>/received`, `/<r>/odom`, `/<r>/status`, `/ground_truth/<r>/pose`,
+//! and a `meshwatch` metadata record with the mission and the ground truth.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use meshwatch_analyze::model::State;
+use meshwatch_analyze::observer::{Packet, RobotId};
+use meshwatch_analyze::onboard::Mode;
+use meshwatch_analyze::schema::{Broadcast, Header, Odometry, Pose, PoseStamped, Status, Time};
+use meshwatch_ingest::{Format, LogWriter, WriteError, WriteSummary};
+
+use crate::scenario::Scenario;
+use crate::sim::{simulate, Recorder, Run, SimOptions, VehicleStep};
+
+/// Name of the metadata record a simulated log carries.
+pub const METADATA_NAME: &str = "meshwatch";
+
+/// Log-time offsets within a step: broadcasts arrive a little after they are
+/// stamped, and each robot's status follows its decisions.
+const RECEIVE_LATENCY_NS: u64 = 2_000_000;
+const STATUS_DELAY_NS: u64 = 5_000_000;
+
+/// Simulates `scenario` and writes the log to `out` in `format`.
+pub fn write_log(
+    scenario: &Scenario,
+    options: &SimOptions,
+    out: &Path,
+    format: Format,
+) -> Result<(Run, WriteSummary), WriteError> {
+    let mut writer = LogRecorder {
+        log: LogWriter::create(out, format)?,
+        broadcast: Broadcast::default(),
+        headings: Vec::new(),
+    };
+    let run = simulate(scenario, options, &mut writer)?;
+    let mut meta = BTreeMap::new();
+    meta.insert("mission".to_string(), run.mission.to_toml_string());
+    meta.insert("ground_truth".to_string(), run.truth.to_json());
+    meta.insert("scenario".to_string(), run.scenario.meta.name.clone());
+    meta.insert("seed".to_string(), run.seed.to_string());
+    meta.insert(
+        "generator".to_string(),
+        format!("meshwatch simulate {}", env!("CARGO_PKG_VERSION")),
+    );
+    writer.log.write_metadata(METADATA_NAME, &meta)?;
+    let summary = writer.log.finish()?;
+    Ok((run, summary))
+}
+
+struct LogRecorder {
+    log: LogWriter,
+    broadcast: Broadcast,
+    /// Last heading of each robot's estimate and truth, for when it stands still.
+    headings: Vec<(f64, f64)>,
+}
+
+fn header(run: &Run, k: u64, frame: &str) -> Header {
+    Header {
+        stamp: Time::from_nanos((run.start_ns + k * run.dt_ns) as i64),
+        frame_id: frame.to_string(),
+    }
+}
+
+fn heading(x: &State, last: f64) -> f64 {
+    if x[2].hypot(x[3]) > 1e-6 {
+        x[3].atan2(x[2])
+    } else {
+        last
+    }
+}
+
+impl Recorder for LogRecorder {
+    type Error = WriteError;
+
+    fn begin(&mut self, run: &Run) -> Result<(), WriteError> {
+        self.headings = run.scenario.robots.iter().map(|r| (r.yaw, r.yaw)).collect();
+        Ok(())
+    }
+
+    fn received(
+        &mut self,
+        run: &Run,
+        k: u64,
+        receiver: RobotId,
+        p: &Packet,
+    ) -> Result<(), WriteError> {
+        let b = &mut self.broadcast;
+        b.header = header(run, k, "world");
+        b.sender.clone_from(&run.names[p.sender as usize]);
+        b.receiver.clone_from(&run.names[receiver as usize]);
+        b.position = [p.state[0], p.state[1], 0.0];
+        b.velocity = [p.state[2], p.state[3], 0.0];
+        b.obstacles.clear();
+        b.obstacles
+            .extend(p.obstacles.iter().map(|o| [o[0], o[1], 0.0]));
+        b.neighbors.clear();
+        b.neighbors
+            .extend(p.neighbors.iter().map(|j| run.names[*j as usize].clone()));
+        let topic = format!("/{}/received", run.names[receiver as usize]);
+        let t = run.start_ns + k * run.dt_ns + RECEIVE_LATENCY_NS;
+        self.log.write(&topic, t, &self.broadcast)
+    }
+
+    fn vehicles(
+        &mut self,
+        run: &Run,
+        k: u64,
+        vehicles: &[VehicleStep<'_>],
+    ) -> Result<(), WriteError> {
+        let t = run.start_ns + k * run.dt_ns;
+        let turtlebot = run.scenario.meta.odometry == "turtlebot";
+        for v in vehicles {
+            let name = &run.names[v.id as usize];
+            let (last_est, last_true) = self.headings[v.id as usize];
+            let yaw = heading(v.estimate, last_est);
+            let yaw_true = heading(v.truth, last_true);
+            self.headings[v.id as usize] = (yaw, yaw_true);
+            let speed = v.estimate[2].hypot(v.estimate[3]);
+            // REP 105: the twist is in the body frame; a point mass heads
+            // along its velocity, so the body twist is all forward speed.
+            let (frame, child, pose) = if turtlebot {
+                let [ox, oy, oyaw] = run.mission.robots[name]
+                    .odom_origin
+                    .expect("prepare fills turtlebot odom origins");
+                let (dx, dy) = (v.estimate[0] - ox, v.estimate[1] - oy);
+                let (s, c) = oyaw.sin_cos();
+                (
+                    format!("{name}/odom"),
+                    format!("{name}/base_footprint"),
+                    Pose::planar(c * dx + s * dy, -s * dx + c * dy, yaw - oyaw),
+                )
+            } else {
+                (
+                    "world".to_string(),
+                    format!("{name}/base_link"),
+                    Pose::planar(v.estimate[0], v.estimate[1], yaw),
+                )
+            };
+            let odom = Odometry {
+                header: header(run, k, &frame),
+                child_frame_id: child,
+                pose,
+                twist_linear: [speed, 0.0, 0.0],
+                ..Odometry::default()
+            };
+            self.log.write(&format!("/{name}/odom"), t, &odom)?;
+            let truth = PoseStamped {
+                header: header(run, k, "world"),
+                pose: Pose::planar(v.truth[0], v.truth[1], yaw_true),
+            };
+            self.log
+                .write(&format!("/ground_truth/{name}/pose"), t, &truth)?;
+        }
+        for v in vehicles {
+            let name = &run.names[v.id as usize];
+            let (mode, object) = match v.mode {
+                Mode::Primary => ("primary", [0.0; 3]),
+                Mode::Hidden { target, .. } => ("hidden", [target[0], target[1], 0.0]),
+            };
+            let status = Status {
+                header: header(run, k, "world"),
+                robot: name.clone(),
+                mode: mode.to_string(),
+                compromised: v
+                    .compromised
+                    .iter()
+                    .map(|j| run.names[*j as usize].clone())
+                    .collect(),
+                object_estimate: object,
+            };
+            self.log
+                .write(&format!("/{name}/status"), t + STATUS_DELAY_NS, &status)?;
+        }
+        Ok(())
+    }
+}
