@@ -14,6 +14,9 @@ use meshwatch_sim::sim::SimOptions;
 pub const EXIT_OK: u8 = 0;
 /// A failure: bad arguments, an unreadable file, a failed write.
 pub const EXIT_FAILURE: u8 = 1;
+/// The analysis ran, but some input could not be used (see the report's
+/// `messages.skipped`).
+pub const EXIT_INCOMPLETE: u8 = 2;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -28,8 +31,13 @@ pub struct Cli {
 
 #[derive(Subcommand, Debug)]
 pub enum Command {
+    /// Replay a recording through the detectors and report who was found
+    /// inconsistent, by whom, when; signatures; object estimates.
+    Analyze(crate::analyze::AnalyzeArgs),
     /// Simulate a scenario and record it as a log.
     Simulate(SimulateArgs),
+    /// `analyze --spawn`: replay a recording and show it in the Rerun viewer.
+    View(crate::analyze::AnalyzeArgs),
 }
 
 #[derive(clap::Args, Debug)]
@@ -64,8 +72,38 @@ pub struct SimulateArgs {
 
 pub fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
+        Command::Analyze(args) => analyze(args),
         Command::Simulate(args) => simulate(args),
+        Command::View(mut args) => {
+            if args.viz.rrd.is_none() && args.viz.connect.is_none() {
+                args.viz.spawn = true;
+            }
+            analyze(args)
+        }
     }
+}
+
+fn analyze(args: crate::analyze::AnalyzeArgs) -> Result<ExitCode> {
+    let drawing = args.viz.wanted();
+    let options = meshwatch_analyze::replay::ReplayOptions {
+        series: drawing,
+        trails: drawing,
+    };
+    let outcome = crate::analyze::run(&args, options)?;
+    if drawing {
+        crate::view::draw(&outcome, &args.viz)?;
+    }
+    if !args.quiet {
+        print!("{}", outcome.report.summary());
+        if let Some(p) = &args.report {
+            println!("report: {}", p.display());
+        }
+    }
+    Ok(ExitCode::from(if outcome.incomplete {
+        EXIT_INCOMPLETE
+    } else {
+        EXIT_OK
+    }))
 }
 
 fn simulate(args: SimulateArgs) -> Result<ExitCode> {
@@ -113,6 +151,5 @@ fn simulate(args: SimulateArgs) -> Result<ExitCode> {
             println!("  {} discovered {} at {:.1} s", d.robot, d.object, d.t_s);
         }
     }
-    let _ = EXIT_OK;
-    Ok(ExitCode::SUCCESS)
+    Ok(ExitCode::from(EXIT_OK))
 }

@@ -5,7 +5,10 @@
 //! `meshwatch-ingest`, `meshwatch-analyze`, `meshwatch-viz` and
 //! `meshwatch-sim`.
 
+mod analyze;
 mod cli;
+mod output;
+mod view;
 
 use std::process::ExitCode;
 

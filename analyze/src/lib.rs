@@ -26,6 +26,8 @@ pub mod mission;
 pub mod model;
 pub mod observer;
 pub mod onboard;
+pub mod replay;
+pub mod report;
 pub mod schema;
 pub mod setup;
 pub mod truth;

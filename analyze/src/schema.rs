@@ -135,3 +135,82 @@ pub struct Status {
     /// Meaningful when `mode == "hidden"`.
     pub object_estimate: [f64; 3],
 }
+
+/// What a topic of the log schema carries, and for which robot.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum TopicRole {
+    /// `/<r>/received`: broadcasts robot `r` received.
+    Received(String),
+    /// `/<r>/odom`: the robot's own estimate as it broadcast it.
+    Odometry(String),
+    /// `/<r>/status`: what the robot decided on board.
+    Status(String),
+    /// `/ground_truth/<r>/pose`: its true pose.
+    GroundTruth(String),
+}
+
+impl TopicRole {
+    /// Reads a topic name of DESIGN.md's schema. Namespaces may be nested
+    /// (`/fleet/robot4/odom` names robot `fleet/robot4`).
+    pub fn classify(topic: &str) -> Option<TopicRole> {
+        let t = topic.strip_prefix('/').unwrap_or(topic);
+        if let Some(rest) = t.strip_prefix("ground_truth/") {
+            let robot = rest.strip_suffix("/pose")?;
+            return (!robot.is_empty()).then(|| TopicRole::GroundTruth(robot.to_string()));
+        }
+        let (robot, leaf) = t.rsplit_once('/')?;
+        if robot.is_empty() {
+            return None;
+        }
+        let robot = robot.to_string();
+        match leaf {
+            "received" => Some(TopicRole::Received(robot)),
+            "odom" => Some(TopicRole::Odometry(robot)),
+            "status" => Some(TopicRole::Status(robot)),
+            _ => None,
+        }
+    }
+
+    pub fn robot(&self) -> &str {
+        match self {
+            TopicRole::Received(r)
+            | TopicRole::Odometry(r)
+            | TopicRole::Status(r)
+            | TopicRole::GroundTruth(r) => r,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn topics_of_the_schema_name_their_robot() {
+        assert_eq!(
+            TopicRole::classify("/robot4/received"),
+            Some(TopicRole::Received("robot4".into()))
+        );
+        assert_eq!(
+            TopicRole::classify("/tb3_4/odom"),
+            Some(TopicRole::Odometry("tb3_4".into()))
+        );
+        assert_eq!(
+            TopicRole::classify("/ground_truth/robot2/pose"),
+            Some(TopicRole::GroundTruth("robot2".into()))
+        );
+        assert_eq!(
+            TopicRole::classify("/fleet/robot1/status"),
+            Some(TopicRole::Status("fleet/robot1".into()))
+        );
+        assert_eq!(TopicRole::classify("/odom"), None);
+        assert_eq!(TopicRole::classify("/tf_static"), None);
+    }
+
+    #[test]
+    fn yaw_of_a_planar_pose_round_trips() {
+        for yaw in [-3.0, -1.0, 0.0, 0.5, 3.0] {
+            assert!((Pose::planar(1.0, 2.0, yaw).yaw() - yaw).abs() < 1e-12);
+        }
+    }
+}

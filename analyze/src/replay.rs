@@ -1,0 +1,660 @@
+//! The replay engine: every robot's received broadcasts, in log order,
+//! through its own [`Observer`] (section III), rebuilt offline.
+//!
+//! It consumes the decoded records of a log as a stream ([`LogEvent`]) and
+//! keeps only what the outputs need: the detectors' state, and (on request)
+//! the series a viewer draws. Two input profiles (DESIGN.md):
+//!
+//! - **received**: `/<r>/received` topics exist. Observer `r` runs on exactly
+//!   the broadcasts `r` received, its own broadcasts taken from `/<r>/odom`.
+//! - **odometry**: only `nav_msgs/Odometry` per robot. Every robot within
+//!   `delta_c` hears every odometry message as a broadcast; the sender's
+//!   neighbour set comes from the Gabriel rule on the latest broadcast
+//!   positions, its obstacles from the mission's map.
+//!
+//! Stamps are seconds from the log's first message.
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+use serde::Serialize;
+
+use crate::model::gabriel::gabriel_neighbors;
+use crate::model::{State, Vec2};
+use crate::observer::{
+    Evidence, Observer, ObserverSink, Packet, PairSample, RobotId, SkipReason, Transition, Verdict,
+};
+use crate::schema::{Broadcast, Odometry, PoseStamped, Status, Time};
+use crate::setup::DetectorSetup;
+
+/// One decoded record of the log schema, as the replay consumes it.
+#[derive(Clone, Copy, Debug)]
+pub enum LogEvent<'a> {
+    /// A broadcast on `/<robot>/received`.
+    Received { robot: &'a str, msg: &'a Broadcast },
+    /// `/<robot>/odom`.
+    Odometry { robot: &'a str, msg: &'a Odometry },
+    /// `/ground_truth/<robot>/pose`.
+    GroundTruth {
+        robot: &'a str,
+        msg: &'a PoseStamped,
+    },
+    /// `/<robot>/status`.
+    Status { robot: &'a str, msg: &'a Status },
+}
+
+/// Which input profile a replay runs (DESIGN.md, "The log schema").
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Profile {
+    Received,
+    Odometry,
+}
+
+impl Profile {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Profile::Received => "received",
+            Profile::Odometry => "odometry",
+        }
+    }
+}
+
+/// What the replay records beyond decisions.
+#[derive(Clone, Debug, Default)]
+pub struct ReplayOptions {
+    /// Keep every pair's detector series (alarm rates, test variables,
+    /// switch rate) for drawing.
+    pub series: bool,
+    /// Keep positions, velocities and neighbour sets over time for drawing.
+    pub trails: bool,
+}
+
+/// The names of the robots, by id.
+#[derive(Clone, Debug, Default)]
+pub struct RobotTable {
+    names: Vec<String>,
+    index: BTreeMap<String, RobotId>,
+}
+
+impl RobotTable {
+    /// A table with `names` in natural order (`robot2` before `robot10`).
+    pub fn new<S: AsRef<str>>(names: &[S]) -> Self {
+        let mut sorted: Vec<String> = names.iter().map(|s| s.as_ref().to_string()).collect();
+        sorted.sort_by(|a, b| natural_cmp(a, b));
+        sorted.dedup();
+        let mut t = RobotTable::default();
+        for n in sorted {
+            t.id(&n);
+        }
+        t
+    }
+
+    /// The id of `name`, adding it when new.
+    pub fn id(&mut self, name: &str) -> RobotId {
+        if let Some(&id) = self.index.get(name) {
+            return id;
+        }
+        let id = self.names.len() as RobotId;
+        self.names.push(name.to_string());
+        self.index.insert(name.to_string(), id);
+        id
+    }
+
+    pub fn get(&self, name: &str) -> Option<RobotId> {
+        self.index.get(name).copied()
+    }
+
+    pub fn name(&self, id: RobotId) -> &str {
+        &self.names[id as usize]
+    }
+
+    pub fn names(&self) -> &[String] {
+        &self.names
+    }
+
+    pub fn len(&self) -> usize {
+        self.names.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.names.is_empty()
+    }
+}
+
+/// Compares names with their digit runs as numbers: `robot2 < robot10`.
+pub fn natural_cmp(a: &str, b: &str) -> std::cmp::Ordering {
+    let key = |s: &str| -> Vec<(String, u64)> {
+        let mut out = Vec::new();
+        let mut text = String::new();
+        let mut chars = s.chars().peekable();
+        while let Some(c) = chars.next() {
+            if c.is_ascii_digit() {
+                let mut n = c.to_digit(10).unwrap_or(0) as u64;
+                while let Some(d) = chars.peek().and_then(|d| d.to_digit(10)) {
+                    n = n.saturating_mul(10).saturating_add(d as u64);
+                    chars.next();
+                }
+                out.push((std::mem::take(&mut text), n));
+            } else {
+                text.push(c);
+            }
+        }
+        out.push((text, 0));
+        out
+    };
+    key(a).cmp(&key(b)).then_with(|| a.cmp(b))
+}
+
+/// One pair's detector series, columnar.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct PairSeries {
+    pub observer: RobotId,
+    pub subject: RobotId,
+    pub t_s: Vec<f64>,
+    /// `A_hat+` and `A_hat-` per element `[px, py, vx, vy]`.
+    pub a_plus: [Vec<f64>; 4],
+    pub a_minus: [Vec<f64>; 4],
+    pub s_plus: [Vec<i32>; 4],
+    pub s_minus: [Vec<i32>; 4],
+    pub residual: [Vec<f64>; 4],
+    /// `H_hat`, NaN while the sign-switch detector does not run.
+    pub switch_rate: Vec<f64>,
+    pub verdict: Vec<Verdict>,
+}
+
+/// One robot's positions over time, columnar.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Track {
+    pub t_s: Vec<f64>,
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
+    pub vx: Vec<f64>,
+    pub vy: Vec<f64>,
+}
+
+impl Track {
+    fn push(&mut self, t: f64, s: &State) {
+        self.t_s.push(t);
+        self.x.push(s[0]);
+        self.y.push(s[1]);
+        self.vx.push(s[2]);
+        self.vy.push(s[3]);
+    }
+
+    pub fn len(&self) -> usize {
+        self.t_s.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.t_s.is_empty()
+    }
+}
+
+/// What the log shows of one robot's motion.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct RobotTracks {
+    /// Its broadcasts as received (after any tampering), one per stamp.
+    pub broadcast: Track,
+    /// Its broadcast neighbour set at each broadcast stamp.
+    pub neighbors: Vec<Vec<RobotId>>,
+    /// Its own estimate (`/<r>/odom`), world frame.
+    pub estimate: Track,
+    /// Its true pose, when the log has it.
+    pub truth: Track,
+}
+
+/// An object estimate (eq:object_estimate) an observer made from a
+/// recognised signature.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ObjectEstimate {
+    pub t_s: f64,
+    pub observer: RobotId,
+    /// The vehicle whose signature it read.
+    pub source: RobotId,
+    pub x: f64,
+    pub y: f64,
+}
+
+/// An on-board decision (`/<r>/status`) the replay did not reproduce.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Disagreement {
+    pub t_s: f64,
+    pub robot: RobotId,
+    /// `R_i` as the robot logged it.
+    pub on_board: Vec<RobotId>,
+    /// `R_i` as the replay has it at that time.
+    pub replay: Vec<RobotId>,
+}
+
+/// Messages given to the replay and what became of them.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct MessageUse {
+    pub used: u64,
+    pub skipped: BTreeMap<String, u64>,
+}
+
+impl MessageUse {
+    pub fn skip(&mut self, reason: &str) {
+        *self.skipped.entry(reason.to_string()).or_default() += 1;
+    }
+
+    pub fn skipped_total(&self) -> u64 {
+        self.skipped.values().sum()
+    }
+}
+
+/// The result of a replay.
+#[derive(Clone, Debug)]
+pub struct Analysis {
+    pub robots: RobotTable,
+    pub profile: Profile,
+    /// Log time of the first message, ns since the epoch.
+    pub start_ns: u64,
+    /// Stamp of the last message, s.
+    pub end_s: f64,
+    pub transitions: Vec<Transition>,
+    pub object_estimates: Vec<ObjectEstimate>,
+    pub series: Vec<PairSeries>,
+    pub tracks: Vec<RobotTracks>,
+    /// The final verdict of every pair that was monitored.
+    pub final_verdicts: BTreeMap<(RobotId, RobotId), Verdict>,
+    /// Pairs whose detectors produced at least one residual.
+    pub monitored: BTreeMap<(RobotId, RobotId), u64>,
+    pub status_compared: u64,
+    pub disagreements: Vec<Disagreement>,
+    pub messages: MessageUse,
+    /// Broadcasts that gave no residual, by reason (not lost: a broadcast
+    /// still updates what the observer heard).
+    pub no_residual: BTreeMap<SkipReason, u64>,
+}
+
+/// Everything an observer's detectors emit during a replay.
+#[derive(Default)]
+struct Collector {
+    record_series: bool,
+    transitions: Vec<Transition>,
+    series: BTreeMap<(RobotId, RobotId), PairSeries>,
+    monitored: BTreeMap<(RobotId, RobotId), u64>,
+    no_residual: BTreeMap<SkipReason, u64>,
+}
+
+impl ObserverSink for Collector {
+    fn transition(&mut self, t: &Transition) {
+        self.transitions.push(t.clone());
+    }
+
+    fn sample(&mut self, s: &PairSample) {
+        *self.monitored.entry((s.observer, s.subject)).or_default() += 1;
+        if !self.record_series {
+            return;
+        }
+        let p = self
+            .series
+            .entry((s.observer, s.subject))
+            .or_insert_with(|| PairSeries {
+                observer: s.observer,
+                subject: s.subject,
+                ..PairSeries::default()
+            });
+        p.t_s.push(s.stamp);
+        for q in 0..4 {
+            p.a_plus[q].push(s.a_plus[q]);
+            p.a_minus[q].push(s.a_minus[q]);
+            p.s_plus[q].push(s.s_plus[q]);
+            p.s_minus[q].push(s.s_minus[q]);
+            p.residual[q].push(s.residual[q]);
+        }
+        p.switch_rate.push(s.switch_rate.unwrap_or(f64::NAN));
+        p.verdict.push(s.verdict);
+    }
+
+    fn skipped(&mut self, _observer: RobotId, _subject: RobotId, reason: SkipReason) {
+        *self.no_residual.entry(reason).or_default() += 1;
+    }
+}
+
+/// The replay of one log.
+pub struct Replay {
+    setup: Arc<DetectorSetup>,
+    options: ReplayOptions,
+    robots: RobotTable,
+    profile: Profile,
+    start_ns: u64,
+    end_s: f64,
+    observers: Vec<Observer>,
+    collector: Collector,
+    tracks: Vec<RobotTracks>,
+    /// Stamp of the last broadcast of each sender kept in its track.
+    last_track_stamp: Vec<f64>,
+    /// Odometry profile: the latest broadcast position of each robot.
+    latest: Vec<Option<(f64, Vec2)>>,
+    obstacles: Vec<Vec2>,
+    packet: Packet,
+    messages: MessageUse,
+    status_compared: u64,
+    disagreements: Vec<Disagreement>,
+}
+
+impl Replay {
+    /// A replay of a log whose first message was logged at `start_ns`, with
+    /// the robots known in advance (more are added as they appear).
+    pub fn new(
+        setup: Arc<DetectorSetup>,
+        profile: Profile,
+        robots: RobotTable,
+        start_ns: u64,
+        options: ReplayOptions,
+    ) -> Self {
+        let obstacles = setup
+            .mission
+            .map
+            .obstacles
+            .iter()
+            .map(|o| Vec2::new(o[0], o[1]))
+            .collect();
+        let mut r = Replay {
+            collector: Collector {
+                record_series: options.series,
+                ..Collector::default()
+            },
+            setup,
+            options,
+            robots: RobotTable::default(),
+            profile,
+            start_ns,
+            end_s: 0.0,
+            observers: Vec::new(),
+            tracks: Vec::new(),
+            last_track_stamp: Vec::new(),
+            latest: Vec::new(),
+            obstacles,
+            packet: Packet::default(),
+            messages: MessageUse::default(),
+            status_compared: 0,
+            disagreements: Vec::new(),
+        };
+        for name in robots.names() {
+            r.robot(name);
+        }
+        r
+    }
+
+    fn robot(&mut self, name: &str) -> RobotId {
+        let id = self.robots.id(name);
+        while self.observers.len() <= id as usize {
+            let mut o = Observer::new(self.observers.len() as RobotId, Arc::clone(&self.setup));
+            o.record_samples = true;
+            self.observers.push(o);
+            self.tracks.push(RobotTracks::default());
+            self.last_track_stamp.push(f64::NEG_INFINITY);
+            self.latest.push(None);
+        }
+        id
+    }
+
+    fn seconds(&self, t: Time) -> f64 {
+        (t.as_nanos() - self.start_ns as i64) as f64 / 1e9
+    }
+
+    /// Feeds one record.
+    pub fn push(&mut self, event: LogEvent<'_>) {
+        match event {
+            LogEvent::Received { robot, msg } => self.received(robot, msg),
+            LogEvent::Odometry { robot, msg } => self.odometry(robot, msg),
+            LogEvent::GroundTruth { robot, msg } => {
+                let id = self.robot(robot);
+                let t = self.seconds(msg.header.stamp);
+                self.end_s = self.end_s.max(t);
+                if self.options.trails {
+                    let p = msg.pose.position;
+                    self.tracks[id as usize]
+                        .truth
+                        .push(t, &State::new(p[0], p[1], 0.0, 0.0));
+                }
+                self.messages.used += 1;
+            }
+            LogEvent::Status { robot, msg } => self.status(robot, msg),
+        }
+    }
+
+    /// A message the caller could not turn into a [`LogEvent`] (undecodable,
+    /// or outside the schema): counted under `reason`.
+    pub fn skip(&mut self, reason: &str) {
+        self.messages.skip(reason);
+    }
+
+    fn received(&mut self, robot: &str, msg: &Broadcast) {
+        if self.profile == Profile::Odometry {
+            self.messages
+                .skip("received topic ignored in the odometry profile");
+            return;
+        }
+        if !msg.receiver.is_empty() && msg.receiver != robot {
+            self.messages
+                .skip("broadcast receiver differs from its topic's robot");
+            return;
+        }
+        if msg.sender.is_empty() || msg.sender == robot {
+            self.messages
+                .skip("broadcast without a sender, or from its own receiver");
+            return;
+        }
+        let receiver = self.robot(robot);
+        let sender = self.robot(&msg.sender);
+        let t = self.seconds(msg.header.stamp);
+        self.end_s = self.end_s.max(t);
+        let mut packet = std::mem::take(&mut self.packet);
+        packet.sender = sender;
+        packet.stamp = t;
+        packet.state = State::new(
+            msg.position[0],
+            msg.position[1],
+            msg.velocity[0],
+            msg.velocity[1],
+        );
+        packet.obstacles.clear();
+        packet
+            .obstacles
+            .extend(msg.obstacles.iter().map(|o| Vec2::new(o[0], o[1])));
+        packet.neighbors.clear();
+        for n in &msg.neighbors {
+            let id = self.robot(n);
+            packet.neighbors.push(id);
+        }
+        if self.options.trails && t > self.last_track_stamp[sender as usize] {
+            self.last_track_stamp[sender as usize] = t;
+            let tr = &mut self.tracks[sender as usize];
+            tr.broadcast.push(t, &packet.state);
+            tr.neighbors.push(packet.neighbors.clone());
+        }
+        self.observers[receiver as usize].receive(&packet, &mut self.collector);
+        self.packet = packet;
+        self.messages.used += 1;
+    }
+
+    /// World-frame state of an odometry message: the pose through the
+    /// robot's odom origin (mission `[robots.<r>] odom_origin`), the REP 105
+    /// body twist rotated by the yaw.
+    fn world_state(&self, robot: &str, msg: &Odometry) -> State {
+        let p = msg.pose.position;
+        let yaw = msg.pose.yaw();
+        let (mut x, mut y, mut heading) = (p[0], p[1], yaw);
+        if let Some([ox, oy, oyaw]) = self
+            .setup
+            .mission
+            .robots
+            .get(robot)
+            .and_then(|r| r.odom_origin)
+        {
+            let (s, c) = oyaw.sin_cos();
+            x = ox + c * p[0] - s * p[1];
+            y = oy + s * p[0] + c * p[1];
+            heading += oyaw;
+        }
+        let [bx, by, _] = msg.twist_linear;
+        let (s, c) = heading.sin_cos();
+        State::new(x, y, c * bx - s * by, s * bx + c * by)
+    }
+
+    fn odometry(&mut self, robot: &str, msg: &Odometry) {
+        let id = self.robot(robot);
+        let t = self.seconds(msg.header.stamp);
+        self.end_s = self.end_s.max(t);
+        let state = self.world_state(robot, msg);
+        if !state.iter().all(|v| v.is_finite()) && self.profile == Profile::Received {
+            self.messages.skip("odometry with NaN or infinite values");
+            return;
+        }
+        if self.options.trails {
+            self.tracks[id as usize].estimate.push(t, &state);
+        }
+        self.observers[id as usize].tick(t, &mut self.collector);
+        match self.profile {
+            Profile::Received => {
+                let mut packet = std::mem::take(&mut self.packet);
+                packet.sender = id;
+                packet.stamp = t;
+                packet.state = state;
+                packet.obstacles.clear();
+                packet.neighbors.clear();
+                self.observers[id as usize].own(&packet);
+                self.packet = packet;
+            }
+            Profile::Odometry => self.odometry_broadcast(id, t, state),
+        }
+        self.messages.used += 1;
+    }
+
+    /// The odometry profile: the broadcast `j` would have sent, heard by
+    /// every robot within `delta_c`.
+    fn odometry_broadcast(&mut self, j: RobotId, t: f64, state: State) {
+        let model = &self.setup.mission.model;
+        let me = Vec2::new(state[0], state[1]);
+        let mut in_range: Vec<(RobotId, Vec2)> = Vec::new();
+        for (h, latest) in self.latest.iter().enumerate() {
+            if h == j as usize {
+                continue;
+            }
+            if let Some((th, ph)) = latest {
+                if *th < t
+                    && t - th <= self.setup.mission.detector.restart_gap
+                    && (ph - me).norm() <= model.delta_c
+                {
+                    in_range.push((h as RobotId, *ph));
+                }
+            }
+        }
+        let neighbors = gabriel_neighbors(me, &in_range, &in_range);
+        let mut packet = std::mem::take(&mut self.packet);
+        packet.sender = j;
+        packet.stamp = t;
+        packet.state = state;
+        packet.obstacles.clear();
+        packet.obstacles.extend(
+            self.obstacles
+                .iter()
+                .copied()
+                .filter(|o| (o - me).norm() <= model.delta_r),
+        );
+        packet.neighbors.clear();
+        packet.neighbors.extend_from_slice(&neighbors);
+        if self.options.trails {
+            let tr = &mut self.tracks[j as usize];
+            tr.broadcast.push(t, &state);
+            tr.neighbors.push(neighbors.clone());
+        }
+        self.observers[j as usize].own(&packet);
+        for (i, _) in &in_range {
+            self.observers[*i as usize].receive(&packet, &mut self.collector);
+        }
+        self.latest[j as usize] = Some((t, me));
+        self.packet = packet;
+    }
+
+    fn status(&mut self, robot: &str, msg: &Status) {
+        let id = self.robot(robot);
+        let t = self.seconds(msg.header.stamp);
+        self.end_s = self.end_s.max(t);
+        self.messages.used += 1;
+        if self.profile != Profile::Received {
+            return;
+        }
+        let mut on_board: Vec<RobotId> = Vec::with_capacity(msg.compromised.len());
+        for n in &msg.compromised {
+            let rid = self.robot(n);
+            on_board.push(rid);
+        }
+        on_board.sort_unstable();
+        let mut replay = self.observers[id as usize].compromised_set();
+        replay.sort_unstable();
+        self.status_compared += 1;
+        if on_board != replay {
+            self.disagreements.push(Disagreement {
+                t_s: t,
+                robot: id,
+                on_board,
+                replay,
+            });
+        }
+    }
+
+    /// Ends the replay.
+    pub fn finish(self) -> Analysis {
+        let mut final_verdicts = BTreeMap::new();
+        for &(i, j) in self.collector.monitored.keys() {
+            final_verdicts.insert((i, j), self.observers[i as usize].verdict(j));
+        }
+        for t in &self.collector.transitions {
+            final_verdicts.insert(
+                (t.observer, t.subject),
+                self.observers[t.observer as usize].verdict(t.subject),
+            );
+        }
+        let object_estimates = self
+            .collector
+            .transitions
+            .iter()
+            .filter_map(|t| match t.evidence {
+                Evidence::Signature {
+                    object: Some([x, y]),
+                    ..
+                } => Some(ObjectEstimate {
+                    t_s: t.stamp,
+                    observer: t.observer,
+                    source: t.subject,
+                    x,
+                    y,
+                }),
+                _ => None,
+            })
+            .collect();
+        Analysis {
+            robots: self.robots,
+            profile: self.profile,
+            start_ns: self.start_ns,
+            end_s: self.end_s,
+            transitions: self.collector.transitions,
+            object_estimates,
+            series: self.collector.series.into_values().collect(),
+            tracks: self.tracks,
+            final_verdicts,
+            monitored: self.collector.monitored,
+            status_compared: self.status_compared,
+            disagreements: self.disagreements,
+            messages: self.messages,
+            no_residual: self.collector.no_residual,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn robot_names_sort_naturally() {
+        let t = RobotTable::new(&["robot10", "robot2", "robot1", "tb3_4", "robot2"]);
+        assert_eq!(t.names(), ["robot1", "robot2", "robot10", "tb3_4"]);
+    }
+}

@@ -1,0 +1,480 @@
+//! The forensic report of a replay: per robot a verdict across observers,
+//! every transition as an event, object estimates, message accounting, the
+//! parameters used, and a score against ground truth when the log has it.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::fmt::Write;
+
+use serde::Serialize;
+
+use crate::observer::{Evidence, RobotId, Verdict};
+use crate::replay::{Analysis, MessageUse};
+use crate::setup::{DetectorSetup, SetupSummary};
+use crate::truth::GroundTruth;
+
+/// The JSON report of `meshwatch analyze`.
+#[derive(Clone, Debug, Serialize)]
+pub struct Report {
+    pub meshwatch: &'static str,
+    pub logs: Vec<String>,
+    pub profile: &'static str,
+    pub duration_s: f64,
+    pub robots: BTreeMap<String, RobotReport>,
+    pub events: Vec<EventReport>,
+    pub object_estimates: Vec<ObjectReport>,
+    pub messages: MessageReport,
+    pub parameters: Parameters,
+    pub fidelity: Fidelity,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub score: Option<Score>,
+}
+
+/// One robot across its observers.
+#[derive(Clone, Debug, Serialize)]
+pub struct RobotReport {
+    /// `trusted`, `suspect`, `hidden` or `compromised`: what most of the
+    /// observers that monitored it (leaving out robots themselves found
+    /// compromised) hold at the end.
+    pub verdict: Verdict,
+    /// Observers that ever placed it in their `R_i`.
+    pub isolated_by: Vec<String>,
+    /// When it was first placed in some `R_i`, s.
+    pub first_isolation_s: Option<f64>,
+    /// Observers whose final verdict is `compromised`.
+    pub compromised_by: Vec<String>,
+    /// Observers that recognised its hidden signature.
+    pub signature_seen_by: Vec<String>,
+    /// Final verdict of every observer that monitored it.
+    pub observers: BTreeMap<String, Verdict>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct EventReport {
+    pub t_s: f64,
+    pub observer: String,
+    pub subject: String,
+    /// The verdict entered: `suspect`, `hidden`, `compromised` or `trusted`.
+    pub kind: Verdict,
+    pub from: Verdict,
+    pub evidence: Evidence,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct ObjectReport {
+    pub t_s: f64,
+    pub observer: String,
+    pub source: String,
+    pub x: f64,
+    pub y: f64,
+    /// Distance to the nearest true object, when the log knows them, m.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error_m: Option<f64>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct MessageReport {
+    /// Messages read from the files.
+    pub read: u64,
+    /// Used by the replay.
+    pub used: u64,
+    /// Not used, by reason; `read = used + sum(skipped)`.
+    pub skipped: BTreeMap<String, u64>,
+    /// Broadcasts that were used but gave no residual, by reason.
+    pub no_residual: BTreeMap<String, u64>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Parameters {
+    pub mission: crate::mission::Mission,
+    pub computed: SetupSummary,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Fidelity {
+    /// On-board status messages compared with the replay.
+    pub compared: u64,
+    pub disagreements: u64,
+    /// The first disagreements, in full.
+    pub first: Vec<DisagreementReport>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct DisagreementReport {
+    pub t_s: f64,
+    pub robot: String,
+    pub on_board: Vec<String>,
+    pub replay: Vec<String>,
+}
+
+/// How right the replay was, against the log's ground truth.
+#[derive(Clone, Debug, Serialize)]
+pub struct Score {
+    pub attacked: Vec<String>,
+    pub detected: Vec<String>,
+    pub missed: Vec<String>,
+    /// Honest robots moved to `compromised` by honest observers.
+    pub false_isolations: u64,
+    /// The same per pair-hour of honest monitoring.
+    pub false_isolations_per_pair_hour: f64,
+    /// Hours of honest pairs monitored.
+    pub honest_pair_hours: f64,
+    /// Per attacked robot, per honest observer: seconds from the attack's
+    /// onset to its isolation.
+    pub detection_delay_s: BTreeMap<String, BTreeMap<String, f64>>,
+    /// Per attacked robot: the first isolation by anyone.
+    pub first_detection_delay_s: BTreeMap<String, f64>,
+    /// Mean distance of the object estimates to the object, m.
+    pub object_estimate_error_m: Option<f64>,
+    pub object_estimate_max_error_m: Option<f64>,
+}
+
+/// The inputs of a report beyond the analysis.
+pub struct ReportInput<'a> {
+    pub logs: Vec<String>,
+    pub read: u64,
+    /// Messages the reader could not decode or that are outside the schema.
+    pub unread: &'a MessageUse,
+    pub truth: Option<&'a GroundTruth>,
+}
+
+/// Per robot, the verdict across observers (see [`RobotReport::verdict`]).
+pub fn overall_verdicts(a: &Analysis) -> Vec<Verdict> {
+    let n = a.robots.len();
+    let mut excluded = vec![false; n];
+    let mut result = vec![Verdict::Trusted; n];
+    for _ in 0..=n {
+        let mut next = vec![Verdict::Trusted; n];
+        for (j, v) in next.iter_mut().enumerate() {
+            let votes: Vec<Verdict> = a
+                .final_verdicts
+                .iter()
+                .filter(|((i, s), _)| *s as usize == j && !excluded[*i as usize])
+                .map(|(_, v)| *v)
+                .collect();
+            let half = votes.len() as f64 / 2.0;
+            let count =
+                |f: &dyn Fn(Verdict) -> bool| votes.iter().filter(|v| f(**v)).count() as f64;
+            *v = if count(&|v| v == Verdict::Compromised) > half {
+                Verdict::Compromised
+            } else if count(&|v| v.isolated()) > half {
+                Verdict::Suspect
+            } else if count(&|v| v == Verdict::Hidden) > 0.0 {
+                Verdict::Hidden
+            } else {
+                Verdict::Trusted
+            };
+        }
+        let next_excluded: Vec<bool> = next.iter().map(|v| *v == Verdict::Compromised).collect();
+        let stable = next_excluded == excluded;
+        result = next;
+        excluded = next_excluded;
+        if stable {
+            break;
+        }
+    }
+    result
+}
+
+impl Report {
+    pub fn build(a: &Analysis, setup: &DetectorSetup, input: ReportInput<'_>) -> Report {
+        let name = |id: RobotId| a.robots.name(id).to_string();
+        let overall = overall_verdicts(a);
+        let mut robots = BTreeMap::new();
+        for (j, verdict) in overall.iter().enumerate() {
+            let j = j as RobotId;
+            let mut isolated_by = BTreeSet::new();
+            let mut signature_seen_by = BTreeSet::new();
+            let mut first_isolation_s: Option<f64> = None;
+            for t in a.transitions.iter().filter(|t| t.subject == j) {
+                if t.to.isolated() && t.from == Verdict::Trusted {
+                    isolated_by.insert(t.observer);
+                    first_isolation_s = Some(first_isolation_s.map_or(t.stamp, |f| f.min(t.stamp)));
+                }
+                if t.to == Verdict::Hidden {
+                    signature_seen_by.insert(t.observer);
+                }
+            }
+            let observers: BTreeMap<String, Verdict> = a
+                .final_verdicts
+                .iter()
+                .filter(|((_, s), _)| *s == j)
+                .map(|((i, _), v)| (name(*i), *v))
+                .collect();
+            let compromised_by = observers
+                .iter()
+                .filter(|(_, v)| **v == Verdict::Compromised)
+                .map(|(o, _)| o.clone())
+                .collect();
+            robots.insert(
+                name(j),
+                RobotReport {
+                    verdict: *verdict,
+                    isolated_by: isolated_by.into_iter().map(name).collect(),
+                    first_isolation_s,
+                    compromised_by,
+                    signature_seen_by: signature_seen_by.into_iter().map(name).collect(),
+                    observers,
+                },
+            );
+        }
+        let events = a
+            .transitions
+            .iter()
+            .map(|t| EventReport {
+                t_s: t.stamp,
+                observer: name(t.observer),
+                subject: name(t.subject),
+                kind: t.to,
+                from: t.from,
+                evidence: t.evidence.clone(),
+            })
+            .collect();
+        let objects: Vec<[f64; 2]> = input
+            .truth
+            .map(|g| g.objects.iter().map(|o| o.position).collect())
+            .unwrap_or_default();
+        let nearest = |x: f64, y: f64| {
+            objects
+                .iter()
+                .map(|o| ((o[0] - x).powi(2) + (o[1] - y).powi(2)).sqrt())
+                .fold(None, |m: Option<f64>, d| Some(m.map_or(d, |m| m.min(d))))
+        };
+        let object_estimates: Vec<ObjectReport> = a
+            .object_estimates
+            .iter()
+            .map(|o| ObjectReport {
+                t_s: o.t_s,
+                observer: name(o.observer),
+                source: name(o.source),
+                x: o.x,
+                y: o.y,
+                error_m: nearest(o.x, o.y),
+            })
+            .collect();
+        let mut skipped = input.unread.skipped.clone();
+        for (k, v) in &a.messages.skipped {
+            *skipped.entry(k.clone()).or_default() += v;
+        }
+        let messages = MessageReport {
+            read: input.read,
+            used: a.messages.used,
+            skipped,
+            no_residual: a
+                .no_residual
+                .iter()
+                .map(|(k, v)| (serde_name(k), *v))
+                .collect(),
+        };
+        let fidelity = Fidelity {
+            compared: a.status_compared,
+            disagreements: a.disagreements.len() as u64,
+            first: a
+                .disagreements
+                .iter()
+                .take(20)
+                .map(|d| DisagreementReport {
+                    t_s: d.t_s,
+                    robot: name(d.robot),
+                    on_board: d.on_board.iter().map(|r| name(*r)).collect(),
+                    replay: d.replay.iter().map(|r| name(*r)).collect(),
+                })
+                .collect(),
+        };
+        let score = input.truth.map(|g| score(a, setup, g, &object_estimates));
+        Report {
+            meshwatch: env!("CARGO_PKG_VERSION"),
+            logs: input.logs,
+            profile: a.profile.as_str(),
+            duration_s: a.end_s,
+            robots,
+            events,
+            object_estimates,
+            messages,
+            parameters: Parameters {
+                mission: setup.mission.clone(),
+                computed: setup.summary(),
+            },
+            fidelity,
+            score,
+        }
+    }
+
+    /// The short human summary `meshwatch analyze` prints.
+    pub fn summary(&self) -> String {
+        let mut o = String::new();
+        let p = &self.parameters.computed;
+        let _ = writeln!(
+            o,
+            "{} robots, {:.1} s, {} profile; tau {}, ell {}, bounds [{:.4}, {:.4}] ({}: {:.3} false isolations per pair-hour expected)",
+            self.robots.len(),
+            self.duration_s,
+            self.profile,
+            p.tau,
+            p.ell,
+            p.bounds_plus.lower,
+            p.bounds_plus.upper,
+            p.bounds_source,
+            p.false_isolations_per_pair_hour
+        );
+        let _ = writeln!(o, "\nrobots:");
+        let mut names: Vec<&String> = self.robots.keys().collect();
+        names.sort_by(|a, b| crate::replay::natural_cmp(a, b));
+        for n in names {
+            let r = &self.robots[n];
+            let mut line = format!("  {n:<10} {:<12}", r.verdict.as_str());
+            if let Some(t) = r.first_isolation_s {
+                let _ = write!(
+                    line,
+                    " isolated at {t:.1} s by {}",
+                    r.isolated_by.join(", ")
+                );
+            }
+            if !r.signature_seen_by.is_empty() {
+                let _ = write!(
+                    line,
+                    "; signature seen by {}",
+                    r.signature_seen_by.join(", ")
+                );
+            }
+            let _ = writeln!(o, "{}", line.trim_end());
+        }
+        if !self.object_estimates.is_empty() {
+            let errors: Vec<f64> = self
+                .object_estimates
+                .iter()
+                .filter_map(|e| e.error_m)
+                .collect();
+            let _ = write!(o, "\nobject estimates: {}", self.object_estimates.len());
+            if !errors.is_empty() {
+                let mean = errors.iter().sum::<f64>() / errors.len() as f64;
+                let max = errors.iter().cloned().fold(0.0, f64::max);
+                let _ = write!(
+                    o,
+                    ", {mean:.2} m off the object on average, {max:.2} m at worst"
+                );
+            }
+            let _ = writeln!(o, "; each observer's first:");
+            let mut seen = BTreeSet::new();
+            for e in &self.object_estimates {
+                if seen.insert(e.observer.clone()) {
+                    let _ = writeln!(
+                        o,
+                        "  {:<10} at {:6.1} s from {:<10} ({:.2}, {:.2})",
+                        e.observer, e.t_s, e.source, e.x, e.y
+                    );
+                }
+            }
+        }
+        if let Some(s) = &self.score {
+            let _ = writeln!(
+                o,
+                "\nscore: attacked {:?}, detected {:?}, missed {:?}, false isolations {} ({:.3} per pair-hour)",
+                s.attacked, s.detected, s.missed, s.false_isolations, s.false_isolations_per_pair_hour
+            );
+            for (robot, d) in &s.first_detection_delay_s {
+                let _ = writeln!(
+                    o,
+                    "  {robot} first isolated {d:.1} s after its attack began"
+                );
+            }
+        }
+        if self.fidelity.compared > 0 {
+            let _ = writeln!(
+                o,
+                "\non-board decisions: {} status messages compared, {} disagreements",
+                self.fidelity.compared, self.fidelity.disagreements
+            );
+        }
+        let skipped: u64 = self.messages.skipped.values().sum();
+        let _ = writeln!(
+            o,
+            "\nmessages: {} read, {} used, {} skipped",
+            self.messages.read, self.messages.used, skipped
+        );
+        for (reason, n) in &self.messages.skipped {
+            let _ = writeln!(o, "  {n:>8}  {reason}");
+        }
+        o
+    }
+}
+
+fn serde_name<T: Serialize>(v: &T) -> String {
+    serde_json::to_value(v)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_string))
+        .unwrap_or_default()
+}
+
+fn score(a: &Analysis, setup: &DetectorSetup, g: &GroundTruth, objects: &[ObjectReport]) -> Score {
+    let attacked: BTreeSet<String> = g.attacks.iter().map(|w| w.robot.clone()).collect();
+    let is_attacked = |id: RobotId| attacked.contains(a.robots.name(id));
+    let onset = |robot: &str| {
+        g.attacks
+            .iter()
+            .filter(|w| w.robot == robot)
+            .map(|w| w.start_s)
+            .fold(f64::INFINITY, f64::min)
+    };
+    let mut delays: BTreeMap<String, BTreeMap<String, f64>> = BTreeMap::new();
+    let mut false_isolations = 0u64;
+    for t in &a.transitions {
+        if is_attacked(t.observer) {
+            continue; // a victim's own view of the others is corrupted
+        }
+        let subject = a.robots.name(t.subject);
+        if is_attacked(t.subject) {
+            let start = onset(subject);
+            if t.to.isolated() && t.from == Verdict::Trusted && t.stamp >= start {
+                delays
+                    .entry(subject.to_string())
+                    .or_default()
+                    .entry(a.robots.name(t.observer).to_string())
+                    .or_insert(t.stamp - start);
+            }
+        } else if t.to == Verdict::Compromised {
+            false_isolations += 1;
+        }
+    }
+    let samples: u64 = a
+        .monitored
+        .iter()
+        .filter(|((i, j), _)| !is_attacked(*i) && !is_attacked(*j))
+        .map(|(_, n)| *n)
+        .sum();
+    let honest_pair_hours = samples as f64 * setup.mission.model.dt / 3600.0;
+    let first_detection_delay_s = delays
+        .iter()
+        .map(|(r, d)| (r.clone(), d.values().cloned().fold(f64::INFINITY, f64::min)))
+        .collect();
+    let detected: Vec<String> = attacked
+        .iter()
+        .filter(|r| delays.contains_key(*r))
+        .cloned()
+        .collect();
+    let missed = attacked
+        .iter()
+        .filter(|r| !delays.contains_key(*r))
+        .cloned()
+        .collect();
+    let errors: Vec<f64> = objects.iter().filter_map(|o| o.error_m).collect();
+    Score {
+        attacked: attacked.into_iter().collect(),
+        detected,
+        missed,
+        false_isolations,
+        false_isolations_per_pair_hour: if honest_pair_hours > 0.0 {
+            false_isolations as f64 / honest_pair_hours
+        } else {
+            0.0
+        },
+        honest_pair_hours,
+        detection_delay_s: delays,
+        first_detection_delay_s,
+        object_estimate_error_m: (!errors.is_empty())
+            .then(|| errors.iter().sum::<f64>() / errors.len() as f64),
+        object_estimate_max_error_m: errors
+            .iter()
+            .cloned()
+            .fold(None, |m: Option<f64>, e| Some(m.map_or(e, |m| m.max(e)))),
+    }
+}

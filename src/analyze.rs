@@ -1,0 +1,263 @@
+//! `meshwatch analyze`: read the logs, replay them, report.
+
+use std::collections::BTreeMap;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use anyhow::{Context, Result};
+use meshwatch_analyze::mission::Mission;
+use meshwatch_analyze::replay::{
+    Analysis, LogEvent, MessageUse, Profile, Replay, ReplayOptions, RobotTable,
+};
+use meshwatch_analyze::report::{Report, ReportInput};
+use meshwatch_analyze::schema::TopicRole;
+use meshwatch_analyze::setup::DetectorSetup;
+use meshwatch_analyze::truth::GroundTruth;
+use meshwatch_ingest::{LogReader, Message};
+
+use crate::output::write_atomically;
+
+/// What `analyze` was asked to do.
+#[derive(clap::Args, Debug, Clone)]
+pub struct AnalyzeArgs {
+    /// Recordings: .mcap files, rosbag2 directories or .db3 files. Default:
+    /// the bundled paper_sim_n10 sample.
+    pub logs: Vec<PathBuf>,
+    /// A mission file (TOML) over the one the log embeds.
+    #[arg(long)]
+    pub mission: Option<PathBuf>,
+    /// Override a mission key, e.g. --set detector.tau=4 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Write the JSON report here.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// Input profile: received or odometry (default: received when the log
+    /// has /<r>/received topics).
+    #[arg(long)]
+    pub profile: Option<String>,
+    /// No summary, no progress.
+    #[arg(long, short)]
+    pub quiet: bool,
+    #[command(flatten)]
+    pub viz: crate::view::VizArgs,
+}
+
+/// A finished analysis with everything around it.
+#[allow(dead_code)] // `view` and `--rrd` draw from the analysis (meshwatch-viz)
+pub struct Outcome {
+    pub analysis: Analysis,
+    pub report: Report,
+    pub setup: Arc<DetectorSetup>,
+    pub truth: Option<GroundTruth>,
+    /// Some input could not be used.
+    pub incomplete: bool,
+}
+
+/// The bundled sample the README's first command analyses.
+pub fn bundled_sample() -> Result<PathBuf> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("sample_logs/paper_sim_n10.mcap");
+    anyhow::ensure!(
+        path.exists(),
+        "no log given and the bundled sample {} is missing (regenerate it: meshwatch simulate paper_sim_n10 --seed 1 --out {})",
+        path.display(),
+        path.display()
+    );
+    Ok(path)
+}
+
+/// Reads, replays and reports.
+pub fn run(args: &AnalyzeArgs, options: ReplayOptions) -> Result<Outcome> {
+    let logs = if args.logs.is_empty() {
+        vec![bundled_sample()?]
+    } else {
+        args.logs.clone()
+    };
+    anyhow::ensure!(
+        logs.len() == 1,
+        "reading several logs together is not supported yet: give one recording"
+    );
+    let path = &logs[0];
+    let reader =
+        meshwatch_ingest::open(path).with_context(|| format!("opening {}", path.display()))?;
+    let meta = reader.metadata().get("meshwatch");
+    let embedded = meta.and_then(|m| m.get("mission")).map(String::as_str);
+    let truth = match meta.and_then(|m| m.get("ground_truth")) {
+        Some(text) => Some(
+            GroundTruth::from_json(text)
+                .with_context(|| format!("{}: metadata meshwatch/ground_truth", path.display()))?,
+        ),
+        None => None,
+    };
+    let file = match &args.mission {
+        Some(p) => {
+            Some(std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?)
+        }
+        None => None,
+    };
+    let mission = Mission::layered(embedded, file.as_deref(), &args.sets).with_context(|| {
+        match &args.mission {
+            Some(p) => format!(
+                "mission (embedded in {}, then {}, then --set)",
+                path.display(),
+                p.display()
+            ),
+            None => format!("mission (embedded in {}, then --set)", path.display()),
+        }
+    })?;
+    let setup = Arc::new(DetectorSetup::new(&mission));
+
+    let roles: Vec<Option<TopicRole>> = reader
+        .topics()
+        .iter()
+        .map(|t| TopicRole::classify(&t.topic))
+        .collect();
+    let names: Vec<&str> = roles.iter().flatten().map(|r| r.robot()).collect();
+    let has_received = roles
+        .iter()
+        .any(|r| matches!(r, Some(TopicRole::Received(_))));
+    let profile = match args.profile.as_deref() {
+        Some("received") => Profile::Received,
+        Some("odometry") => Profile::Odometry,
+        Some(other) => anyhow::bail!("--profile {other}: expected received or odometry"),
+        None if has_received => Profile::Received,
+        None => Profile::Odometry,
+    };
+    let total: Option<u64> = reader.topics().iter().map(|t| t.message_count).sum();
+    let progress = progress_bar(args.quiet, total);
+    let (analysis, read, unread, reader) = replay(
+        reader,
+        setup.clone(),
+        profile,
+        RobotTable::new(&names),
+        options,
+        &progress,
+    )?;
+    progress.finish_and_clear();
+    let mut unread = unread;
+    for s in reader.skipped() {
+        *unread
+            .skipped
+            .entry(format!("undecodable {}: {}", s.type_name, s.reason))
+            .or_default() += s.count;
+    }
+    let report = Report::build(
+        &analysis,
+        &setup,
+        ReportInput {
+            logs: logs.iter().map(|p| p.display().to_string()).collect(),
+            read,
+            unread: &unread,
+            truth: truth.as_ref(),
+        },
+    );
+    let incomplete = report
+        .messages
+        .skipped
+        .keys()
+        .any(|reason| !reason.starts_with("ignored"));
+    if let Some(out) = &args.report {
+        let json = serde_json::to_vec_pretty(&report).expect("a report serialises");
+        write_atomically(out, &json)?;
+    }
+    Ok(Outcome {
+        analysis,
+        report,
+        setup,
+        truth,
+        incomplete,
+    })
+}
+
+fn progress_bar(quiet: bool, total: Option<u64>) -> indicatif::ProgressBar {
+    if quiet || !std::io::stderr().is_terminal() {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = match total {
+        Some(n) => indicatif::ProgressBar::new(n),
+        None => indicatif::ProgressBar::new_spinner(),
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{spinner} {msg} {wide_bar} {pos}/{len} messages, {eta} left",
+        )
+        .expect("the template is valid"),
+    );
+    bar.set_message("replaying");
+    bar
+}
+
+type Replayed = (Analysis, u64, MessageUse, LogReader);
+
+fn replay(
+    mut reader: LogReader,
+    setup: Arc<DetectorSetup>,
+    profile: Profile,
+    robots: RobotTable,
+    options: ReplayOptions,
+    progress: &indicatif::ProgressBar,
+) -> Result<Replayed> {
+    let mut replay: Option<Replay> = None;
+    let mut unread = MessageUse::default();
+    let mut read = 0u64;
+    let mut roles: BTreeMap<Arc<str>, Option<TopicRole>> = BTreeMap::new();
+    for record in &mut reader {
+        let record = record?;
+        read += 1;
+        if read % 4096 == 0 {
+            progress.set_position(read);
+        }
+        let replay = replay.get_or_insert_with(|| {
+            Replay::new(
+                setup.clone(),
+                profile,
+                robots.clone(),
+                record.log_time_ns,
+                options.clone(),
+            )
+        });
+        let role = roles
+            .entry(record.topic.clone())
+            .or_insert_with(|| TopicRole::classify(&record.topic))
+            .clone();
+        let event = match (&role, &record.message) {
+            (Some(TopicRole::Received(r)), Message::Broadcast(m)) => {
+                LogEvent::Received { robot: r, msg: m }
+            }
+            (Some(TopicRole::Odometry(r)), Message::Odometry(m)) => {
+                LogEvent::Odometry { robot: r, msg: m }
+            }
+            (Some(TopicRole::GroundTruth(r)), Message::Pose(m)) => {
+                LogEvent::GroundTruth { robot: r, msg: m }
+            }
+            (Some(TopicRole::Status(r)), Message::Status(m)) => {
+                LogEvent::Status { robot: r, msg: m }
+            }
+            (Some(_), m) => {
+                replay.skip(&format!(
+                    "a {} on a schema topic of another type",
+                    type_of(m)
+                ));
+                continue;
+            }
+            (None, m) => {
+                unread.skip(&format!("ignored: {} outside the log schema", type_of(m)));
+                continue;
+            }
+        };
+        replay.push(event);
+    }
+    let replay = replay.unwrap_or_else(|| Replay::new(setup, profile, robots, 0, options));
+    Ok((replay.finish(), read, unread, reader))
+}
+
+fn type_of(m: &Message) -> String {
+    match m {
+        Message::Broadcast(_) => "meshwatch_msgs/msg/Broadcast".into(),
+        Message::Odometry(_) => "nav_msgs/msg/Odometry".into(),
+        Message::Pose(_) => "geometry_msgs/msg/PoseStamped".into(),
+        Message::Status(_) => "meshwatch_msgs/msg/Status".into(),
+        Message::Other { type_name } => type_name.to_string(),
+    }
+}
