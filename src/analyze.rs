@@ -205,7 +205,7 @@ fn replay(
     for record in &mut reader {
         let record = record?;
         read += 1;
-        if read % 4096 == 0 {
+        if read.is_multiple_of(4096) {
             progress.set_position(read);
         }
         let replay = replay.get_or_insert_with(|| {
