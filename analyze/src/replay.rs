@@ -24,6 +24,7 @@ use crate::model::{State, Vec2};
 use crate::observer::{
     Evidence, Observer, ObserverSink, Packet, PairSample, RobotId, SkipReason, Transition, Verdict,
 };
+use crate::detect::bounds::AlarmBounds;
 use crate::schema::{Broadcast, Odometry, PoseStamped, Status, Time};
 use crate::setup::DetectorSetup;
 
@@ -259,8 +260,12 @@ pub struct Analysis {
     pub tracks: Vec<RobotTracks>,
     /// The final verdict of every pair that was monitored.
     pub final_verdicts: BTreeMap<(RobotId, RobotId), Verdict>,
-    /// Pairs whose detectors produced at least one residual.
+    /// Pairs whose detectors produced at least one residual, with the number
+    /// of residuals.
     pub monitored: BTreeMap<(RobotId, RobotId), u64>,
+    /// Per pair, residual samples with each alarm rate outside its bounds,
+    /// indexed `2 q + (0 for A_hat+, 1 for A_hat-)`, `q` over `[px, py, vx, vy]`.
+    pub outside_bounds: BTreeMap<(RobotId, RobotId), [u64; 8]>,
     pub status_compared: u64,
     pub disagreements: Vec<Disagreement>,
     pub messages: MessageUse,
@@ -273,6 +278,11 @@ pub struct Analysis {
 #[derive(Default)]
 struct Collector {
     record_series: bool,
+    /// The bounds in force for `A_hat+` and `A_hat-`.
+    bounds: Option<(AlarmBounds, AlarmBounds)>,
+    /// Per pair, samples with each alarm rate outside its bounds, indexed
+    /// `2 q + (0 for +, 1 for -)`.
+    outside: BTreeMap<(RobotId, RobotId), [u64; 8]>,
     transitions: Vec<Transition>,
     series: BTreeMap<(RobotId, RobotId), PairSeries>,
     monitored: BTreeMap<(RobotId, RobotId), u64>,
@@ -286,6 +296,13 @@ impl ObserverSink for Collector {
 
     fn sample(&mut self, s: &PairSample) {
         *self.monitored.entry((s.observer, s.subject)).or_default() += 1;
+        if let Some((plus, minus)) = self.bounds {
+            let out = self.outside.entry((s.observer, s.subject)).or_default();
+            for q in 0..4 {
+                out[2 * q] += !plus.contains(s.a_plus[q]) as u64;
+                out[2 * q + 1] += !minus.contains(s.a_minus[q]) as u64;
+            }
+        }
         if !self.record_series {
             return;
         }
@@ -356,6 +373,7 @@ impl Replay {
         let mut r = Replay {
             collector: Collector {
                 record_series: options.series,
+                bounds: Some((setup.bounds_plus, setup.bounds_minus)),
                 ..Collector::default()
             },
             setup,
@@ -640,6 +658,7 @@ impl Replay {
             tracks: self.tracks,
             final_verdicts,
             monitored: self.collector.monitored,
+            outside_bounds: self.collector.outside,
             status_compared: self.status_compared,
             disagreements: self.disagreements,
             messages: self.messages,

@@ -123,6 +123,9 @@ pub struct Score {
     pub detection_delay_s: BTreeMap<String, BTreeMap<String, f64>>,
     /// Per attacked robot: the first isolation by anyone.
     pub first_detection_delay_s: BTreeMap<String, f64>,
+    /// On honest pairs: the fraction of samples each alarm rate spent outside
+    /// its bounds, by element and sign (`px+`, `px-`, ...), and for any of them.
+    pub honest_time_outside_bounds: BTreeMap<String, f64>,
     /// Mean distance of the object estimates to the object, m.
     pub object_estimate_error_m: Option<f64>,
     pub object_estimate_max_error_m: Option<f64>,
@@ -442,6 +445,22 @@ fn score(a: &Analysis, setup: &DetectorSetup, g: &GroundTruth, objects: &[Object
         .map(|(_, n)| *n)
         .sum();
     let honest_pair_hours = samples as f64 * setup.mission.model.dt / 3600.0;
+    let mut outside = [0u64; 8];
+    for ((i, j), counts) in &a.outside_bounds {
+        if !is_attacked(*i) && !is_attacked(*j) {
+            for (o, c) in outside.iter_mut().zip(counts) {
+                *o += c;
+            }
+        }
+    }
+    let mut honest_time_outside_bounds = BTreeMap::new();
+    if samples > 0 {
+        for (q, element) in crate::observer::ELEMENTS.iter().enumerate() {
+            for (k, sign) in ["+", "-"].iter().enumerate() {
+                honest_time_outside_bounds.insert(format!("{element}{sign}"), outside[2 * q + k] as f64 / samples as f64);
+            }
+        }
+    }
     let first_detection_delay_s = delays
         .iter()
         .map(|(r, d)| (r.clone(), d.values().cloned().fold(f64::INFINITY, f64::min)))
@@ -470,6 +489,7 @@ fn score(a: &Analysis, setup: &DetectorSetup, g: &GroundTruth, objects: &[Object
         honest_pair_hours,
         detection_delay_s: delays,
         first_detection_delay_s,
+        honest_time_outside_bounds,
         object_estimate_error_m: (!errors.is_empty())
             .then(|| errors.iter().sum::<f64>() / errors.len() as f64),
         object_estimate_max_error_m: errors
