@@ -344,8 +344,10 @@ pub struct Replay {
     tracks: Vec<RobotTracks>,
     /// Stamp of the last broadcast of each sender kept in its track.
     last_track_stamp: Vec<f64>,
-    /// Odometry profile: the latest broadcast position of each robot.
-    latest: Vec<Option<(f64, Vec2)>>,
+    /// Odometry profile: the last two broadcast positions of each robot,
+    /// newest first (a robot's teammates used its previous one when the
+    /// current one shares their own stamp).
+    latest: Vec<[Option<(f64, Vec2)>; 2]>,
     obstacles: Vec<Vec2>,
     packet: Packet,
     messages: MessageUse,
@@ -406,7 +408,7 @@ impl Replay {
             self.observers.push(o);
             self.tracks.push(RobotTracks::default());
             self.last_track_stamp.push(f64::NEG_INFINITY);
-            self.latest.push(None);
+            self.latest.push([None, None]);
         }
         id
     }
@@ -545,48 +547,59 @@ impl Replay {
     }
 
     /// The odometry profile: the broadcast `j` would have sent, heard by
-    /// every robot within `delta_c`.
+    /// every robot within `delta_c`. `j`'s neighbour set is the Gabriel rule
+    /// on the latest broadcast positions; as `j`'s own `R_j` is not in the
+    /// log, each observer assumes `j` distrusts whom it distrusts itself
+    /// (they heard the same broadcasts).
     fn odometry_broadcast(&mut self, j: RobotId, t: f64, state: State) {
         let model = &self.setup.mission.model;
         let me = Vec2::new(state[0], state[1]);
         let mut in_range: Vec<(RobotId, Vec2)> = Vec::new();
+        let fresh = 1.5 * model.dt;
         for (h, latest) in self.latest.iter().enumerate() {
             if h == j as usize {
                 continue;
             }
-            if let Some((th, ph)) = latest {
-                if *th < t
-                    && t - th <= self.setup.mission.detector.restart_gap
-                    && (ph - me).norm() <= model.delta_c
-                {
+            let before = latest.iter().flatten().find(|(th, _)| *th < t);
+            if let Some((th, ph)) = before {
+                if t - th <= fresh && (ph - me).norm() <= model.delta_c {
                     in_range.push((h as RobotId, *ph));
                 }
             }
         }
-        let neighbors = gabriel_neighbors(me, &in_range, &in_range);
         let mut packet = std::mem::take(&mut self.packet);
         packet.sender = j;
         packet.stamp = t;
         packet.state = state;
         packet.obstacles.clear();
-        packet.obstacles.extend(
-            self.obstacles
-                .iter()
-                .copied()
-                .filter(|o| (o - me).norm() <= model.delta_r),
-        );
+        packet
+            .obstacles
+            .extend(self.obstacles.iter().copied().filter(|o| (o - me).norm() <= model.delta_r));
         packet.neighbors.clear();
-        packet.neighbors.extend_from_slice(&neighbors);
+        packet.neighbors.extend(gabriel_neighbors(me, &in_range, &in_range));
         if self.options.trails {
             let tr = &mut self.tracks[j as usize];
             tr.broadcast.push(t, &state);
-            tr.neighbors.push(neighbors.clone());
+            tr.neighbors.push(packet.neighbors.clone());
         }
         self.observers[j as usize].own(&packet);
-        for (i, _) in &in_range {
-            self.observers[*i as usize].receive(&packet, &mut self.collector);
+        let mut candidates = Vec::with_capacity(in_range.len());
+        for &(i, _) in &in_range {
+            let observer = &self.observers[i as usize];
+            candidates.clear();
+            candidates.extend(
+                in_range
+                    .iter()
+                    .copied()
+                    .filter(|&(h, _)| h == i || observer.verdict(h) == Verdict::Trusted),
+            );
+            packet.neighbors.clear();
+            packet.neighbors.extend(gabriel_neighbors(me, &candidates, &in_range));
+            self.observers[i as usize].receive(&packet, &mut self.collector);
         }
-        self.latest[j as usize] = Some((t, me));
+        let latest = &mut self.latest[j as usize];
+        latest[1] = latest[0];
+        latest[0] = Some((t, me));
         self.packet = packet;
     }
 
