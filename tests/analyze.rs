@@ -293,3 +293,48 @@ fn sample_logs_regenerate_byte_for_byte() {
         );
     }
 }
+
+#[test]
+fn a_lossy_radio_is_handled_and_counted_and_changes_no_decision() {
+    // paper_sim_n10 with 5% of broadcasts lost per receiver: residuals that
+    // would span a missed broadcast, or lack a neighbour's, are not formed
+    // and are counted; the story stays the same and the replay still
+    // reproduces every on-board decision.
+    let dir = scratch("analyze_lossy");
+    let base = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/sample_logs/paper_sim_n10.toml"
+    ))
+    .unwrap();
+    let scenario = dir.join("lossy.toml");
+    std::fs::write(
+        &scenario,
+        base.replace("seed = 1\n", "seed = 1\npacket_loss = 0.05\n"),
+    )
+    .unwrap();
+    let log = dir.join("lossy.mcap");
+    run_ok(
+        meshwatch()
+            .arg("simulate")
+            .arg(&scenario)
+            .args(["--quiet", "--out"])
+            .arg(&log),
+    );
+    let r = analyze(&log, &dir.join("report.json"));
+    assert_eq!(names(&r["score"]["detected"]), set(&["robot4", "robot8"]));
+    assert_eq!(r["score"]["false_isolations"], 0);
+    assert_eq!(
+        r["fidelity"]["disagreements"], 0,
+        "{}",
+        r["fidelity"]["first"]
+    );
+    let no_residual = &r["messages"]["no_residual"];
+    assert!(
+        no_residual["missed_broadcast"].as_u64().unwrap() > 1000,
+        "{no_residual}"
+    );
+    assert!(
+        no_residual["neighbors_unheard"].as_u64().unwrap() > 1000,
+        "{no_residual}"
+    );
+}

@@ -167,6 +167,10 @@ pub enum SkipReason {
     NeighborsUnheard,
     /// NaN or infinite values.
     NonFinite,
+    /// The previous broadcast was missed (more than 1.5 periods since the
+    /// last one heard): the prediction spans a control update `i` cannot
+    /// know, so no residual is formed; the next one is.
+    MissedBroadcast,
 }
 
 #[derive(Clone, Debug)]
@@ -427,6 +431,14 @@ impl Observer {
         }
 
         let mut residual = None;
+        let missed = pair
+            .pending
+            .as_ref()
+            .is_some_and(|p| packet.stamp - p.stamp > 1.5 * setup.dynamics.dt);
+        if missed {
+            pair.pending = None;
+            sink.skipped(me, j, SkipReason::MissedBroadcast);
+        }
         if let Some(p) = pair.pending.take() {
             let dt = packet.stamp - p.stamp;
             let predicted = if (dt - setup.dynamics.dt).abs() < 1e-9 {

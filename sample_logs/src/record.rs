@@ -86,6 +86,9 @@ impl Recorder for LogRecorder {
         receiver: RobotId,
         p: &Packet,
     ) -> Result<(), WriteError> {
+        if !run.scenario.meta.received {
+            return Ok(());
+        }
         let b = &mut self.broadcast;
         b.header = header(run, k, "world");
         b.sender.clone_from(&run.names[p.sender as usize]);

@@ -56,6 +56,10 @@ pub struct ScenarioMeta {
     /// Write the `/<r>/received` topics (the received profile). Default true.
     #[serde(default = "default_true")]
     pub received: bool,
+    /// Probability that a broadcast does not reach a receiver in range (a
+    /// lossy radio), drawn per broadcast and receiver. Default 0.
+    #[serde(default)]
+    pub packet_loss: f64,
 }
 
 fn default_seed() -> u64 {
@@ -281,6 +285,12 @@ impl Scenario {
                     a.kind
                 )));
             }
+        }
+        if !(0.0..1.0).contains(&self.meta.packet_loss) {
+            return Err(invalid(format!(
+                "scenario.packet_loss {} must lie in [0, 1)",
+                self.meta.packet_loss
+            )));
         }
         if !["world", "turtlebot"].contains(&self.meta.odometry.as_str()) {
             return Err(invalid(format!(

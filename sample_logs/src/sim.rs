@@ -28,7 +28,7 @@ use meshwatch_analyze::observer::{Observer, Packet, RobotId, Transition, Verdict
 use meshwatch_analyze::onboard::{Autonomy, Mode};
 use meshwatch_analyze::setup::DetectorSetup;
 use meshwatch_analyze::truth::{AttackWindow, Discovery, GroundTruth, ObjectTruth};
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
@@ -189,6 +189,10 @@ pub fn simulate<R: Recorder>(
     let model = &mission.model;
     let n = run.names.len();
     let mut rng = ChaCha8Rng::seed_from_u64(run.seed);
+    // Losses draw from a stream of their own, so that a lossless run's noise
+    // does not depend on whether losses are simulated.
+    let mut radio = ChaCha8Rng::seed_from_u64(run.seed ^ 0x5eed_0f_10_55);
+    let loss = run.scenario.meta.packet_loss;
     let process = Normal::new(0.0, mission.noise.process_std).expect("validated noise");
     let measure = Normal::new(0.0, mission.noise.measurement_std).expect("validated noise");
     let attacks: Vec<(RobotId, AttackSpec)> = run
@@ -320,6 +324,9 @@ pub fn simulate<R: Recorder>(
             for (r, v) in vehicles.iter_mut().enumerate() {
                 let pr = Vec2::new(v.truth[0], v.truth[1]);
                 if r == i || (pi - pr).norm() > model.delta_c {
+                    continue;
+                }
+                if loss > 0.0 && radio.gen::<f64>() < loss {
                     continue;
                 }
                 recorder.received(&run, k, r as RobotId, packet)?;
