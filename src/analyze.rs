@@ -7,15 +7,14 @@ use std::sync::Arc;
 
 use anyhow::{Context, Result};
 use meshwatch_analyze::mission::Mission;
-use meshwatch_analyze::replay::{
-    Analysis, LogEvent, MessageUse, Profile, Replay, ReplayOptions, RobotTable,
-};
+use meshwatch_analyze::replay::{Analysis, MessageUse, Profile, Replay, ReplayOptions, RobotTable};
 use meshwatch_analyze::report::{Report, ReportInput};
 use meshwatch_analyze::schema::TopicRole;
 use meshwatch_analyze::setup::DetectorSetup;
 use meshwatch_analyze::truth::GroundTruth;
-use meshwatch_ingest::{LogReader, Message};
+use meshwatch_ingest::LogReader;
 
+use crate::load::{classify, open_log, reader_losses, Classified, LogInfo};
 use crate::output::write_atomically;
 
 /// What `analyze` was asked to do.
@@ -37,6 +36,10 @@ pub struct AnalyzeArgs {
     /// has /<r>/received topics).
     #[arg(long)]
     pub profile: Option<String>,
+    /// A directory of .msg files for types the recording carries no
+    /// definition of (repeatable).
+    #[arg(long = "msg-path", value_name = "DIR")]
+    pub msg_paths: Vec<PathBuf>,
     /// No summary, no progress.
     #[arg(long, short)]
     pub quiet: bool,
@@ -74,74 +77,20 @@ pub fn run(args: &AnalyzeArgs, options: ReplayOptions) -> Result<Outcome> {
     } else {
         args.logs.clone()
     };
-    anyhow::ensure!(
-        logs.len() == 1,
-        "reading several logs together is not supported yet: give one recording"
-    );
-    let path = &logs[0];
-    let reader =
-        meshwatch_ingest::open(path).with_context(|| format!("opening {}", path.display()))?;
-    let meta = reader.metadata().get("meshwatch");
-    let embedded = meta.and_then(|m| m.get("mission")).map(String::as_str);
-    let truth = match meta.and_then(|m| m.get("ground_truth")) {
-        Some(text) => Some(
-            GroundTruth::from_json(text)
-                .with_context(|| format!("{}: metadata meshwatch/ground_truth", path.display()))?,
-        ),
-        None => None,
-    };
-    let file = match &args.mission {
-        Some(p) => {
-            Some(std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?)
-        }
-        None => None,
-    };
-    let mission = Mission::layered(embedded, file.as_deref(), &args.sets).with_context(|| {
-        match &args.mission {
-            Some(p) => format!(
-                "mission (embedded in {}, then {}, then --set)",
-                path.display(),
-                p.display()
-            ),
-            None => format!("mission (embedded in {}, then --set)", path.display()),
-        }
-    })?;
-    let setup = Arc::new(DetectorSetup::new(&mission));
-
-    let roles: Vec<Option<TopicRole>> = reader
-        .topics()
-        .iter()
-        .map(|t| TopicRole::classify(&t.topic))
-        .collect();
-    let names: Vec<&str> = roles.iter().flatten().map(|r| r.robot()).collect();
-    let has_received = roles
-        .iter()
-        .any(|r| matches!(r, Some(TopicRole::Received(_))));
-    let profile = match args.profile.as_deref() {
-        Some("received") => Profile::Received,
-        Some("odometry") => Profile::Odometry,
-        Some(other) => anyhow::bail!("--profile {other}: expected received or odometry"),
-        None if has_received => Profile::Received,
-        None => Profile::Odometry,
-    };
-    let total: Option<u64> = reader.topics().iter().map(|t| t.message_count).sum();
-    let progress = progress_bar(args.quiet, total);
-    let (analysis, read, unread, reader) = replay(
+    let (reader, info) = open_log(&logs, &args.msg_paths)?;
+    let setup = Arc::new(resolve_mission(&info, args.mission.as_deref(), &args.sets)?);
+    let profile = info.profile(args.profile.as_deref())?;
+    let progress = progress_bar(args.quiet, info.declared);
+    let (analysis, read, mut unread, reader) = replay(
         reader,
         setup.clone(),
         profile,
-        RobotTable::new(&names),
+        RobotTable::new(&info.robots),
         options,
         &progress,
     )?;
     progress.finish_and_clear();
-    let mut unread = unread;
-    for s in reader.skipped() {
-        *unread
-            .skipped
-            .entry(format!("undecodable {}: {}", s.type_name, s.reason))
-            .or_default() += s.count;
-    }
+    reader_losses(&reader, &mut unread);
     let report = Report::build(
         &analysis,
         &setup,
@@ -149,7 +98,7 @@ pub fn run(args: &AnalyzeArgs, options: ReplayOptions) -> Result<Outcome> {
             logs: logs.iter().map(|p| p.display().to_string()).collect(),
             read,
             unread: &unread,
-            truth: truth.as_ref(),
+            truth: info.truth.as_ref(),
         },
     );
     let incomplete = report
@@ -165,9 +114,33 @@ pub fn run(args: &AnalyzeArgs, options: ReplayOptions) -> Result<Outcome> {
         analysis,
         report,
         setup,
-        truth,
+        truth: info.truth,
         incomplete,
     })
+}
+
+/// The mission in force: the log's, then the file's, then `--set`.
+pub fn resolve_mission(
+    info: &LogInfo,
+    file: Option<&Path>,
+    sets: &[String],
+) -> Result<DetectorSetup> {
+    let text = match file {
+        Some(p) => {
+            Some(std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?)
+        }
+        None => None,
+    };
+    let mission = Mission::layered(info.embedded_mission.as_deref(), text.as_deref(), sets)
+        .with_context(|| match file {
+            Some(p) => format!(
+                "mission (embedded in {}, then {}, then --set)",
+                info.path,
+                p.display()
+            ),
+            None => format!("mission (embedded in {}, then --set)", info.path),
+        })?;
+    Ok(DetectorSetup::new(&mission))
 }
 
 fn progress_bar(quiet: bool, total: Option<u64>) -> indicatif::ProgressBar {
@@ -219,30 +192,15 @@ fn replay(
         });
         let role = roles
             .entry(record.topic.clone())
-            .or_insert_with(|| TopicRole::classify(&record.topic))
-            .clone();
-        let event = match (&role, &record.message) {
-            (Some(TopicRole::Received(r)), Message::Broadcast(m)) => {
-                LogEvent::Received { robot: r, msg: m }
-            }
-            (Some(TopicRole::Odometry(r)), Message::Odometry(m)) => {
-                LogEvent::Odometry { robot: r, msg: m }
-            }
-            (Some(TopicRole::GroundTruth(r)), Message::Pose(m)) => {
-                LogEvent::GroundTruth { robot: r, msg: m }
-            }
-            (Some(TopicRole::Status(r)), Message::Status(m)) => {
-                LogEvent::Status { robot: r, msg: m }
-            }
-            (Some(_), m) => {
-                replay.skip(&format!(
-                    "a {} on a schema topic of another type",
-                    type_of(m)
-                ));
+            .or_insert_with(|| TopicRole::classify(&record.topic));
+        let event = match classify(role, &record.message) {
+            Classified::Event(e) => e,
+            Classified::Ignored(reason) => {
+                unread.skip(&reason);
                 continue;
             }
-            (None, m) => {
-                unread.skip(&format!("ignored: {} outside the log schema", type_of(m)));
+            Classified::Unusable(reason) => {
+                replay.skip(&reason);
                 continue;
             }
         };
@@ -250,14 +208,4 @@ fn replay(
     }
     let replay = replay.unwrap_or_else(|| Replay::new(setup, profile, robots, 0, options));
     Ok((replay.finish(), read, unread, reader))
-}
-
-fn type_of(m: &Message) -> String {
-    match m {
-        Message::Broadcast(_) => "meshwatch_msgs/msg/Broadcast".into(),
-        Message::Odometry(_) => "nav_msgs/msg/Odometry".into(),
-        Message::Pose(_) => "geometry_msgs/msg/PoseStamped".into(),
-        Message::Status(_) => "meshwatch_msgs/msg/Status".into(),
-        Message::Other { type_name } => type_name.to_string(),
-    }
 }

@@ -34,10 +34,32 @@ pub enum Command {
     /// Replay a recording through the detectors and report who was found
     /// inconsistent, by whom, when; signatures; object estimates.
     Analyze(crate::analyze::AnalyzeArgs),
+    /// What a recording holds: format, robots, profile, topics and counts.
+    Info(InfoArgs),
     /// Simulate a scenario and record it as a log.
     Simulate(SimulateArgs),
     /// `analyze --spawn`: replay a recording and show it in the Rerun viewer.
     View(crate::analyze::AnalyzeArgs),
+    /// Replay logs under every setting of a parameter grid: detection delay,
+    /// false isolations, missed attacks, the Pareto front.
+    Tune(crate::tune::TuneArgs),
+    /// The detectors' empirical alarm rates, MRE variances and theta on a
+    /// segment known to be nominal, next to the theory, and a mission
+    /// fragment with the calibrated values.
+    Calibrate(crate::tune::CalibrateArgs),
+}
+
+#[derive(clap::Args, Debug)]
+pub struct InfoArgs {
+    /// Recordings: .mcap files, rosbag2 directories or .db3 files.
+    #[arg(required = true)]
+    pub logs: Vec<PathBuf>,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// A directory of .msg files (repeatable).
+    #[arg(long = "msg-path", value_name = "DIR")]
+    pub msg_paths: Vec<PathBuf>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -74,6 +96,12 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
         Command::Analyze(args) => analyze(args),
         Command::Simulate(args) => simulate(args),
+        Command::Info(args) => info(args),
+        Command::Calibrate(args) => crate::tune::calibrate(&args),
+        Command::Tune(args) => {
+            crate::tune::run(&args)?;
+            Ok(ExitCode::from(EXIT_OK))
+        }
         Command::View(mut args) => {
             if args.viz.rrd.is_none() && args.viz.connect.is_none() {
                 args.viz.spawn = true;
@@ -88,6 +116,7 @@ fn analyze(args: crate::analyze::AnalyzeArgs) -> Result<ExitCode> {
     let options = meshwatch_analyze::replay::ReplayOptions {
         series: drawing,
         trails: drawing,
+        ..Default::default()
     };
     let outcome = crate::analyze::run(&args, options)?;
     if drawing {
@@ -100,6 +129,28 @@ fn analyze(args: crate::analyze::AnalyzeArgs) -> Result<ExitCode> {
         }
     }
     Ok(ExitCode::from(if outcome.incomplete {
+        EXIT_INCOMPLETE
+    } else {
+        EXIT_OK
+    }))
+}
+
+fn info(args: InfoArgs) -> Result<ExitCode> {
+    let options = meshwatch_ingest::OpenOptions {
+        msg_paths: args.msg_paths.clone(),
+        ..Default::default()
+    };
+    let info = meshwatch_ingest::info::describe_with(&args.logs, &options)?;
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&info).expect("info serialises")
+        );
+    } else {
+        print!("{}", meshwatch_ingest::info::render(&info));
+    }
+    let damaged = !info.losses.is_empty() || info.accounting.skipped > 0;
+    Ok(ExitCode::from(if damaged {
         EXIT_INCOMPLETE
     } else {
         EXIT_OK

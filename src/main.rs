@@ -7,7 +7,9 @@
 
 mod analyze;
 mod cli;
+mod load;
 mod output;
+mod tune;
 mod view;
 
 use std::process::ExitCode;

@@ -1,9 +1,10 @@
-//! The viewer flags of `analyze` and `view`: where the drawing goes.
-//! (Being written: the drawing itself lives in meshwatch-viz.)
+//! The viewer flags of `analyze` and `view`: where the drawing goes. The
+//! drawing itself lives in meshwatch-viz.
 
 use std::path::PathBuf;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
+use meshwatch_viz::{DrawInput, DrawOptions, Sink};
 
 use crate::analyze::Outcome;
 
@@ -23,6 +24,9 @@ pub struct VizArgs {
     /// with the most events).
     #[arg(long, value_name = "ROBOT")]
     pub observer: Option<String>,
+    /// Also draw every pair's residuals r_ij (a larger file).
+    #[arg(long)]
+    pub residuals: bool,
 }
 
 impl VizArgs {
@@ -30,18 +34,50 @@ impl VizArgs {
     pub fn wanted(&self) -> bool {
         self.rrd.is_some() || self.spawn || self.connect.is_some()
     }
+
+    /// Every sink asked for, in the order rrd, spawn, connect.
+    fn sinks(&self) -> Vec<Sink> {
+        let mut sinks = Vec::new();
+        if let Some(p) = &self.rrd {
+            sinks.push(Sink::Rrd(p.clone()));
+        }
+        if self.spawn {
+            sinks.push(Sink::Spawn);
+        }
+        if let Some(url) = &self.connect {
+            sinks.push(Sink::Connect(Some(url.clone()).filter(|u| !u.is_empty())));
+        }
+        sinks
+    }
 }
 
 /// Draws an analysis where the flags say.
-pub fn draw(_outcome: &Outcome, args: &VizArgs) -> Result<()> {
-    anyhow::bail!(
-        "drawing is not available yet (asked for {})",
-        if args.rrd.is_some() {
-            "--rrd"
-        } else if args.spawn {
-            "--spawn"
-        } else {
-            "--connect"
-        }
-    )
+pub fn draw(outcome: &Outcome, args: &VizArgs) -> Result<()> {
+    let name = outcome
+        .report
+        .logs
+        .first()
+        .map(|l| {
+            std::path::Path::new(l)
+                .file_name()
+                .map_or_else(|| l.clone(), |n| n.to_string_lossy().into_owned())
+        })
+        .unwrap_or_else(|| "meshwatch".to_string());
+    let input = DrawInput {
+        analysis: &outcome.analysis,
+        report: &outcome.report,
+        setup: &outcome.setup,
+        truth: outcome.truth.as_ref(),
+        name: &name,
+    };
+    let options = DrawOptions {
+        observer: args.observer.clone(),
+        residuals: args.residuals,
+    };
+    for sink in args.sinks() {
+        let what = sink.describe();
+        meshwatch_viz::draw(&input, sink, &options)
+            .with_context(|| format!("drawing to {what}"))?;
+    }
+    Ok(())
 }

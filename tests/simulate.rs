@@ -29,7 +29,8 @@ fn simulate_and_read(name: &str, scenario: &str, extra: &[&str]) -> StatusLog {
             .args(extra),
     );
     let reader = meshwatch_ingest::open(&out).expect("the log opens");
-    let meta = &reader.metadata()["meshwatch"];
+    // The complete ground truth (with the discoveries) is written last.
+    let meta = &reader.metadata()["meshwatch_run"];
     let truth = GroundTruth::from_json(&meta["ground_truth"]).expect("ground truth is JSON");
     let mut statuses = Vec::new();
     let mut first = None;

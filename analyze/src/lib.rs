@@ -31,3 +31,4 @@ pub mod report;
 pub mod schema;
 pub mod setup;
 pub mod truth;
+pub mod tune;

@@ -135,6 +135,9 @@ pub struct PairSample {
     pub s_minus: [i32; 4],
     pub a_plus: [f64; 4],
     pub a_minus: [f64; 4],
+    /// CUSIGN alarms `zeta+`, `zeta-` of this sample.
+    pub alarm_plus: [bool; 4],
+    pub alarm_minus: [bool; 4],
     /// `H_hat`, while the pair's sign-switch detector runs.
     pub switch_rate: Option<f64>,
     /// The per-step object estimate, while it is being made.
@@ -431,6 +434,7 @@ impl Observer {
         }
 
         let mut residual = None;
+        let mut alarms = ([false; 4], [false; 4]);
         let missed = pair
             .pending
             .as_ref()
@@ -451,6 +455,8 @@ impl Observer {
                 let alarm = pair.cusign[q].update(r[q]);
                 pair.plus[q].update(alarm.plus);
                 pair.minus[q].update(alarm.minus);
+                alarms.0[q] = alarm.plus;
+                alarms.1[q] = alarm.minus;
             }
             pair.samples += 1;
             residual = Some([r[0], r[1], r[2], r[3]]);
@@ -556,6 +562,8 @@ impl Observer {
                 s_minus: std::array::from_fn(|q| pair.cusign[q].s_minus()),
                 a_plus: std::array::from_fn(|q| pair.plus[q].value()),
                 a_minus: std::array::from_fn(|q| pair.minus[q].value()),
+                alarm_plus: alarms.0,
+                alarm_minus: alarms.1,
                 switch_rate: (pair.verdict != Verdict::Trusted).then(|| pair.switch.rate()),
                 object,
                 verdict: pair.verdict,

@@ -19,12 +19,12 @@ use std::sync::Arc;
 
 use serde::Serialize;
 
+use crate::detect::bounds::AlarmBounds;
 use crate::model::gabriel::gabriel_neighbors;
 use crate::model::{State, Vec2};
 use crate::observer::{
     Evidence, Observer, ObserverSink, Packet, PairSample, RobotId, SkipReason, Transition, Verdict,
 };
-use crate::detect::bounds::AlarmBounds;
 use crate::schema::{Broadcast, Odometry, PoseStamped, Status, Time};
 use crate::setup::DetectorSetup;
 
@@ -42,6 +42,69 @@ pub enum LogEvent<'a> {
     },
     /// `/<robot>/status`.
     Status { robot: &'a str, msg: &'a Status },
+}
+
+/// A [`LogEvent`] that owns its message: what a sweep keeps in memory to
+/// replay one decoded log under many settings.
+#[derive(Clone, Debug)]
+pub enum OwnedEvent {
+    Received {
+        robot: Arc<str>,
+        msg: Broadcast,
+    },
+    Odometry {
+        robot: Arc<str>,
+        msg: Odometry,
+    },
+    GroundTruth {
+        robot: Arc<str>,
+        msg: PoseStamped,
+    },
+    Status {
+        robot: Arc<str>,
+        msg: Status,
+    },
+    /// A message the replay counts as skipped, with the reason.
+    Unusable {
+        reason: Arc<str>,
+    },
+}
+
+impl OwnedEvent {
+    /// Copies a borrowed event.
+    pub fn from_event(e: &LogEvent<'_>, robot: &Arc<str>) -> Self {
+        match *e {
+            LogEvent::Received { msg, .. } => OwnedEvent::Received {
+                robot: robot.clone(),
+                msg: msg.clone(),
+            },
+            LogEvent::Odometry { msg, .. } => OwnedEvent::Odometry {
+                robot: robot.clone(),
+                msg: msg.clone(),
+            },
+            LogEvent::GroundTruth { msg, .. } => OwnedEvent::GroundTruth {
+                robot: robot.clone(),
+                msg: msg.clone(),
+            },
+            LogEvent::Status { msg, .. } => OwnedEvent::Status {
+                robot: robot.clone(),
+                msg: msg.clone(),
+            },
+        }
+    }
+
+    /// Feeds the event to a replay.
+    pub fn replay_into(&self, replay: &mut Replay) {
+        match self {
+            OwnedEvent::Received { robot, msg } => replay.push(LogEvent::Received { robot, msg }),
+            OwnedEvent::Odometry { robot, msg } => replay.push(LogEvent::Odometry { robot, msg }),
+            OwnedEvent::GroundTruth { robot, msg } => {
+                replay.push(LogEvent::GroundTruth { robot, msg })
+            }
+            OwnedEvent::Status { robot, msg } => replay.push(LogEvent::Status { robot, msg }),
+            OwnedEvent::Unusable { reason } => replay.skip(reason),
+        }
+    }
 }
 
 /// Which input profile a replay runs (DESIGN.md, "The log schema").
@@ -69,6 +132,27 @@ pub struct ReplayOptions {
     pub series: bool,
     /// Keep positions, velocities and neighbour sets over time for drawing.
     pub trails: bool,
+    /// Accumulate the empirical statistics of the detectors over residuals
+    /// stamped in `[from, to]` s ([`WindowStats`]), for calibration.
+    pub window: Option<(f64, f64)>,
+}
+
+/// Empirical statistics of the detectors over a time window, pooled over
+/// pairs, per element `q` and sign (index `2 q + (0 for +, 1 for -)`). Only
+/// samples of pairs that have run for at least `3 ell` samples count, so that
+/// the MRE has forgotten its start at `E[A]`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct WindowStats {
+    pub samples: [u64; 8],
+    pub alarms: [u64; 8],
+    /// Sum and sum of squares of `A_hat`.
+    pub sum: [f64; 8],
+    pub sum_sq: [f64; 8],
+    /// Residual signs per element, and how often they switched
+    /// (eq:Sign_Switch applied to the inter-vehicle residual).
+    pub sign_samples: [u64; 4],
+    pub sign_switches: [u64; 4],
+    pub positive: [u64; 4],
 }
 
 /// The names of the robots, by id.
@@ -266,6 +350,8 @@ pub struct Analysis {
     /// Per pair, residual samples with each alarm rate outside its bounds,
     /// indexed `2 q + (0 for A_hat+, 1 for A_hat-)`, `q` over `[px, py, vx, vy]`.
     pub outside_bounds: BTreeMap<(RobotId, RobotId), [u64; 8]>,
+    /// With [`ReplayOptions::window`]: the detectors' empirical statistics.
+    pub window_stats: Option<WindowStats>,
     pub status_compared: u64,
     pub disagreements: Vec<Disagreement>,
     pub messages: MessageUse,
@@ -283,6 +369,11 @@ struct Collector {
     /// Per pair, samples with each alarm rate outside its bounds, indexed
     /// `2 q + (0 for +, 1 for -)`.
     outside: BTreeMap<(RobotId, RobotId), [u64; 8]>,
+    window: Option<(f64, f64)>,
+    /// Samples before a pair's statistics count.
+    settle: u64,
+    stats: WindowStats,
+    last_signs: BTreeMap<(RobotId, RobotId), [i8; 4]>,
     transitions: Vec<Transition>,
     series: BTreeMap<(RobotId, RobotId), PairSeries>,
     monitored: BTreeMap<(RobotId, RobotId), u64>,
@@ -295,7 +386,50 @@ impl ObserverSink for Collector {
     }
 
     fn sample(&mut self, s: &PairSample) {
-        *self.monitored.entry((s.observer, s.subject)).or_default() += 1;
+        let n = {
+            let n = self.monitored.entry((s.observer, s.subject)).or_default();
+            *n += 1;
+            *n
+        };
+        if let Some((from, to)) = self.window {
+            if s.stamp >= from && s.stamp <= to && n > self.settle {
+                let st = &mut self.stats;
+                for q in 0..4 {
+                    for (k, (a, z)) in [
+                        (s.a_plus[q], s.alarm_plus[q]),
+                        (s.a_minus[q], s.alarm_minus[q]),
+                    ]
+                    .into_iter()
+                    .enumerate()
+                    {
+                        let i = 2 * q + k;
+                        st.samples[i] += 1;
+                        st.alarms[i] += z as u64;
+                        st.sum[i] += a;
+                        st.sum_sq[i] += a * a;
+                    }
+                }
+                let last = self
+                    .last_signs
+                    .entry((s.observer, s.subject))
+                    .or_insert([0; 4]);
+                for q in 0..4 {
+                    let sign = if s.residual[q] > 0.0 {
+                        1
+                    } else if s.residual[q] < 0.0 {
+                        -1
+                    } else {
+                        0
+                    };
+                    if sign != 0 {
+                        st.sign_samples[q] += 1;
+                        st.positive[q] += (sign > 0) as u64;
+                        st.sign_switches[q] += (last[q] == -sign) as u64;
+                        last[q] = sign;
+                    }
+                }
+            }
+        }
         if let Some((plus, minus)) = self.bounds {
             let out = self.outside.entry((s.observer, s.subject)).or_default();
             for q in 0..4 {
@@ -376,6 +510,8 @@ impl Replay {
             collector: Collector {
                 record_series: options.series,
                 bounds: Some((setup.bounds_plus, setup.bounds_minus)),
+                window: options.window,
+                settle: (3.0 * setup.mission.detector.ell) as u64,
                 ..Collector::default()
             },
             setup,
@@ -572,11 +708,16 @@ impl Replay {
         packet.stamp = t;
         packet.state = state;
         packet.obstacles.clear();
-        packet
-            .obstacles
-            .extend(self.obstacles.iter().copied().filter(|o| (o - me).norm() <= model.delta_r));
+        packet.obstacles.extend(
+            self.obstacles
+                .iter()
+                .copied()
+                .filter(|o| (o - me).norm() <= model.delta_r),
+        );
         packet.neighbors.clear();
-        packet.neighbors.extend(gabriel_neighbors(me, &in_range, &in_range));
+        packet
+            .neighbors
+            .extend(gabriel_neighbors(me, &in_range, &in_range));
         if self.options.trails {
             let tr = &mut self.tracks[j as usize];
             tr.broadcast.push(t, &state);
@@ -594,7 +735,9 @@ impl Replay {
                     .filter(|&(h, _)| h == i || observer.verdict(h) == Verdict::Trusted),
             );
             packet.neighbors.clear();
-            packet.neighbors.extend(gabriel_neighbors(me, &candidates, &in_range));
+            packet
+                .neighbors
+                .extend(gabriel_neighbors(me, &candidates, &in_range));
             self.observers[i as usize].receive(&packet, &mut self.collector);
         }
         let latest = &mut self.latest[j as usize];
@@ -672,6 +815,7 @@ impl Replay {
             final_verdicts,
             monitored: self.collector.monitored,
             outside_bounds: self.collector.outside,
+            window_stats: self.collector.window.map(|_| self.collector.stats.clone()),
             status_compared: self.status_compared,
             disagreements: self.disagreements,
             messages: self.messages,

@@ -126,6 +126,9 @@ pub struct Score {
     /// On honest pairs: the fraction of samples each alarm rate spent outside
     /// its bounds, by element and sign (`px+`, `px-`, ...), and for any of them.
     pub honest_time_outside_bounds: BTreeMap<String, f64>,
+    /// Per discoverer: from its discovery to the first recognition of its
+    /// signature by anyone, s.
+    pub signature_delay_s: BTreeMap<String, f64>,
     /// Mean distance of the object estimates to the object, m.
     pub object_estimate_error_m: Option<f64>,
     pub object_estimate_max_error_m: Option<f64>,
@@ -457,7 +460,10 @@ fn score(a: &Analysis, setup: &DetectorSetup, g: &GroundTruth, objects: &[Object
     if samples > 0 {
         for (q, element) in crate::observer::ELEMENTS.iter().enumerate() {
             for (k, sign) in ["+", "-"].iter().enumerate() {
-                honest_time_outside_bounds.insert(format!("{element}{sign}"), outside[2 * q + k] as f64 / samples as f64);
+                honest_time_outside_bounds.insert(
+                    format!("{element}{sign}"),
+                    outside[2 * q + k] as f64 / samples as f64,
+                );
             }
         }
     }
@@ -476,7 +482,25 @@ fn score(a: &Analysis, setup: &DetectorSetup, g: &GroundTruth, objects: &[Object
         .cloned()
         .collect();
     let errors: Vec<f64> = objects.iter().filter_map(|o| o.error_m).collect();
+    let mut signature_delay_s = BTreeMap::new();
+    for d in &g.discoveries {
+        let Some(id) = a.robots.get(&d.robot) else {
+            continue;
+        };
+        let first = a
+            .transitions
+            .iter()
+            .filter(|t| t.subject == id && t.to == Verdict::Hidden && t.stamp >= d.t_s)
+            .map(|t| t.stamp)
+            .fold(None, |m: Option<f64>, s| Some(m.map_or(s, |m| m.min(s))));
+        if let Some(first) = first {
+            signature_delay_s
+                .entry(d.robot.clone())
+                .or_insert(first - d.t_s);
+        }
+    }
     Score {
+        signature_delay_s,
         attacked: attacked.into_iter().collect(),
         detected,
         missed,

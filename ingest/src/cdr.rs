@@ -12,6 +12,7 @@
 //! and rosbags do. The decoder checks every length against what remains before
 //! it allocates, and names the field where it failed.
 
+use std::borrow::Cow;
 use std::fmt;
 
 /// Encapsulation header of the payloads the encoder writes.
@@ -64,22 +65,36 @@ pub enum CdrError {
     BadEncapsulation { id: [u8; 2] },
     #[error("payload ends in {field} at offset {offset}: {needed} bytes needed, {remaining} left")]
     UnexpectedEnd {
-        field: &'static str,
+        field: Cow<'static, str>,
         offset: usize,
         needed: usize,
         remaining: usize,
     },
     #[error("{field} at offset {offset} claims length {len}, but only {remaining} bytes remain")]
     LengthTooLarge {
-        field: &'static str,
+        field: Cow<'static, str>,
         offset: usize,
         len: u64,
         remaining: usize,
     },
     #[error("string {field} at offset {offset} does not end with NUL")]
-    StringNotTerminated { field: &'static str, offset: usize },
+    StringNotTerminated {
+        field: Cow<'static, str>,
+        offset: usize,
+    },
     #[error("string {field} at offset {offset} is not UTF-8")]
-    InvalidUtf8 { field: &'static str, offset: usize },
+    InvalidUtf8 {
+        field: Cow<'static, str>,
+        offset: usize,
+    },
+    #[error("{remaining} bytes left over after the message at offset {offset} (the definition does not match the payload)")]
+    TrailingBytes { offset: usize, remaining: usize },
+    #[error("{field} at offset {offset}: {what} is not supported")]
+    Unsupported {
+        field: Cow<'static, str>,
+        offset: usize,
+        what: &'static str,
+    },
 }
 
 impl CdrError {
@@ -93,7 +108,41 @@ impl CdrError {
             CdrError::LengthTooLarge { field, .. } => format!("{field}: length past the end"),
             CdrError::StringNotTerminated { field, .. } => format!("{field}: string without NUL"),
             CdrError::InvalidUtf8 { field, .. } => format!("{field}: string not UTF-8"),
+            CdrError::TrailingBytes { .. } => "bytes left over after the message".into(),
+            CdrError::Unsupported { field, what, .. } => format!("{field}: {what} not supported"),
         }
+    }
+
+    /// The field path where decoding failed ("" when none applies).
+    pub fn field(&self) -> &str {
+        match self {
+            CdrError::UnexpectedEnd { field, .. }
+            | CdrError::LengthTooLarge { field, .. }
+            | CdrError::StringNotTerminated { field, .. }
+            | CdrError::InvalidUtf8 { field, .. }
+            | CdrError::Unsupported { field, .. } => field,
+            _ => "",
+        }
+    }
+
+    /// Prefixes the field path with `outer` (a field name or `[i]`), as
+    /// the error travels up through nested messages.
+    pub fn within(mut self, outer: &str) -> Self {
+        if let CdrError::UnexpectedEnd { field, .. }
+        | CdrError::LengthTooLarge { field, .. }
+        | CdrError::StringNotTerminated { field, .. }
+        | CdrError::InvalidUtf8 { field, .. }
+        | CdrError::Unsupported { field, .. } = &mut self
+        {
+            *field = if field.is_empty() {
+                Cow::Owned(outer.to_owned())
+            } else if field.starts_with('[') {
+                Cow::Owned(format!("{outer}{field}"))
+            } else {
+                Cow::Owned(format!("{outer}.{field}"))
+            };
+        }
+        self
     }
 }
 
@@ -202,7 +251,7 @@ impl<'a> CdrReader<'a> {
     }
 
     /// Offset in the whole payload, for error messages.
-    fn offset(&self) -> usize {
+    pub fn offset(&self) -> usize {
         self.pos + 4
     }
 
@@ -219,7 +268,7 @@ impl<'a> CdrReader<'a> {
     fn take(&mut self, n: usize, field: &'static str) -> Result<&'a [u8], CdrError> {
         if n > self.remaining() {
             return Err(CdrError::UnexpectedEnd {
-                field,
+                field: field.into(),
                 offset: self.offset(),
                 needed: n,
                 remaining: self.remaining(),
@@ -244,6 +293,58 @@ impl<'a> CdrReader<'a> {
 
     pub fn bool(&mut self, field: &'static str) -> Result<bool, CdrError> {
         Ok(self.u8(field)? != 0)
+    }
+
+    pub fn i8(&mut self, field: &'static str) -> Result<i8, CdrError> {
+        Ok(self.u8(field)? as i8)
+    }
+
+    pub fn u16(&mut self, field: &'static str) -> Result<u16, CdrError> {
+        let b = self.array::<2>(field)?;
+        Ok(if self.encapsulation.big_endian() {
+            u16::from_be_bytes(b)
+        } else {
+            u16::from_le_bytes(b)
+        })
+    }
+
+    pub fn i16(&mut self, field: &'static str) -> Result<i16, CdrError> {
+        Ok(self.u16(field)? as i16)
+    }
+
+    pub fn u64(&mut self, field: &'static str) -> Result<u64, CdrError> {
+        let b = self.array::<8>(field)?;
+        Ok(if self.encapsulation.big_endian() {
+            u64::from_be_bytes(b)
+        } else {
+            u64::from_le_bytes(b)
+        })
+    }
+
+    pub fn f32(&mut self, field: &'static str) -> Result<f32, CdrError> {
+        Ok(f32::from_bits(self.u32(field)?))
+    }
+
+    /// `n` raw bytes (a `uint8[]`, `byte[N]`, ...).
+    pub fn bytes(&mut self, n: usize, field: &'static str) -> Result<&'a [u8], CdrError> {
+        self.take(n, field)
+    }
+
+    /// Checks that at most 3 bytes of padding follow the message, as
+    /// rosbags does: more means the definition does not match the payload.
+    pub fn finish(&self) -> Result<(), CdrError> {
+        if self.remaining() > 3 {
+            return Err(CdrError::TrailingBytes {
+                offset: self.offset(),
+                remaining: self.remaining(),
+            });
+        }
+        Ok(())
+    }
+
+    /// Aligns to `n` (capped by the encapsulation) without reading.
+    pub fn align_to(&mut self, n: usize, field: &'static str) -> Result<(), CdrError> {
+        self.align(n, field)
     }
 
     pub fn u32(&mut self, field: &'static str) -> Result<u32, CdrError> {
@@ -296,7 +397,7 @@ impl<'a> CdrReader<'a> {
         let offset = self.offset();
         if len as u64 > self.remaining() as u64 {
             return Err(CdrError::LengthTooLarge {
-                field,
+                field: field.into(),
                 offset,
                 len: len.into(),
                 remaining: self.remaining(),
@@ -309,10 +410,15 @@ impl<'a> CdrReader<'a> {
         let bytes = self.take(len as usize, field)?;
         let (&nul, text) = bytes.split_last().expect("len >= 1 was checked");
         if nul != 0 {
-            return Err(CdrError::StringNotTerminated { field, offset });
+            return Err(CdrError::StringNotTerminated {
+                field: field.into(),
+                offset,
+            });
         }
-        let text =
-            std::str::from_utf8(text).map_err(|_| CdrError::InvalidUtf8 { field, offset })?;
+        let text = std::str::from_utf8(text).map_err(|_| CdrError::InvalidUtf8 {
+            field: field.into(),
+            offset,
+        })?;
         out.push_str(text);
         Ok(())
     }
@@ -328,7 +434,7 @@ impl<'a> CdrReader<'a> {
         let needed = count as u64 * min_element_size as u64;
         if needed > self.remaining() as u64 {
             return Err(CdrError::LengthTooLarge {
-                field,
+                field: field.into(),
                 offset: self.offset(),
                 len: count.into(),
                 remaining: self.remaining(),
@@ -439,7 +545,7 @@ mod tests {
         assert_eq!(
             err,
             CdrError::LengthTooLarge {
-                field: "sender",
+                field: "sender".into(),
                 offset: 8,
                 len: u32::MAX as u64,
                 remaining: 0
@@ -457,12 +563,12 @@ mod tests {
         assert!(matches!(
             err,
             CdrError::LengthTooLarge {
-                field: "obstacles",
                 len: 1000,
                 remaining: 24,
                 ..
             }
         ));
+        assert_eq!(err.field(), "obstacles");
     }
 
     #[test]
@@ -473,7 +579,7 @@ mod tests {
         assert_eq!(
             r.u32("header.stamp.sec").unwrap_err(),
             CdrError::UnexpectedEnd {
-                field: "header.stamp.sec",
+                field: "header.stamp.sec".into(),
                 offset: 4,
                 needed: 4,
                 remaining: 2
@@ -489,7 +595,7 @@ mod tests {
         let mut r = CdrReader::new(&buf).unwrap();
         assert!(matches!(
             r.string_into(&mut String::new(), "s"),
-            Err(CdrError::StringNotTerminated { field: "s", .. })
+            Err(CdrError::StringNotTerminated { .. })
         ));
         let mut buf = CDR_LE_HEADER.to_vec();
         buf.extend_from_slice(&2u32.to_le_bytes());
@@ -497,7 +603,7 @@ mod tests {
         let mut r = CdrReader::new(&buf).unwrap();
         assert!(matches!(
             r.string_into(&mut String::new(), "s"),
-            Err(CdrError::InvalidUtf8 { field: "s", .. })
+            Err(CdrError::InvalidUtf8 { .. })
         ));
     }
 

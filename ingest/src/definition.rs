@@ -47,7 +47,9 @@ impl Primitive {
     /// Size (and CDR alignment) in bytes.
     pub fn size(self) -> usize {
         match self {
-            Primitive::Bool | Primitive::Byte | Primitive::Char | Primitive::I8 | Primitive::U8 => 1,
+            Primitive::Bool | Primitive::Byte | Primitive::Char | Primitive::I8 | Primitive::U8 => {
+                1
+            }
             Primitive::I16 | Primitive::U16 => 2,
             Primitive::I32 | Primitive::U32 | Primitive::F32 => 4,
             Primitive::I64 | Primitive::U64 | Primitive::F64 => 8,
@@ -98,9 +100,13 @@ impl Primitive {
 pub enum BaseType {
     Primitive(Primitive),
     /// `string` or `string<=N`.
-    String { bound: Option<usize> },
+    String {
+        bound: Option<usize>,
+    },
     /// `wstring` or `wstring<=N`.
-    WString { bound: Option<usize> },
+    WString {
+        bound: Option<usize>,
+    },
     /// A nested message, by full name `pkg/msg/Type`.
     Message(String),
 }
@@ -176,12 +182,8 @@ pub enum DefError {
     TooDeep { name: String, max: usize },
     #[error("message definition encoding {encoding:?} is not supported (ros2msg and ros2idl are)")]
     UnsupportedEncoding { encoding: String },
-    #[error("{path}: {source}")]
-    Io {
-        path: String,
-        #[source]
-        source: std::sync::Arc<std::io::Error>,
-    },
+    #[error("{path}: {why}")]
+    Io { path: String, why: String },
 }
 
 /// `pkg/Type` as `pkg/msg/Type`; `pkg/msg/Type`, `pkg/srv/Type`,
@@ -342,7 +344,10 @@ fn is_identifier(s: &str) -> bool {
 }
 
 fn parse_bound(text: &str) -> Result<usize, &'static str> {
-    let n: usize = text.trim().parse().map_err(|_| "bad array or string bound")?;
+    let n: usize = text
+        .trim()
+        .parse()
+        .map_err(|_| "bad array or string bound")?;
     if n > MAX_FIXED_ARRAY {
         return Err("array or string bound too large");
     }
@@ -819,7 +824,9 @@ impl IdlParser {
             }
             let array = if self.eat_punct(',') {
                 match self.bump() {
-                    Some(Tok::Lit(n)) => ArrayKind::Bounded(parse_bound(&n).map_err(|w| self.err(w))?),
+                    Some(Tok::Lit(n)) => {
+                        ArrayKind::Bounded(parse_bound(&n).map_err(|w| self.err(w))?)
+                    }
                     _ => return Err(self.err("expected a sequence bound")),
                 }
             } else {
@@ -1038,7 +1045,11 @@ string<=4[<=2] tags
             fields,
             [
                 ("w", ty(prim(Primitive::F64), Single), Some("1")),
-                ("label", ty(BaseType::String { bound: Some(10) }, Single), None),
+                (
+                    "label",
+                    ty(BaseType::String { bound: Some(10) }, Single),
+                    None
+                ),
                 ("small", ty(prim(Primitive::I32), Bounded(5)), None),
                 ("data", ty(prim(Primitive::U8), Unbounded), None),
                 ("xyz", ty(prim(Primitive::F64), Fixed(3)), None),
@@ -1060,7 +1071,11 @@ string<=4[<=2] tags
                 ("flag", ty(prim(Primitive::Bool), Single), Some("true")),
                 ("c", ty(prim(Primitive::Char), Single), None),
                 ("b", ty(prim(Primitive::Byte), Single), None),
-                ("tags", ty(BaseType::String { bound: Some(4) }, Bounded(2)), None),
+                (
+                    "tags",
+                    ty(BaseType::String { bound: Some(4) }, Bounded(2)),
+                    None
+                ),
             ]
         );
     }
@@ -1240,7 +1255,10 @@ module my_pkg {
     fn type_names_take_the_msg_form() {
         assert_eq!(full_type_name("a/B").as_deref(), Some("a/msg/B"));
         assert_eq!(full_type_name("a/msg/B").as_deref(), Some("a/msg/B"));
-        assert_eq!(full_type_name("a/action/B_Goal").as_deref(), Some("a/action/B_Goal"));
+        assert_eq!(
+            full_type_name("a/action/B_Goal").as_deref(),
+            Some("a/action/B_Goal")
+        );
         assert_eq!(full_type_name("B"), None);
         assert_eq!(full_type_name("a//B"), None);
         assert_eq!(full_type_name("a/b/c/d"), None);

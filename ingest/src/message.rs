@@ -103,7 +103,8 @@ impl RosMessage for Broadcast {
             r.f64s(&mut p, "obstacles[]")?;
             self.obstacles.push(p);
         }
-        r.strings_into(&mut self.neighbors, "neighbors")
+        r.strings_into(&mut self.neighbors, "neighbors")?;
+        r.finish()
     }
 }
 
@@ -134,7 +135,8 @@ impl RosMessage for Odometry {
         r.f64s(&mut self.pose_covariance, "pose.covariance")?;
         r.f64s(&mut self.twist_linear, "twist.twist.linear")?;
         r.f64s(&mut self.twist_angular, "twist.twist.angular")?;
-        r.f64s(&mut self.twist_covariance, "twist.covariance")
+        r.f64s(&mut self.twist_covariance, "twist.covariance")?;
+        r.finish()
     }
 }
 
@@ -150,7 +152,8 @@ impl RosMessage for PoseStamped {
     fn decode_into(&mut self, bytes: &[u8]) -> Result<(), CdrError> {
         let mut r = CdrReader::new(bytes)?;
         read_header(&mut r, &mut self.header)?;
-        read_pose(&mut r, &mut self.pose, "pose.position", "pose.orientation")
+        read_pose(&mut r, &mut self.pose, "pose.position", "pose.orientation")?;
+        r.finish()
     }
 }
 
@@ -172,7 +175,8 @@ impl RosMessage for Status {
         r.string_into(&mut self.robot, "robot")?;
         r.string_into(&mut self.mode, "mode")?;
         r.strings_into(&mut self.compromised, "compromised")?;
-        r.f64s(&mut self.object_estimate, "object_estimate")
+        r.f64s(&mut self.object_estimate, "object_estimate")?;
+        r.finish()
     }
 }
 
@@ -312,17 +316,28 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn a_payload_longer_than_its_definition_is_an_error() {
+        let mut buf = Vec::new();
+        sample_pose().encode(&mut buf);
+        buf.extend_from_slice(&[0; 3]);
+        assert!(
+            PoseStamped::decode(&buf).is_ok(),
+            "up to 3 bytes of padding"
+        );
+        buf.push(0);
+        assert!(matches!(
+            PoseStamped::decode(&buf),
+            Err(CdrError::TrailingBytes { remaining: 4, .. })
+        ));
+    }
+
+    #[test]
     fn truncated_odometry_error_names_the_field() {
         let mut buf = Vec::new();
         sample_odometry().encode(&mut buf);
         let err = Odometry::decode(&buf[..buf.len() - 4]).unwrap_err();
-        assert!(matches!(
-            err,
-            CdrError::UnexpectedEnd {
-                field: "twist.covariance",
-                ..
-            }
-        ));
+        assert!(matches!(err, CdrError::UnexpectedEnd { .. }));
+        assert_eq!(err.field(), "twist.covariance");
     }
 
     #[test]

@@ -6,8 +6,9 @@
 //! section per dependency (depth first, each type once), every section
 //! introduced by a line of 80 `=` and a line `MSG: pkg/Type`.
 //!
-//! This module does not parse definitions for decoding; it only holds the texts
-//! and walks their field types to find the dependencies.
+//! This module only holds the texts and walks their field types to find the
+//! dependencies; [`crate::definition`] parses them, [`crate::registry`]
+//! resolves them.
 
 /// One bundled message definition.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -23,6 +24,11 @@ pub const SECTION_SEPARATOR: &str =
     "================================================================================";
 
 const TIME: &str = "\
+int32 sec
+uint32 nanosec
+";
+
+const DURATION: &str = "\
 int32 sec
 uint32 nanosec
 ";
@@ -74,6 +80,22 @@ geometry_msgs/Twist twist
 float64[36] covariance
 ";
 
+const TRANSFORM: &str = "\
+geometry_msgs/Vector3 translation
+geometry_msgs/Quaternion rotation
+";
+
+const TRANSFORM_STAMPED: &str = "\
+std_msgs/Header header
+string child_frame_id
+geometry_msgs/Transform transform
+";
+
+// `/tf` and `/tf_static`: a robot's odom-to-world transform (DESIGN.md).
+const TF_MESSAGE: &str = "\
+geometry_msgs/TransformStamped[] transforms
+";
+
 const POSE_STAMPED: &str = "\
 std_msgs/Header header
 geometry_msgs/Pose pose
@@ -117,6 +139,10 @@ pub const BUNDLED: &[MsgDef] = &[
         text: TIME,
     },
     MsgDef {
+        name: "builtin_interfaces/msg/Duration",
+        text: DURATION,
+    },
+    MsgDef {
         name: "std_msgs/msg/Header",
         text: HEADER,
     },
@@ -147,6 +173,18 @@ pub const BUNDLED: &[MsgDef] = &[
     MsgDef {
         name: "geometry_msgs/msg/TwistWithCovariance",
         text: TWIST_WITH_COVARIANCE,
+    },
+    MsgDef {
+        name: "geometry_msgs/msg/Transform",
+        text: TRANSFORM,
+    },
+    MsgDef {
+        name: "geometry_msgs/msg/TransformStamped",
+        text: TRANSFORM_STAMPED,
+    },
+    MsgDef {
+        name: "tf2_msgs/msg/TFMessage",
+        text: TF_MESSAGE,
     },
     MsgDef {
         name: "geometry_msgs/msg/PoseStamped",
@@ -346,9 +384,9 @@ mod tests {
     #[test]
     fn unknown_type_is_an_error_naming_it() {
         assert_eq!(
-            schema_text("tf2_msgs/msg/TFMessage"),
+            schema_text("sensor_msgs/msg/Image"),
             Err(MsgDefError::Unknown {
-                name: "tf2_msgs/msg/TFMessage".into()
+                name: "sensor_msgs/msg/Image".into()
             })
         );
     }

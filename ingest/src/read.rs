@@ -1,8 +1,13 @@
-//! [`open`]: a recording as its metadata and a stream of decoded records.
+//! [`open`]: a recording as its metadata and a stream of decoded records;
+//! [`open_many`]: several, merged into one log-time-ordered stream.
 //!
 //! Messages whose type is not in the log schema come through as
-//! [`Message::Other`]; a message that cannot be decoded is not yielded but
-//! counted in [`LogReader::skipped`] with its topic, log time and reason.
+//! [`Message::Other`] (or, with [`OpenOptions::decode_other`], as a
+//! [`Message::Value`] tree); a message that cannot be decoded is not yielded
+//! but counted in [`LogReader::skipped`] with its topic, log time and reason;
+//! what could not be read at all (a cut-off file, a corrupt chunk) is a
+//! [`Loss`]. [`LogReader::accounting`] adds them up against what the file
+//! declares.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -11,9 +16,12 @@ use std::sync::Arc;
 use meshwatch_analyze::schema::{Broadcast, Odometry, PoseStamped, Status};
 
 use crate::cdr::CdrError;
+use crate::definition::DefError;
+use crate::dynamic::{decode_value, Value};
 use crate::mcap_read::McapReader;
 use crate::message::RosMessage;
 use crate::msgdef::normalize_type_name;
+use crate::registry::{DefinitionSource, MsgLayout, MsgRegistry};
 use crate::rosbag2::Rosbag2Reader;
 use crate::write::Format;
 
@@ -30,6 +38,12 @@ pub enum Message {
     /// A type outside the log schema; its payload was not decoded.
     Other {
         type_name: Arc<str>,
+    },
+    /// A type outside the log schema, decoded from its definition (with
+    /// [`OpenOptions::decode_other`]).
+    Value {
+        type_name: Arc<str>,
+        value: Value,
     },
 }
 
@@ -55,6 +69,36 @@ impl KnownType {
         }
     }
 
+    /// Decodes a CDR payload of this type into `msg`, reusing its
+    /// allocations when it already holds this type.
+    pub fn decode_into(self, payload: &[u8], msg: &mut Message) -> Result<(), CdrError> {
+        match (self, &mut *msg) {
+            (KnownType::Broadcast, Message::Broadcast(m)) => m.decode_into(payload),
+            (KnownType::Odometry, Message::Odometry(m)) => m.decode_into(payload),
+            (KnownType::Pose, Message::Pose(m)) => m.decode_into(payload),
+            (KnownType::Status, Message::Status(m)) => m.decode_into(payload),
+            _ => {
+                *msg = match self {
+                    KnownType::Broadcast => Message::Broadcast(Broadcast::default()),
+                    KnownType::Odometry => Message::Odometry(Odometry::default()),
+                    KnownType::Pose => Message::Pose(PoseStamped::default()),
+                    KnownType::Status => Message::Status(Status::default()),
+                };
+                self.decode_into(payload, msg)
+            }
+        }
+    }
+
+    /// The full type name.
+    pub fn type_name(self) -> &'static str {
+        match self {
+            KnownType::Broadcast => <Broadcast as RosMessage>::TYPE_NAME,
+            KnownType::Odometry => <Odometry as RosMessage>::TYPE_NAME,
+            KnownType::Pose => <PoseStamped as RosMessage>::TYPE_NAME,
+            KnownType::Status => <Status as RosMessage>::TYPE_NAME,
+        }
+    }
+
     /// Decodes a CDR payload of this type.
     pub fn decode(self, payload: &[u8]) -> Result<Message, CdrError> {
         Ok(match self {
@@ -74,6 +118,21 @@ pub struct Record {
     pub message: Message,
 }
 
+impl Default for Record {
+    /// An empty record to read into; allocation-free (one shared `""`).
+    fn default() -> Self {
+        static EMPTY: std::sync::OnceLock<Arc<str>> = std::sync::OnceLock::new();
+        let empty = EMPTY.get_or_init(|| Arc::from(""));
+        Record {
+            topic: empty.clone(),
+            log_time_ns: 0,
+            message: Message::Other {
+                type_name: empty.clone(),
+            },
+        }
+    }
+}
+
 /// A topic as the recording declares it.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct TopicInfo {
@@ -81,6 +140,117 @@ pub struct TopicInfo {
     pub type_name: String,
     /// From the recording's index; `None` when it has none.
     pub message_count: Option<u64>,
+    /// Where the definition its messages are decoded with comes from.
+    pub definition: DefinitionSource,
+}
+
+/// Part of a recording that could not be read at all: a cut-off end, a chunk
+/// with a bad CRC or bad compressed data, a storage file that holds fewer
+/// messages than its index declares.
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct Loss {
+    pub file: PathBuf,
+    pub reason: String,
+    /// Messages lost, when that can be known (from a message index, or by
+    /// counting the whole records of a cut-off chunk: then `at_least`).
+    pub messages: Option<u64>,
+    /// `messages` is a lower bound.
+    pub at_least: bool,
+    /// Bytes of the file that could not be used.
+    pub bytes: u64,
+}
+
+/// Every message a recording declares, as used, skipped or lost.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct Accounting {
+    /// What the file's statistics or `metadata.yaml` declare; `None` when
+    /// it declares nothing (an MCAP cut before its summary).
+    pub declared: Option<u64>,
+    /// Records handed out.
+    pub yielded: u64,
+    /// Messages read but not decodable ([`LogReader::skipped`]).
+    pub skipped: u64,
+    /// Messages known lost ([`LogReader::losses`]).
+    pub lost: u64,
+    /// Some loss has no known message count.
+    pub lost_unknown: bool,
+}
+
+impl Accounting {
+    /// Whether used + skipped + lost is what the file declares.
+    pub fn balances(&self) -> bool {
+        self.declared == Some(self.yielded + self.skipped + self.lost)
+    }
+
+    fn add(&mut self, other: &Accounting) {
+        self.declared = match (self.declared, other.declared) {
+            (Some(a), Some(b)) => Some(a + b),
+            _ => None,
+        };
+        self.yielded += other.yielded;
+        self.skipped += other.skipped;
+        self.lost += other.lost;
+        self.lost_unknown |= other.lost_unknown;
+    }
+}
+
+/// How recordings are opened.
+#[derive(Clone, Debug)]
+pub struct OpenOptions {
+    /// Directories of a user's `.msg` files ([`MsgRegistry::add_dir`]).
+    pub msg_paths: Vec<PathBuf>,
+    /// Decode types outside the log schema into [`Message::Value`] (off:
+    /// they pass as [`Message::Other`] without decoding).
+    pub decode_other: bool,
+    /// The largest decompressed MCAP chunk accepted, in bytes; a larger one
+    /// is skipped as a loss.
+    pub max_chunk_bytes: u64,
+}
+
+/// 256 MiB: far above any recorder's chunk size (rosbag2 and Foxglove write
+/// a few MiB), low enough that a hostile file cannot exhaust memory.
+pub const DEFAULT_MAX_CHUNK_BYTES: u64 = 256 << 20;
+
+impl Default for OpenOptions {
+    fn default() -> Self {
+        OpenOptions {
+            msg_paths: Vec::new(),
+            decode_other: false,
+            max_chunk_bytes: DEFAULT_MAX_CHUNK_BYTES,
+        }
+    }
+}
+
+/// What every channel decoder of one open needs.
+#[derive(Debug)]
+pub(crate) struct DecodeContext {
+    pub(crate) registry: MsgRegistry,
+    pub(crate) decode_other: bool,
+    pub(crate) max_chunk_bytes: u64,
+}
+
+impl OpenOptions {
+    /// The bundled definitions with every `msg_paths` directory added.
+    pub fn registry(&self) -> Result<MsgRegistry, ReadError> {
+        let mut registry = MsgRegistry::bundled();
+        for dir in &self.msg_paths {
+            registry
+                .add_dir(dir)
+                .map_err(|source| ReadError::Definition {
+                    path: dir.clone(),
+                    source,
+                })?;
+        }
+        Ok(registry)
+    }
+
+    pub(crate) fn context(&self) -> Result<Arc<DecodeContext>, ReadError> {
+        Ok(Arc::new(DecodeContext {
+            registry: self.registry()?,
+            decode_other: self.decode_other,
+            max_chunk_bytes: self.max_chunk_bytes,
+        }))
+    }
 }
 
 /// Messages of one topic that could not be decoded for one reason.
@@ -111,6 +281,8 @@ pub enum ReadError {
         #[source]
         source: ::mcap::McapError,
     },
+    #[error("{path}: not an MCAP file: {why}")]
+    BadMcap { path: PathBuf, why: String },
     #[error("{path}: sqlite3: {source}")]
     Sqlite {
         path: PathBuf,
@@ -123,51 +295,91 @@ pub enum ReadError {
         #[source]
         source: serde_yaml::Error,
     },
+    #[error("{path}: {source}")]
+    Definition {
+        path: PathBuf,
+        #[source]
+        source: DefError,
+    },
     #[error("{path}: rosbag2 storage {storage:?} is not supported (sqlite3 and mcap are)")]
     UnsupportedStorage { path: PathBuf, storage: String },
     #[error("{path}: not a recording meshwatch knows (expected an .mcap or .db3 file or a rosbag2 directory)")]
     UnknownFormat { path: PathBuf },
+    #[error("no recording given")]
+    NoInput,
 }
 
 /// The sources a [`LogReader`] reads from.
 enum Source {
     Mcap(Box<McapReader>),
     Rosbag2(Box<Rosbag2Reader>),
+    Merged(Box<Merged>),
 }
 
 /// An open recording: its metadata, topics, and a time-ordered stream of
-/// records (the iterator). An `Err` item ends the stream.
+/// records (the iterator, or [`LogReader::next_into`] to reuse one record's
+/// allocations). An `Err` item ends the stream.
 pub struct LogReader {
     source: Source,
+    yielded: u64,
 }
 
 /// Opens a recording: a rosbag2 directory (with `metadata.yaml`), an
 /// `.mcap` file, or a rosbag2 `.db3` given alone. The file's first bytes
 /// decide, not its name.
 pub fn open(path: impl AsRef<Path>) -> Result<LogReader, ReadError> {
-    let path = path.as_ref();
+    open_with(path, &OpenOptions::default())
+}
+
+/// [`open`] with options (a user's message definitions, dynamic decoding).
+pub fn open_with(path: impl AsRef<Path>, options: &OpenOptions) -> Result<LogReader, ReadError> {
+    open_in(path.as_ref(), &options.context()?)
+}
+
+/// Opens several recordings (one per robot is common) as one stream, merged
+/// by log time (ties keep the order of `paths`). One path is [`open_with`].
+pub fn open_many<P: AsRef<Path>>(
+    paths: &[P],
+    options: &OpenOptions,
+) -> Result<LogReader, ReadError> {
+    let ctx = options.context()?;
+    let mut readers = paths
+        .iter()
+        .map(|p| open_in(p.as_ref(), &ctx))
+        .collect::<Result<Vec<_>, _>>()?;
+    match readers.len() {
+        0 => Err(ReadError::NoInput),
+        1 => Ok(readers.pop().expect("one reader")),
+        _ => Ok(LogReader {
+            source: Source::Merged(Box::new(Merged::new(readers))),
+            yielded: 0,
+        }),
+    }
+}
+
+fn open_in(path: &Path, ctx: &Arc<DecodeContext>) -> Result<LogReader, ReadError> {
     let io_err = |source| ReadError::Io {
         path: path.to_owned(),
         source,
     };
     let source = if path.is_dir() {
-        Source::Rosbag2(Box::new(Rosbag2Reader::open_dir(path)?))
+        Source::Rosbag2(Box::new(Rosbag2Reader::open_dir(path, ctx)?))
     } else {
         let mut magic = [0u8; 16];
         let mut file = std::fs::File::open(path).map_err(io_err)?;
         let n = read_up_to(&mut file, &mut magic).map_err(io_err)?;
         let magic = &magic[..n];
         if magic.starts_with(MCAP_MAGIC) {
-            Source::Mcap(Box::new(McapReader::open(path)?))
+            Source::Mcap(Box::new(McapReader::open(path, ctx)?))
         } else if magic.starts_with(SQLITE_MAGIC) {
-            Source::Rosbag2(Box::new(Rosbag2Reader::open_db3(path)?))
+            Source::Rosbag2(Box::new(Rosbag2Reader::open_db3(path, ctx)?))
         } else {
             return Err(ReadError::UnknownFormat {
                 path: path.to_owned(),
             });
         }
     };
-    Ok(LogReader { source })
+    Ok(LogReader { source, yielded: 0 })
 }
 
 const MCAP_MAGIC: &[u8] = b"\x89MCAP0\r\n";
@@ -191,14 +403,17 @@ impl LogReader {
         match &self.source {
             Source::Mcap(r) => r.metadata(),
             Source::Rosbag2(r) => r.metadata(),
+            Source::Merged(m) => &m.metadata,
         }
     }
 
-    /// The topics the recording declares, sorted by name.
+    /// The topics the recording declares, sorted by name. (An MCAP read
+    /// without a summary adds topics as its chunks reveal them.)
     pub fn topics(&self) -> &[TopicInfo] {
         match &self.source {
             Source::Mcap(r) => r.topics(),
             Source::Rosbag2(r) => r.topics(),
+            Source::Merged(m) => &m.topics,
         }
     }
 
@@ -207,24 +422,75 @@ impl LogReader {
         match &self.source {
             Source::Mcap(r) => r.skipped().cloned().collect(),
             Source::Rosbag2(r) => r.skipped(),
+            Source::Merged(m) => {
+                let mut all = SkipCounter::default();
+                for r in &m.readers {
+                    all.absorb(r.skipped().iter());
+                }
+                all.values().cloned().collect()
+            }
+        }
+    }
+
+    /// What could not be read at all, so far (complete once the stream ended).
+    pub fn losses(&self) -> Vec<Loss> {
+        match &self.source {
+            Source::Mcap(r) => r.losses().to_vec(),
+            Source::Rosbag2(r) => r.losses(),
+            Source::Merged(m) => m.readers.iter().flat_map(LogReader::losses).collect(),
+        }
+    }
+
+    /// Used, skipped and lost messages so far against what the recording
+    /// declares; once the stream has ended, [`Accounting::balances`] says
+    /// whether every declared message is accounted for.
+    pub fn accounting(&self) -> Accounting {
+        if let Source::Merged(m) = &self.source {
+            let mut total = Accounting {
+                declared: Some(0),
+                ..Accounting::default()
+            };
+            for r in &m.readers {
+                total.add(&r.accounting());
+            }
+            // Records waiting in the merge's heads were counted by their
+            // reader but not yet handed out.
+            total.yielded = self.yielded;
+            return total;
+        }
+        let declared = match &self.source {
+            Source::Mcap(r) => r.declared_message_count(),
+            Source::Rosbag2(r) => r.declared_message_count(),
+            Source::Merged(_) => unreachable!("handled above"),
+        };
+        let losses = self.losses();
+        Accounting {
+            declared,
+            yielded: self.yielded,
+            skipped: self.skipped().iter().map(|s| s.count).sum(),
+            lost: losses.iter().filter_map(|l| l.messages).sum(),
+            lost_unknown: losses.iter().any(|l| l.messages.is_none()),
         }
     }
 
     /// Whether records come in log-time order (false for an MCAP read
-    /// linearly because it has no usable index: then they come in file order).
+    /// linearly because it has no usable index: then chunks come in file
+    /// order, each chunk's messages in log-time order).
     pub fn is_time_ordered(&self) -> bool {
         match &self.source {
             Source::Mcap(r) => r.is_indexed(),
             Source::Rosbag2(_) => true,
+            Source::Merged(m) => m.readers.iter().all(LogReader::is_time_ordered),
         }
     }
 
-    /// The form of the recording.
+    /// The form of the recording (of the first, when merged).
     pub fn format(&self) -> Format {
         match &self.source {
             Source::Mcap(_) => Format::Mcap,
             Source::Rosbag2(r) if r.storage_identifier() == "mcap" => Format::Rosbag2Mcap,
             Source::Rosbag2(_) => Format::Rosbag2Sqlite3,
+            Source::Merged(m) => m.readers[0].format(),
         }
     }
 
@@ -233,7 +499,32 @@ impl LogReader {
         match &self.source {
             Source::Mcap(_) => None,
             Source::Rosbag2(r) => r.distro(),
+            Source::Merged(m) => m.readers.iter().find_map(LogReader::distro),
         }
+    }
+
+    /// The recordings merged into this one (empty unless [`open_many`]
+    /// merged several).
+    pub fn parts(&self) -> &[LogReader] {
+        match &self.source {
+            Source::Merged(m) => &m.readers,
+            _ => &[],
+        }
+    }
+
+    /// Reads the next record into `record`, reusing its strings and vectors
+    /// when it holds a message of the same type: the allocation-light way
+    /// through a long log. `None` at the end.
+    pub fn next_into(&mut self, record: &mut Record) -> Option<Result<(), ReadError>> {
+        let item = match &mut self.source {
+            Source::Mcap(r) => r.next_into(record),
+            Source::Rosbag2(r) => r.next_into(record),
+            Source::Merged(m) => m.next_into(record),
+        };
+        if let Some(Ok(())) = item {
+            self.yielded += 1;
+        }
+        item
     }
 }
 
@@ -241,10 +532,91 @@ impl Iterator for LogReader {
     type Item = Result<Record, ReadError>;
 
     fn next(&mut self) -> Option<Self::Item> {
-        match &mut self.source {
-            Source::Mcap(r) => r.next(),
-            Source::Rosbag2(r) => r.next(),
+        let mut record = Record::default();
+        self.next_into(&mut record).map(|r| r.map(|()| record))
+    }
+}
+
+/// Several readers merged by log time: a head record per reader, the least
+/// handed out next (k-way merge; k is small, a scan beats a heap).
+struct Merged {
+    readers: Vec<LogReader>,
+    heads: Vec<Option<Record>>,
+    started: bool,
+    metadata: BTreeMap<String, BTreeMap<String, String>>,
+    topics: Vec<TopicInfo>,
+}
+
+impl Merged {
+    fn new(readers: Vec<LogReader>) -> Self {
+        let mut metadata: BTreeMap<String, BTreeMap<String, String>> = BTreeMap::new();
+        let mut topics: Vec<TopicInfo> = Vec::new();
+        for r in &readers {
+            for (name, map) in r.metadata() {
+                let entry = metadata.entry(name.clone()).or_default();
+                for (k, v) in map {
+                    entry.entry(k.clone()).or_insert_with(|| v.clone());
+                }
+            }
+            for t in r.topics() {
+                match topics.iter_mut().find(|x| x.topic == t.topic) {
+                    Some(x) => {
+                        x.message_count = match (x.message_count, t.message_count) {
+                            (Some(a), Some(b)) => Some(a + b),
+                            _ => None,
+                        }
+                    }
+                    None => topics.push(t.clone()),
+                }
+            }
         }
+        topics.sort_by(|a, b| a.topic.cmp(&b.topic));
+        let heads = readers.iter().map(|_| None).collect();
+        Merged {
+            readers,
+            heads,
+            started: false,
+            metadata,
+            topics,
+        }
+    }
+
+    fn fill(&mut self, i: usize) -> Result<(), ReadError> {
+        let mut rec = self.heads[i].take().unwrap_or_default();
+        match self.readers[i].next_into(&mut rec) {
+            Some(Ok(())) => self.heads[i] = Some(rec),
+            Some(Err(e)) => return Err(e),
+            None => {}
+        }
+        Ok(())
+    }
+
+    fn next_into(&mut self, record: &mut Record) -> Option<Result<(), ReadError>> {
+        if !self.started {
+            self.started = true;
+            for i in 0..self.readers.len() {
+                if let Err(e) = self.fill(i) {
+                    return Some(Err(e));
+                }
+            }
+        }
+        let i = self
+            .heads
+            .iter()
+            .enumerate()
+            .filter_map(|(i, h)| h.as_ref().map(|h| (h.log_time_ns, i)))
+            .min()?
+            .1;
+        let head = self.heads[i].as_mut().expect("chosen head is present");
+        std::mem::swap(head, record);
+        // The swapped-out record's allocations are refilled in place.
+        let mut spare = self.heads[i].take().expect("chosen head is present");
+        match self.readers[i].next_into(&mut spare) {
+            Some(Ok(())) => self.heads[i] = Some(spare),
+            Some(Err(e)) => return Some(Err(e)),
+            None => {}
+        }
+        Some(Ok(()))
     }
 }
 
@@ -254,59 +626,101 @@ pub(crate) struct ChannelDecoder {
     topic: Arc<str>,
     type_name: Arc<str>,
     decoder: Decoder,
+    definition: DefinitionSource,
 }
 
 #[derive(Clone, Debug)]
 enum Decoder {
     Known(KnownType),
+    /// Outside the log schema, decoded to a value tree.
+    Dynamic(Arc<MsgLayout>),
     /// Outside the log schema: yielded as [`Message::Other`].
     Other,
-    /// Cannot be decoded at all (not CDR); every message is skipped.
+    /// Cannot be decoded at all (not CDR, a definition that contradicts the
+    /// log schema's); every message is skipped.
     Unusable(String),
 }
 
+/// An embedded schema: its encoding (`ros2msg`, `ros2idl`) and text.
+pub(crate) type SchemaRef<'a> = Option<(&'a str, &'a [u8])>;
+
 impl ChannelDecoder {
-    /// `encoding` is the message (serialization) encoding, `cdr` for ROS 2.
-    pub(crate) fn new(topic: &str, type_name: &str, encoding: &str) -> Self {
+    /// `encoding` is the message (serialization) encoding, `cdr` for ROS 2;
+    /// `schema` the definition the recording embeds, if any.
+    pub(crate) fn new(
+        topic: &str,
+        type_name: &str,
+        encoding: &str,
+        schema: SchemaRef<'_>,
+        ctx: &DecodeContext,
+    ) -> Self {
+        let (schema_encoding, schema_text) = schema.unwrap_or(("ros2msg", b""));
+        let resolved = ctx
+            .registry
+            .resolve_schema(type_name, schema_encoding, schema_text);
+        let definition = match &resolved {
+            Ok((_, source)) => *source,
+            Err(_) if !schema_text.is_empty() => DefinitionSource::Embedded,
+            Err(_) => ctx
+                .registry
+                .get(type_name)
+                .map_or(DefinitionSource::Missing, |(_, s)| s),
+        };
         let decoder = if encoding != "cdr" {
             Decoder::Unusable(format!("message encoding {encoding:?} is not CDR"))
+        } else if let Some(kind) = KnownType::from_type_name(type_name) {
+            known_decoder(kind, &resolved)
         } else {
-            match KnownType::from_type_name(type_name) {
-                Some(kind) => Decoder::Known(kind),
-                None => Decoder::Other,
+            match resolved {
+                Ok((layout, _)) if ctx.decode_other => Decoder::Dynamic(layout),
+                Err(e) if ctx.decode_other => {
+                    Decoder::Unusable(format!("no usable definition: {e}"))
+                }
+                _ => Decoder::Other,
             }
         };
         ChannelDecoder {
             topic: topic.into(),
             type_name: type_name.into(),
             decoder,
+            definition,
         }
     }
 
-    /// The record of one payload, or `None` with the failure counted.
-    pub(crate) fn decode(
+    pub(crate) fn topic(&self) -> &str {
+        &self.topic
+    }
+
+    pub(crate) fn type_name(&self) -> &str {
+        &self.type_name
+    }
+
+    pub(crate) fn definition(&self) -> DefinitionSource {
+        self.definition
+    }
+
+    /// Decodes one payload into `record`; `false` with the failure counted.
+    pub(crate) fn decode_into(
         &self,
         skipped: &mut SkipCounter,
         log_time_ns: u64,
         data: &[u8],
-    ) -> Option<Record> {
-        let message = match &self.decoder {
-            Decoder::Known(kind) => match kind.decode(data) {
-                Ok(m) => m,
-                Err(e) => {
-                    skipped.add(
-                        &self.topic,
-                        &self.type_name,
-                        log_time_ns,
-                        e.reason(),
-                        e.to_string(),
-                    );
-                    return None;
-                }
-            },
-            Decoder::Other => Message::Other {
-                type_name: self.type_name.clone(),
-            },
+        record: &mut Record,
+    ) -> bool {
+        let result = match &self.decoder {
+            Decoder::Known(kind) => kind.decode_into(data, &mut record.message),
+            Decoder::Dynamic(layout) => decode_value(layout, data).map(|value| {
+                record.message = Message::Value {
+                    type_name: self.type_name.clone(),
+                    value,
+                };
+            }),
+            Decoder::Other => {
+                record.message = Message::Other {
+                    type_name: self.type_name.clone(),
+                };
+                Ok(())
+            }
             Decoder::Unusable(why) => {
                 skipped.add(
                     &self.topic,
@@ -315,15 +729,63 @@ impl ChannelDecoder {
                     why.clone(),
                     why.clone(),
                 );
-                return None;
+                return false;
             }
         };
-        Some(Record {
-            topic: self.topic.clone(),
-            log_time_ns,
-            message,
-        })
+        if let Err(e) = result {
+            skipped.add(
+                &self.topic,
+                &self.type_name,
+                log_time_ns,
+                e.reason(),
+                e.to_string(),
+            );
+            return false;
+        }
+        if !Arc::ptr_eq(&record.topic, &self.topic) {
+            record.topic = self.topic.clone();
+        }
+        record.log_time_ns = log_time_ns;
+        true
     }
+}
+
+/// The typed decoder of `kind`, unless the recording embeds a definition of
+/// it that differs from the log schema's: then decoding it as ours would
+/// misread every field, and its messages are skipped with that reason.
+fn known_decoder(
+    kind: KnownType,
+    resolved: &Result<(Arc<MsgLayout>, DefinitionSource), DefError>,
+) -> Decoder {
+    let Ok((layout, DefinitionSource::Embedded)) = resolved else {
+        return Decoder::Known(kind);
+    };
+    match MsgRegistry::bundled().resolve(kind.type_name()) {
+        Ok(ours) if same_wire_layout(&ours, layout) => Decoder::Known(kind),
+        Ok(_) => Decoder::Unusable(format!(
+            "the recording's definition of {} differs from the log schema's",
+            kind.type_name()
+        )),
+        Err(_) => Decoder::Known(kind),
+    }
+}
+
+/// Same fields, names and types, all the way down (names of nested types
+/// aside: `geometry_msgs/Point` and `Vector3` have the same wire form).
+fn same_wire_layout(a: &MsgLayout, b: &MsgLayout) -> bool {
+    use crate::registry::FieldKind;
+    a.fields.len() == b.fields.len()
+        && a.fields.iter().zip(&b.fields).all(|(x, y)| {
+            x.name == y.name
+                && x.array == y.array
+                && match (&x.kind, &y.kind) {
+                    (FieldKind::Message(m), FieldKind::Message(n)) => same_wire_layout(m, n),
+                    (FieldKind::Primitive(p), FieldKind::Primitive(q)) => p == q,
+                    (FieldKind::String { .. }, FieldKind::String { .. }) => true,
+                    (FieldKind::WString { .. }, FieldKind::WString { .. }) => true,
+                    _ => false,
+                }
+        })
 }
 
 /// Counts undecodable messages by `(topic, reason)`.

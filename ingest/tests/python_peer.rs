@@ -125,14 +125,29 @@ fn foxglove_mcap_reader_decodes_the_storage_file_of_our_mcap_bag() {
 
 /// We read a bag rosbags wrote, field for field, with its timestamps.
 fn check_we_read_rosbags(storage: &str, name: &str) {
+    check_we_read_rosbags_version(storage, name, "9");
+}
+
+fn check_we_read_rosbags_version(storage: &str, name: &str, version: &str) {
     let Some(python) = python() else { return };
     let dir = scratch(name);
     let written = run_python_json(
         &python,
         "tests/python/write_rosbag2.py",
-        &[dir.as_os_str(), storage.as_ref()],
+        &[dir.as_os_str(), storage.as_ref(), version.as_ref()],
     );
+    let yaml = std::fs::read_to_string(dir.join("metadata.yaml")).unwrap();
+    assert!(yaml.contains(&format!("version: {version}")), "{yaml}");
     let mut reader = meshwatch_ingest::open(&dir).unwrap();
+    // rosbags embeds every definition (message_definitions, MCAP schemas).
+    assert!(
+        reader
+            .topics()
+            .iter()
+            .all(|t| t.definition == meshwatch_ingest::DefinitionSource::Embedded),
+        "{:?}",
+        reader.topics()
+    );
     assert_eq!(reader.distro(), Some("rosbags"));
     assert_eq!(
         reader.metadata()["mission"]["mission.toml"],
@@ -149,6 +164,8 @@ fn check_we_read_rosbags(storage: &str, name: &str) {
             .push(json!({"t": record.log_time_ns, "msg": msg}));
     }
     assert!(reader.skipped().is_empty(), "{:?}", reader.skipped());
+    assert!(reader.losses().is_empty(), "{:?}", reader.losses());
+    assert!(reader.accounting().balances(), "{:?}", reader.accounting());
     let want = written["messages"].as_object().unwrap();
     assert_eq!(got.len(), want.len());
     for (topic, messages) in want {
@@ -169,4 +186,10 @@ fn we_read_a_rosbags_sqlite3_bag_field_for_field() {
 #[test]
 fn we_read_a_rosbags_mcap_bag_field_for_field() {
     check_we_read_rosbags("mcap", "rosbags_wrote_mcap");
+}
+
+#[test]
+fn we_read_rosbags_metadata_version_8_bags_in_both_storages() {
+    check_we_read_rosbags_version("sqlite3", "rosbags_wrote_sqlite_v8", "8");
+    check_we_read_rosbags_version("mcap", "rosbags_wrote_mcap_v8", "8");
 }

@@ -14,8 +14,14 @@ use meshwatch_ingest::{Format, LogWriter, WriteError, WriteSummary};
 use crate::scenario::Scenario;
 use crate::sim::{simulate, Recorder, Run, SimOptions, VehicleStep};
 
-/// Name of the metadata record a simulated log carries.
+/// Name of the metadata record a simulated log carries: the mission, the
+/// scenario and the ground truth known before the run (attacks, objects).
+/// It is written before the first message, so that a log cut off by a dead
+/// battery still carries its mission.
 pub const METADATA_NAME: &str = "meshwatch";
+/// Name of the record written at the end: the complete ground truth, with
+/// the discoveries made during the run.
+pub const RUN_METADATA_NAME: &str = "meshwatch_run";
 
 /// Log-time offsets within a step: broadcasts arrive a little after they are
 /// stamped, and each robot's status follows its decisions.
@@ -31,27 +37,26 @@ pub fn write_log(
 ) -> Result<(Run, WriteSummary), WriteError> {
     let mut writer = LogRecorder {
         log: LogWriter::create(out, format)?,
-        broadcast: Broadcast::default(),
+        pending: Vec::new(),
+        used: 0,
         headings: Vec::new(),
     };
     let run = simulate(scenario, options, &mut writer)?;
+    // The discoveries are known only now; the rest went out first.
     let mut meta = BTreeMap::new();
-    meta.insert("mission".to_string(), run.mission.to_toml_string());
     meta.insert("ground_truth".to_string(), run.truth.to_json());
-    meta.insert("scenario".to_string(), run.scenario.meta.name.clone());
-    meta.insert("seed".to_string(), run.seed.to_string());
-    meta.insert(
-        "generator".to_string(),
-        format!("meshwatch simulate {}", env!("CARGO_PKG_VERSION")),
-    );
-    writer.log.write_metadata(METADATA_NAME, &meta)?;
+    writer.log.write_metadata(RUN_METADATA_NAME, &meta)?;
     let summary = writer.log.finish()?;
     Ok((run, summary))
 }
 
 struct LogRecorder {
     log: LogWriter,
-    broadcast: Broadcast,
+    /// The step's received broadcasts, written after its odometry so that
+    /// the file is in log-time order (a reader without the index, e.g. of
+    /// a cut-off file, sees what an indexed reader sees).
+    pending: Vec<(String, u64, Broadcast)>,
+    used: usize,
     /// Last heading of each robot's estimate and truth, for when it stands still.
     headings: Vec<(f64, f64)>,
 }
@@ -76,7 +81,16 @@ impl Recorder for LogRecorder {
 
     fn begin(&mut self, run: &Run) -> Result<(), WriteError> {
         self.headings = run.scenario.robots.iter().map(|r| (r.yaw, r.yaw)).collect();
-        Ok(())
+        let mut meta = BTreeMap::new();
+        meta.insert("mission".to_string(), run.mission.to_toml_string());
+        meta.insert("ground_truth".to_string(), run.truth.to_json());
+        meta.insert("scenario".to_string(), run.scenario.meta.name.clone());
+        meta.insert("seed".to_string(), run.seed.to_string());
+        meta.insert(
+            "generator".to_string(),
+            format!("meshwatch simulate {}", env!("CARGO_PKG_VERSION")),
+        );
+        self.log.write_metadata(METADATA_NAME, &meta)
     }
 
     fn received(
@@ -89,7 +103,11 @@ impl Recorder for LogRecorder {
         if !run.scenario.meta.received {
             return Ok(());
         }
-        let b = &mut self.broadcast;
+        if self.used == self.pending.len() {
+            self.pending.push((String::new(), 0, Broadcast::default()));
+        }
+        let (topic, t, b) = &mut self.pending[self.used];
+        self.used += 1;
         b.header = header(run, k, "world");
         b.sender.clone_from(&run.names[p.sender as usize]);
         b.receiver.clone_from(&run.names[receiver as usize]);
@@ -101,9 +119,10 @@ impl Recorder for LogRecorder {
         b.neighbors.clear();
         b.neighbors
             .extend(p.neighbors.iter().map(|j| run.names[*j as usize].clone()));
-        let topic = format!("/{}/received", run.names[receiver as usize]);
-        let t = run.start_ns + k * run.dt_ns + RECEIVE_LATENCY_NS;
-        self.log.write(&topic, t, &self.broadcast)
+        topic.clear();
+        topic.push_str(&format!("/{}/received", run.names[receiver as usize]));
+        *t = run.start_ns + k * run.dt_ns + RECEIVE_LATENCY_NS;
+        Ok(())
     }
 
     fn vehicles(
@@ -156,6 +175,10 @@ impl Recorder for LogRecorder {
             self.log
                 .write(&format!("/ground_truth/{name}/pose"), t, &truth)?;
         }
+        for (topic, t, b) in &self.pending[..self.used] {
+            self.log.write(topic, *t, b)?;
+        }
+        self.used = 0;
         for v in vehicles {
             let name = &run.names[v.id as usize];
             let (mode, object) = match v.mode {

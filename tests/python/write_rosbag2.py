@@ -1,12 +1,12 @@
 #!/usr/bin/env python3
 """Write a rosbag2 bag with rosbags, the reverse of check_rosbag2.py.
 
-Usage: write_rosbag2.py OUT_DIR sqlite3|mcap
+Usage: write_rosbag2.py OUT_DIR sqlite3|mcap [VERSION]
 
 Writes 10 messages on each of /robot3/odom (nav_msgs/msg/Odometry),
 /ground_truth/robot3/pose (geometry_msgs/msg/PoseStamped), /robot3/received
 (meshwatch_msgs/msg/Broadcast) and /robot3/status (meshwatch_msgs/msg/Status),
-metadata version 9, custom_data mission/mission.toml. Prints what it wrote
+metadata version VERSION (8 or 9, the versions rosbags writes; default 9), custom_data mission/mission.toml. Prints what it wrote
 as JSON: {"custom_data": {...}, "messages": {topic: [{"t": ns, "msg": {...}}]}}.
 """
 
@@ -52,7 +52,7 @@ def to_json(value):
     return value
 
 
-def main(out, storage):
+def main(out, storage, version=9):
     ts = get_typestore(Stores.ROS2_JAZZY)
     ts.register(get_types_from_msg(BROADCAST, "meshwatch_msgs/msg/Broadcast"))
     ts.register(get_types_from_msg(STATUS, "meshwatch_msgs/msg/Status"))
@@ -121,7 +121,7 @@ def main(out, storage):
     plugin = {"sqlite3": StoragePlugin.SQLITE3, "mcap": StoragePlugin.MCAP}[storage]
     written = {}
     custom = {"mission/mission.toml": "[model]\ndt = 0.1\n"}
-    with Writer(Path(out), version=9, storage_plugin=plugin) as writer:
+    with Writer(Path(out), version=version, storage_plugin=plugin) as writer:
         for key, value in custom.items():
             writer.set_custom_data(key, value)
         conns = [(t, ty, make, writer.add_connection(t, ty, typestore=ts)) for t, ty, make in topics]
@@ -136,7 +136,7 @@ def main(out, storage):
 
 
 if __name__ == "__main__":
-    if len(sys.argv) != 3 or sys.argv[2] not in ("sqlite3", "mcap"):
-        print("usage: write_rosbag2.py OUT_DIR sqlite3|mcap", file=sys.stderr)
+    if len(sys.argv) not in (3, 4) or sys.argv[2] not in ("sqlite3", "mcap"):
+        print("usage: write_rosbag2.py OUT_DIR sqlite3|mcap [8|9]", file=sys.stderr)
         sys.exit(2)
-    main(sys.argv[1], sys.argv[2])
+    main(sys.argv[1], sys.argv[2], int(sys.argv[3]) if len(sys.argv) == 4 else 9)

@@ -1,6 +1,319 @@
 //! meshwatch-viz: draws a meshwatch analysis in the Rerun viewer or into an
-//! `.rrd` file. It only draws: it never decodes a file and never recomputes a
-//! detector.
+//! `.rrd` file, so that a reviewer opens one file and sees the mission: the
+//! robots moving through the map with their springs, who turned on whom and
+//! when, and every alarm rate against its bounds, on one timeline.
 //!
-//! Not yet written (issue 5); the crate exists so that the workspace has the
-//! layout of DESIGN.md.
+//! It only draws. It never decodes a file and never recomputes a detector:
+//! everything it shows comes from the [`Analysis`], the [`Report`] and the
+//! [`DetectorSetup`] of one replay (the replay must have been run with
+//! `ReplayOptions { series: true, trails: true }` for the detector series and
+//! the robots' tracks to exist; without them the map and the events are still
+//! drawn).
+//!
+//! Main types: [`DrawInput`] (what to draw), [`Sink`] (where: an `.rrd` file,
+//! a spawned viewer, a running viewer), [`DrawOptions`] (which observer the
+//! first view shows), [`DrawStats`] (what was sent) and [`VizError`].
+//!
+//! ```no_run
+//! # fn demo(input: &meshwatch_viz::DrawInput<'_>) -> Result<(), meshwatch_viz::VizError> {
+//! use meshwatch_viz::{draw, DrawOptions, Sink};
+//! let options = DrawOptions { observer: Some("robot7".into()), residuals: false };
+//! let stats = draw(input, Sink::Rrd("run.rrd".into()), &options)?;
+//! println!("{} entities, first view: {}'s alarm rates", stats.entities, stats.observer);
+//! # Ok(()) }
+//! ```
+//!
+//! # Timelines
+//!
+//! Every temporal row carries three timelines:
+//! - `log_time`: the log's own clock, absolute (`start_ns + t_s`);
+//! - `mission_time`: the same as a duration from the log's first message
+//!   (the `t_s` of the JSON report), the one the blueprint shows;
+//! - `step`: the replay step, `round(t_s / model.dt)`.
+//!
+//! Everything temporal is sent with `send_columns`, so the SDK adds no
+//! wall-clock timeline of its own; everything else is static. Series break
+//! (a flat `Clear`) where a pair's broadcasts stopped for longer than
+//! `detector.restart_gap`.
+//!
+//! # The first view
+//!
+//! The blueprint (module `blueprint`) puts the map across the top, and below
+//! it the chosen observer's alarm rates, one plot per robot it turned on,
+//! beside its verdict lanes and its events; tabs hold its `S±` and `H`, and
+//! every pair's lanes and events.
+//!
+//! # Entity layout
+//!
+//! | path | archetype | what |
+//! |---|---|---|
+//! | `map` | Transform3D (static) | flips y so that the map is drawn y-up |
+//! | `map/obstacles` | Boxes2D (static) | the mission's obstacles |
+//! | `map/goal` | Points2D + LineStrips2D (static) | the goal, a red cross |
+//! | `map/objects/<name>` | Points2D (static) | an object's true position (ground truth) |
+//! | `map/robots/<r>` | Points2D | `r`'s broadcast position as received, coloured by its overall verdict (the report's majority rule at each instant) |
+//! | `map/robots/<r>/truth` | Points2D | `r`'s true position (ground truth) |
+//! | `map/robots/<r>/estimate` | Points2D | `r`'s own estimate (`/<r>/odom`), when there is no ground truth |
+//! | `map/robots/<r>/offset` | LineStrips2D | from the true position to the broadcast one |
+//! | `map/robots/<r>/velocity` | Arrows2D | broadcast velocity (arrow = 2 s of travel) |
+//! | `map/robots/<r>/trail` | LineStrips2D | the broadcast path so far, coloured by verdict over time |
+//! | `map/robots/<r>/truth_trail` | LineStrips2D | the true path so far (ground truth) |
+//! | `map/springs` | LineStrips2D | control-graph edges (eq:control_edges), coloured by stretch |
+//! | `map/cut` | LineStrips2D | edges an observer cut (subject in its `R_i`) |
+//! | `map/object_estimates/<i>` | Points2D | observer `i`'s object estimate (eq:object_estimate) |
+//! | `map/ranges/sensing`, `map/ranges/communication` | Ellipses2D | `delta_r`, `delta_c` around each robot (own tab) |
+//! | `detectors/<i>/<j>/alarm_rate` | Scalars (8) | `A_hat+` then `A_hat-`, elements px, py, vx, vy |
+//! | `detectors/<i>/<j>/alarm_rate/bounds` | Scalars (3) | `Omega-`, `E[A]`, `Omega+` (dotted; 6 when `A+` and `A-` differ) |
+//! | `detectors/<i>/<j>/test_variable` | Scalars (8) | `S+` then `S-` per element |
+//! | `detectors/<i>/<j>/test_variable/threshold` | Scalars (2) | `-tau`, `tau` (dotted) |
+//! | `detectors/<i>/<j>/residual` | Scalars (4) | `r_ij` per element ([`DrawOptions::residuals`]) |
+//! | `detectors/<i>/<j>/switch_rate` | Scalars (1) | `H_hat`, while the sign-switch detector runs |
+//! | `detectors/<i>/<j>/switch_rate/bounds` | Scalars (3) | `Psi-`, `E[H]`, `Psi+` (dotted) |
+//! | `detectors/<i>/<j>/verdict` | StateChange | the pair's verdict over time |
+//! | `detectors/<i>/<j>/consistency` | StateChange | whether every alarm rate is inside its bounds |
+//! | `events/<i>/<j>` | TextLog | every verdict transition of the pair |
+//! | `events/ground_truth` | TextLog | attack windows and discoveries, when the log knows them |
+//! | `report` | TextDocument (static) | the report's summary |
+//! | `legend` | TextDocument (static) | how to read the drawing |
+
+mod blueprint;
+mod clock;
+mod detectors;
+mod events;
+mod legend;
+mod map;
+mod palette;
+mod sink;
+mod verdicts;
+
+use std::collections::BTreeSet;
+use std::time::{Duration, Instant};
+
+use meshwatch_analyze::observer::RobotId;
+use meshwatch_analyze::replay::Analysis;
+use meshwatch_analyze::report::Report;
+use meshwatch_analyze::setup::DetectorSetup;
+use meshwatch_analyze::truth::GroundTruth;
+
+pub use sink::Sink;
+
+/// Everything one drawing shows.
+#[derive(Clone, Copy)]
+pub struct DrawInput<'a> {
+    pub analysis: &'a Analysis,
+    pub report: &'a Report,
+    pub setup: &'a DetectorSetup,
+    /// The log's ground truth, when it has one.
+    pub truth: Option<&'a GroundTruth>,
+    /// The recording's name in the viewer (e.g. the log's file name).
+    pub name: &'a str,
+}
+
+/// How to draw.
+#[derive(Clone, Debug, Default)]
+pub struct DrawOptions {
+    /// The observer whose alarm rates the first view shows. Default: the
+    /// observer with the most verdict transitions (the lowest id on a tie).
+    pub observer: Option<String>,
+    /// Also draw every pair's residuals `r_ij` (a larger file).
+    pub residuals: bool,
+}
+
+/// What a drawing sent.
+#[derive(Clone, Debug)]
+pub struct DrawStats {
+    /// Where it went, for a message.
+    pub sink: String,
+    /// The observer the first view shows.
+    pub observer: String,
+    /// Entity paths written.
+    pub entities: usize,
+    /// Temporal rows sent (one row: one entity at one time).
+    pub rows: u64,
+    /// Size of the `.rrd` file, for [`Sink::Rrd`].
+    pub bytes: Option<u64>,
+    pub elapsed: Duration,
+}
+
+/// Why a drawing failed.
+#[derive(Debug, thiserror::Error)]
+pub enum VizError {
+    #[error(
+        "no Rerun viewer found on PATH (looked for `rerun`); install the matching one with \
+         `pip install rerun-sdk==0.36.3`, or write a file with --rrd FILE instead"
+    )]
+    ViewerNotFound,
+    #[error(
+        "the Rerun viewer did not start listening at {url} (no display? its own messages \
+         are above; write a file with --rrd FILE and open it with `rerun FILE` where there is one)"
+    )]
+    ViewerDidNotStart { url: String },
+    #[error("no Rerun viewer is listening at {url} (start one with `rerun`)")]
+    NoViewerAt { url: String },
+    #[error("--observer {name}: no such robot in the log (robots: {known})")]
+    UnknownObserver { name: String, known: String },
+    #[error("{what}: {source}")]
+    Io {
+        what: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("rerun: {0}")]
+    Rerun(#[from] rerun::RecordingStreamError),
+    #[error("rerun could not serialise a component: {0}")]
+    Serialization(#[from] rerun::SerializationError),
+    #[error("sending to {sink}: {message}")]
+    Flush { sink: String, message: String },
+}
+
+/// Draws `input` into `sink`.
+///
+/// With [`Sink::Rrd`] nothing is displayed and no process is started: the
+/// file is written next to its destination under a temporary name and
+/// renamed when complete, so a reader never sees half a file. The content is
+/// a function of the input: the recording id and the blueprint's ids are
+/// derived from it; the SDK adds random chunk and row ids, and wall-clock
+/// `log_time`/`log_tick` to the blueprint store's rows.
+pub fn draw(
+    input: &DrawInput<'_>,
+    sink: Sink,
+    options: &DrawOptions,
+) -> Result<DrawStats, VizError> {
+    let started = Instant::now();
+    let observer = choose_observer(input.analysis, options.observer.as_deref())?;
+    let clock = clock::Clock::new(input.analysis.start_ns, input.setup.mission.model.dt);
+    let open = sink.open(input)?;
+    blueprint::send(open.rec(), input, observer, &open.id)?;
+    let mut out = Out {
+        rec: open.rec(),
+        clock: &clock,
+        entities: BTreeSet::new(),
+        rows: 0,
+    };
+    let verdicts = verdicts::Verdicts::new(input.analysis, input.setup);
+    map::draw(&mut out, input, &verdicts)?;
+    detectors::draw(&mut out, input, options.residuals)?;
+    events::draw(&mut out, input)?;
+    legend::draw(&mut out, input)?;
+    let (entities, rows) = (out.entities.len(), out.rows);
+    let bytes = open.finish()?;
+    Ok(DrawStats {
+        sink: sink.describe(),
+        observer: input.analysis.robots.name(observer).to_string(),
+        entities,
+        rows,
+        bytes,
+        elapsed: started.elapsed(),
+    })
+}
+
+/// The observer the first view shows: the one asked for, or the one with
+/// the most verdict transitions.
+fn choose_observer(a: &Analysis, asked: Option<&str>) -> Result<RobotId, VizError> {
+    if let Some(name) = asked {
+        return a.robots.get(name).ok_or_else(|| VizError::UnknownObserver {
+            name: name.to_string(),
+            known: a.robots.names().join(", "),
+        });
+    }
+    let mut counts = vec![0usize; a.robots.len()];
+    for t in &a.transitions {
+        counts[t.observer as usize] += 1;
+    }
+    // max_by_key keeps the last maximum; iterate in reverse so the lowest id wins a tie.
+    Ok(counts
+        .iter()
+        .enumerate()
+        .rev()
+        .max_by_key(|(_, n)| **n)
+        .map_or(0, |(i, _)| i as RobotId))
+}
+
+/// The recording being written, with counts of what went into it.
+pub(crate) struct Out<'a> {
+    pub rec: &'a rerun::RecordingStream,
+    pub clock: &'a clock::Clock,
+    pub entities: BTreeSet<String>,
+    pub rows: u64,
+}
+
+impl Out<'_> {
+    /// Sends `columns` for `path` at the stamps `t_s` (seconds from the
+    /// log's first message), on all three timelines.
+    pub fn columns(
+        &mut self,
+        path: &str,
+        t_s: &[f64],
+        columns: impl IntoIterator<Item = rerun::SerializedComponentColumn>,
+    ) -> Result<(), VizError> {
+        if t_s.is_empty() {
+            return Ok(());
+        }
+        self.rec
+            .send_columns(path, self.clock.columns(t_s), columns)?;
+        self.rows += t_s.len() as u64;
+        if !self.entities.contains(path) {
+            self.entities.insert(path.to_string());
+        }
+        Ok(())
+    }
+
+    /// Logs static data (styling, the map).
+    pub fn fixed(&mut self, path: &str, what: &impl rerun::AsComponents) -> Result<(), VizError> {
+        self.rec.log_static(path, what)?;
+        if !self.entities.contains(path) {
+            self.entities.insert(path.to_string());
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use meshwatch_analyze::observer::{Evidence, Transition, Verdict};
+    use meshwatch_analyze::replay::{Profile, Replay, ReplayOptions, RobotTable};
+    use std::sync::Arc;
+
+    fn analysis(names: &[&str], transitions: &[(RobotId, RobotId)]) -> Analysis {
+        let setup = Arc::new(DetectorSetup::new(&Default::default()));
+        let mut a = Replay::new(
+            setup,
+            Profile::Received,
+            RobotTable::new(names),
+            0,
+            ReplayOptions::default(),
+        )
+        .finish();
+        a.transitions = transitions
+            .iter()
+            .map(|&(observer, subject)| Transition {
+                stamp: 1.0,
+                observer,
+                subject,
+                from: Verdict::Trusted,
+                to: Verdict::Suspect,
+                evidence: Evidence::NonFinite,
+            })
+            .collect();
+        a
+    }
+
+    #[test]
+    fn default_observer_is_the_one_with_the_most_events_lowest_id_on_a_tie() {
+        let a = analysis(
+            &["robot1", "robot2", "robot3"],
+            &[(2, 0), (2, 1), (1, 0), (1, 2)],
+        );
+        assert_eq!(choose_observer(&a, None).unwrap(), 1);
+        let a = analysis(&["robot1", "robot2", "robot3"], &[(2, 0), (2, 1), (1, 0)]);
+        assert_eq!(choose_observer(&a, None).unwrap(), 2);
+    }
+
+    #[test]
+    fn an_unknown_observer_names_the_robots_there_are() {
+        let a = analysis(&["robot1", "robot2"], &[]);
+        let e = choose_observer(&a, Some("robot9")).unwrap_err().to_string();
+        assert!(e.contains("robot9") && e.contains("robot1, robot2"), "{e}");
+    }
+}

@@ -1,12 +1,18 @@
-//! Reading a rosbag2 bag: a directory with `metadata.yaml`, or a `.db3` given
-//! alone. Storage files are read one after the other (rosbag2 splits a bag
-//! by time, so each file follows the one before).
+//! Reading a rosbag2 bag: a directory with `metadata.yaml` (versions 4 to
+//! 9), or a `.db3` given alone. Storage files are read one after the other
+//! (rosbag2 splits a bag by size or duration, so each file follows the one
+//! before). A storage file listed but missing, or holding fewer messages
+//! than `metadata.yaml` declares, is a [`Loss`]; the rest is read.
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use crate::mcap_read::McapReader;
-use crate::read::{ChannelDecoder, ReadError, Record, SkipCounter, Skipped, TopicInfo};
+use crate::read::{
+    ChannelDecoder, DecodeContext, Loss, ReadError, Record, SkipCounter, Skipped, TopicInfo,
+};
+use crate::registry::DefinitionSource;
 use crate::rosbag2::metadata::{unflatten_custom_data, BagInfo};
 use crate::rosbag2::sqlite::SqliteReader;
 
@@ -30,13 +36,17 @@ enum FileSource {
 /// An open rosbag2 bag; iterate it for records.
 pub struct Rosbag2Reader {
     storage: StorageKind,
+    ctx: Arc<DecodeContext>,
     files: Vec<PathBuf>,
     next_file: usize,
     current: Option<FileSource>,
     metadata: BTreeMap<String, BTreeMap<String, String>>,
     topics: Vec<TopicInfo>,
     distro: Option<String>,
+    declared: Option<u64>,
     skipped: SkipCounter,
+    losses: Vec<Loss>,
+    /// Losses of MCAP storage files already read through.
     done: bool,
 }
 
@@ -47,9 +57,38 @@ fn sqlite_error(path: &Path) -> impl Fn(rusqlite::Error) -> ReadError + '_ {
     }
 }
 
+/// Per topic: message count and definition source, as one storage file has them.
+type FileTopics = Vec<(String, String, Option<u64>, DefinitionSource)>;
+
+fn sqlite_channels(
+    reader: &SqliteReader,
+    path: &Path,
+    ctx: &DecodeContext,
+    with_counts: bool,
+) -> Result<(HashMap<i64, ChannelDecoder>, FileTopics), ReadError> {
+    let defs = reader.definitions().map_err(sqlite_error(path))?;
+    let mut channels = HashMap::new();
+    let mut topics = Vec::new();
+    for t in reader.topics(with_counts).map_err(sqlite_error(path))? {
+        let schema = defs
+            .get(&t.type_name)
+            .filter(|(encoding, text)| !text.is_empty() && encoding != "unknown")
+            .map(|(encoding, text)| (encoding.as_str(), text.as_bytes()));
+        let chan = ChannelDecoder::new(&t.name, &t.type_name, &t.serialization_format, schema, ctx);
+        topics.push((
+            t.name.clone(),
+            t.type_name.clone(),
+            Some(t.count),
+            chan.definition(),
+        ));
+        channels.insert(t.id, chan);
+    }
+    Ok((channels, topics))
+}
+
 impl Rosbag2Reader {
     /// Opens a bag directory through its `metadata.yaml`.
-    pub fn open_dir(dir: &Path) -> Result<Self, ReadError> {
+    pub(crate) fn open_dir(dir: &Path, ctx: &Arc<DecodeContext>) -> Result<Self, ReadError> {
         let yaml_path = dir.join("metadata.yaml");
         let text = std::fs::read_to_string(&yaml_path).map_err(|source| ReadError::Io {
             path: yaml_path.clone(),
@@ -79,21 +118,67 @@ impl Rosbag2Reader {
                 ),
             });
         }
+        let mut reader = Rosbag2Reader {
+            storage,
+            ctx: ctx.clone(),
+            files: Vec::new(),
+            next_file: 0,
+            current: None,
+            metadata: info
+                .custom_data
+                .as_ref()
+                .map(unflatten_custom_data)
+                .unwrap_or_default(),
+            topics: Vec::new(),
+            distro: info.ros_distro.clone(),
+            declared: Some(info.message_count),
+            skipped: SkipCounter::default(),
+            losses: Vec::new(),
+            done: false,
+        };
         // Up to version 3 paths were relative to the working directory; the
         // file name alone is what holds in every version.
-        let files = info
-            .relative_file_paths
-            .iter()
-            .map(|p| dir.join(Path::new(p).file_name().unwrap_or(p.as_ref())))
-            .collect::<Vec<_>>();
-        if let Some(missing) = files.iter().find(|f| !f.is_file()) {
-            return Err(ReadError::Io {
-                path: missing.clone(),
-                source: std::io::Error::new(
-                    std::io::ErrorKind::NotFound,
-                    "storage file listed in metadata.yaml is missing",
-                ),
-            });
+        let mut present_count: Option<u64> = Some(0);
+        let mut missing_count = 0;
+        let mut storage_topics: BTreeMap<String, (String, DefinitionSource)> = BTreeMap::new();
+        for rel in &info.relative_file_paths {
+            let path = dir.join(Path::new(rel).file_name().unwrap_or(rel.as_ref()));
+            if !path.is_file() {
+                let listed = info
+                    .files
+                    .iter()
+                    .find(|f| Path::new(&f.path).file_name() == path.file_name())
+                    .map(|f| f.message_count);
+                missing_count += listed.unwrap_or(0);
+                reader.losses.push(Loss {
+                    file: path.clone(),
+                    reason: "storage file listed in metadata.yaml is missing".into(),
+                    messages: listed,
+                    at_least: false,
+                    bytes: 0,
+                });
+                continue;
+            }
+            for (topic, ty, count, def) in reader.file_topics(&path)? {
+                present_count = present_count.zip(count).map(|(a, b)| a + b);
+                storage_topics.entry(topic).or_insert((ty, def));
+            }
+            reader.files.push(path);
+        }
+        if let Some(present) = present_count {
+            let deficit = info.message_count.saturating_sub(present + missing_count);
+            if deficit > 0 {
+                reader.losses.push(Loss {
+                    file: yaml_path.clone(),
+                    reason: format!(
+                        "metadata.yaml declares {} messages, the storage files hold {present}",
+                        info.message_count
+                    ),
+                    messages: Some(deficit),
+                    at_least: false,
+                    bytes: 0,
+                });
+            }
         }
         let mut topics: Vec<TopicInfo> = info
             .topics_with_message_count
@@ -102,47 +187,66 @@ impl Rosbag2Reader {
                 topic: t.topic_metadata.name.clone(),
                 type_name: t.topic_metadata.type_name.clone(),
                 message_count: Some(t.message_count),
+                definition: storage_topics
+                    .get(&t.topic_metadata.name)
+                    .map(|(_, d)| *d)
+                    .unwrap_or_else(|| bundled_or_missing(ctx, &t.topic_metadata.type_name)),
             })
             .collect();
         topics.sort_by(|a, b| a.topic.cmp(&b.topic));
-        Ok(Rosbag2Reader {
-            storage,
-            files,
-            next_file: 0,
-            current: None,
-            metadata: info
-                .custom_data
-                .as_ref()
-                .map(unflatten_custom_data)
-                .unwrap_or_default(),
-            topics,
-            distro: info.ros_distro.clone(),
-            skipped: SkipCounter::default(),
-            done: false,
+        reader.topics = topics;
+        Ok(reader)
+    }
+
+    /// Topics, counts and definition sources of one storage file.
+    fn file_topics(&self, path: &Path) -> Result<FileTopics, ReadError> {
+        Ok(match self.storage {
+            StorageKind::Sqlite3 => {
+                let r = SqliteReader::open(path).map_err(sqlite_error(path))?;
+                sqlite_channels(&r, path, &self.ctx, true)?.1
+            }
+            StorageKind::Mcap => McapReader::open(path, &self.ctx)?
+                .topics()
+                .iter()
+                .map(|t| {
+                    (
+                        t.topic.clone(),
+                        t.type_name.clone(),
+                        t.message_count,
+                        t.definition,
+                    )
+                })
+                .collect(),
         })
     }
 
     /// Opens a `.db3` without its `metadata.yaml`: topics and counts come
     /// from its tables, metadata from its `metadata` table when it has one.
-    pub fn open_db3(path: &Path) -> Result<Self, ReadError> {
+    pub(crate) fn open_db3(path: &Path, ctx: &Arc<DecodeContext>) -> Result<Self, ReadError> {
         let reader = SqliteReader::open(path).map_err(sqlite_error(path))?;
-        let mut topics: Vec<TopicInfo> = reader
-            .topics()
-            .map_err(sqlite_error(path))?
+        let (_, file_topics) = sqlite_channels(&reader, path, ctx, true)?;
+        let mut topics: Vec<TopicInfo> = file_topics
             .into_iter()
-            .map(|t| TopicInfo {
-                topic: t.name,
-                type_name: t.type_name,
-                message_count: Some(t.count),
+            .map(|(topic, type_name, count, definition)| TopicInfo {
+                topic,
+                type_name,
+                message_count: count,
+                definition,
             })
             .collect();
         topics.sort_by(|a, b| a.topic.cmp(&b.topic));
+        let held: u64 = topics.iter().filter_map(|t| t.message_count).sum();
         let info = reader
             .stored_metadata()
             .map_err(sqlite_error(path))?
             .and_then(|text| BagInfo::from_yaml_inner(&text).ok());
+        let distro = match info.as_ref().and_then(|i| i.ros_distro.clone()) {
+            Some(d) => Some(d),
+            None => reader.distro().map_err(sqlite_error(path))?,
+        };
         Ok(Rosbag2Reader {
             storage: StorageKind::Sqlite3,
+            ctx: ctx.clone(),
             files: vec![path.to_owned()],
             next_file: 0,
             current: None,
@@ -151,9 +255,12 @@ impl Rosbag2Reader {
                 .and_then(|i| i.custom_data.as_ref())
                 .map(unflatten_custom_data)
                 .unwrap_or_default(),
-            distro: info.and_then(|i| i.ros_distro),
+            distro,
+            // A lone file declares what it holds.
+            declared: Some(held),
             topics,
             skipped: SkipCounter::default(),
+            losses: Vec::new(),
             done: false,
         })
     }
@@ -166,7 +273,8 @@ impl Rosbag2Reader {
         &self.topics
     }
 
-    /// `ros_distro` of `metadata.yaml` (version 8 on), when it says.
+    /// `ros_distro` of `metadata.yaml` (version 8 on) or of the sqlite
+    /// `schema` table, when either says.
     pub fn distro(&self) -> Option<&str> {
         self.distro.as_deref()
     }
@@ -179,6 +287,11 @@ impl Rosbag2Reader {
         }
     }
 
+    /// `message_count` of `metadata.yaml` (or what a lone `.db3` holds).
+    pub fn declared_message_count(&self) -> Option<u64> {
+        self.declared
+    }
+
     pub fn skipped(&self) -> Vec<Skipped> {
         let mut all = SkipCounter::default();
         all.absorb(self.skipped.values());
@@ -188,28 +301,33 @@ impl Rosbag2Reader {
         all.values().cloned().collect()
     }
 
-    fn open_next_file(&mut self) -> Result<bool, ReadError> {
+    pub fn losses(&self) -> Vec<Loss> {
+        let mut all = self.losses.clone();
+        if let Some(FileSource::Mcap(r)) = &self.current {
+            all.extend_from_slice(r.losses());
+        }
+        all
+    }
+
+    /// Drops the current file source, keeping its skip counts and losses.
+    fn close_current(&mut self) {
         if let Some(FileSource::Mcap(r)) = self.current.take() {
             self.skipped.absorb(r.skipped());
+            self.losses.extend_from_slice(r.losses());
         }
+    }
+
+    fn open_next_file(&mut self) -> Result<bool, ReadError> {
+        self.close_current();
         let Some(path) = self.files.get(self.next_file).cloned() else {
             return Ok(false);
         };
         self.next_file += 1;
         self.current = Some(match self.storage {
-            StorageKind::Mcap => FileSource::Mcap(Box::new(McapReader::open(&path)?)),
+            StorageKind::Mcap => FileSource::Mcap(Box::new(McapReader::open(&path, &self.ctx)?)),
             StorageKind::Sqlite3 => {
                 let reader = SqliteReader::open(&path).map_err(sqlite_error(&path))?;
-                let channels = reader
-                    .topics()
-                    .map_err(sqlite_error(&path))?
-                    .into_iter()
-                    .map(|t| {
-                        let chan =
-                            ChannelDecoder::new(&t.name, &t.type_name, &t.serialization_format);
-                        (t.id, chan)
-                    })
-                    .collect();
+                let (channels, _) = sqlite_channels(&reader, &path, &self.ctx, false)?;
                 FileSource::Sqlite(Box::new(SqliteSource {
                     path,
                     reader,
@@ -220,7 +338,7 @@ impl Rosbag2Reader {
         Ok(true)
     }
 
-    fn next_record(&mut self) -> Option<Result<Record, ReadError>> {
+    fn next_record(&mut self, record: &mut Record) -> Option<Result<(), ReadError>> {
         loop {
             let Some(current) = &mut self.current else {
                 match self.open_next_file() {
@@ -230,11 +348,10 @@ impl Rosbag2Reader {
                 }
             };
             match current {
-                FileSource::Mcap(r) => match r.next() {
+                FileSource::Mcap(r) => match r.next_into(record) {
                     Some(item) => return Some(item),
-                    // Exhausted: the loop opens the next file. Its skip
-                    // counts are kept by open_next_file.
-                    None => continue_with_next(&mut self.current, &mut self.skipped),
+                    // Exhausted: the loop opens the next file.
+                    None => self.close_current(),
                 },
                 FileSource::Sqlite(src) => match src.reader.next_row() {
                     Err(e) => return Some(Err(sqlite_error(&src.path)(e))),
@@ -251,34 +368,29 @@ impl Rosbag2Reader {
                             );
                             continue;
                         };
-                        if let Some(record) = chan.decode(&mut self.skipped, log_time, &row.data) {
-                            return Some(Ok(record));
+                        if chan.decode_into(&mut self.skipped, log_time, &row.data, record) {
+                            return Some(Ok(()));
                         }
                     }
                 },
             }
         }
     }
-}
 
-/// Drops an exhausted MCAP file source, keeping its skip counts.
-fn continue_with_next(current: &mut Option<FileSource>, skipped: &mut SkipCounter) {
-    if let Some(FileSource::Mcap(r)) = current.take() {
-        skipped.absorb(r.skipped());
-    }
-}
-
-impl Iterator for Rosbag2Reader {
-    type Item = Result<Record, ReadError>;
-
-    fn next(&mut self) -> Option<Self::Item> {
+    pub(crate) fn next_into(&mut self, record: &mut Record) -> Option<Result<(), ReadError>> {
         if self.done {
             return None;
         }
-        let item = self.next_record();
-        if !matches!(item, Some(Ok(_))) {
+        let item = self.next_record(record);
+        if !matches!(item, Some(Ok(()))) {
             self.done = true;
         }
         item
     }
+}
+
+fn bundled_or_missing(ctx: &DecodeContext, type_name: &str) -> DefinitionSource {
+    ctx.registry
+        .get(type_name)
+        .map_or(DefinitionSource::Missing, |(_, s)| s)
 }

@@ -3,8 +3,11 @@
 //! Writing uses schema version 4 (Jazzy: `schema`, `metadata`, `topics` with
 //! `type_description_hash`, `message_definitions`, `messages`), in one
 //! transaction. Reading opens the file read-only and pages through `messages`
-//! in timestamp order, so memory stays bounded; it copes with the older
-//! layouts (no `schema` table, no QoS column, no definitions).
+//! in timestamp order (keyed on `(timestamp, id)`, which the timestamp index
+//! serves), so memory stays bounded. It needs only what every layout from
+//! Foxy to Jazzy has (`topics(id, name, type, serialization_format)`,
+//! `messages(id, topic_id, timestamp, data)`) and uses the `schema`,
+//! `metadata` and `message_definitions` tables when they are there.
 
 use std::collections::{HashMap, VecDeque};
 use std::path::Path;
@@ -177,13 +180,17 @@ impl SqliteReader {
         Ok(false)
     }
 
-    /// The topics with their message counts, by id.
-    pub(crate) fn topics(&self) -> Result<Vec<SqliteTopic>, rusqlite::Error> {
-        let mut stmt = self.conn.prepare(
+    /// The topics with their message counts (a scan of `messages`; `0`
+    /// without `with_counts`), by id.
+    pub(crate) fn topics(&self, with_counts: bool) -> Result<Vec<SqliteTopic>, rusqlite::Error> {
+        let sql = if with_counts {
             "SELECT topics.id, name, type, serialization_format, count(messages.id) \
              FROM topics LEFT JOIN messages ON topics.id = messages.topic_id \
-             GROUP BY topics.id ORDER BY topics.id",
-        )?;
+             GROUP BY topics.id ORDER BY topics.id"
+        } else {
+            "SELECT id, name, type, serialization_format, 0 FROM topics ORDER BY id"
+        };
+        let mut stmt = self.conn.prepare(sql)?;
         let rows = stmt.query_map([], |row| {
             Ok(SqliteTopic {
                 id: row.get(0)?,
@@ -210,6 +217,45 @@ impl SqliteReader {
             .optional()
     }
 
+    fn has_table(&self, table: &str) -> Result<bool, rusqlite::Error> {
+        self.conn
+            .query_row(
+                "SELECT count(*) FROM sqlite_master WHERE type = 'table' AND name = ?1",
+                params![table],
+                |row| row.get::<_, i64>(0),
+            )
+            .map(|n| n > 0)
+    }
+
+    /// The `ros_distro` of the `schema` table (Humble on), if any.
+    pub(crate) fn distro(&self) -> Result<Option<String>, rusqlite::Error> {
+        if !self.has_column("schema", "ros_distro")? {
+            return Ok(None);
+        }
+        self.conn
+            .query_row(
+                "SELECT ros_distro FROM schema ORDER BY schema_version DESC LIMIT 1",
+                [],
+                |row| row.get(0),
+            )
+            .optional()
+    }
+
+    /// The `message_definitions` table (Iron on): type name to encoding and
+    /// text. Empty for older bags.
+    pub(crate) fn definitions(&self) -> Result<HashMap<String, (String, String)>, rusqlite::Error> {
+        if !self.has_table("message_definitions")? {
+            return Ok(HashMap::new());
+        }
+        let mut stmt = self.conn.prepare(
+            "SELECT topic_type, encoding, encoded_message_definition FROM message_definitions",
+        )?;
+        let rows = stmt.query_map([], |row| {
+            Ok((row.get::<_, String>(0)?, (row.get(1)?, row.get(2)?)))
+        })?;
+        rows.collect()
+    }
+
     /// The next message in (timestamp, id) order.
     pub(crate) fn next_row(&mut self) -> Result<Option<SqliteRow>, rusqlite::Error> {
         if self.page.is_empty() && !self.exhausted {
@@ -222,7 +268,7 @@ impl SqliteReader {
         let (ts, id) = self.after.unwrap_or((i64::MIN, i64::MIN));
         let mut stmt = self.conn.prepare_cached(
             "SELECT id, topic_id, timestamp, data FROM messages \
-             WHERE timestamp > ?1 OR (timestamp = ?1 AND id > ?2) \
+             WHERE (timestamp, id) > (?1, ?2) \
              ORDER BY timestamp, id LIMIT ?3",
         )?;
         let mut rows = stmt.query(params![ts, id, PAGE])?;

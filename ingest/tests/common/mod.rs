@@ -234,6 +234,6 @@ pub fn message_json(m: &meshwatch_ingest::Message) -> Option<Value> {
         Message::Odometry(o) => odometry_json(o),
         Message::Pose(p) => pose_stamped_json(p),
         Message::Status(s) => status_json(s),
-        Message::Other { .. } => return None,
+        Message::Other { .. } | Message::Value { .. } => return None,
     })
 }

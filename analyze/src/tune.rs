@@ -1,0 +1,506 @@
+//! Re-tuning on recorded logs: parameter grids, what each setting measures
+//! against ground truth, and the Pareto front of detection delay against
+//! false isolations.
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+
+use crate::report::Report;
+
+/// One `--grid KEY=V1,V2,...` or `--grid KEY=A..B:STEP`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Grid {
+    pub key: String,
+    /// Values as they go into `Mission::set`.
+    pub values: Vec<String>,
+}
+
+impl Grid {
+    /// Parses `KEY=V1,V2,...` or `KEY=A..B:STEP` (inclusive of B, within
+    /// rounding).
+    pub fn parse(text: &str) -> Result<Grid, String> {
+        let (key, spec) = text
+            .split_once('=')
+            .ok_or_else(|| format!("--grid {text}: expected KEY=V1,V2,... or KEY=A..B:STEP"))?;
+        let key = key.trim().to_string();
+        if !key.contains('.') {
+            return Err(format!(
+                "--grid {text}: the key is section.key, e.g. detector.tau"
+            ));
+        }
+        let spec = spec.trim();
+        let values: Vec<String> =
+            if let Some((range, step)) = spec.split_once(':').filter(|_| spec.contains("..")) {
+                let (a, b) = range
+                    .split_once("..")
+                    .ok_or_else(|| format!("--grid {text}: a range is A..B:STEP"))?;
+                let num = |s: &str| {
+                    s.trim()
+                        .parse::<f64>()
+                        .map_err(|_| format!("--grid {text}: `{s}` is not a number"))
+                };
+                let (a, b, step) = (num(a)?, num(b)?, num(step)?);
+                if !(step > 0.0) || !a.is_finite() || !b.is_finite() || b < a {
+                    return Err(format!("--grid {text}: need A <= B and STEP > 0"));
+                }
+                let n = ((b - a) / step + 1e-9).floor() as usize + 1;
+                if n > 10_000 {
+                    return Err(format!("--grid {text}: {n} values is too many"));
+                }
+                let integral = [a, step].iter().all(|v| v.fract() == 0.0);
+                (0..n)
+                    .map(|i| {
+                        let v = a + step * i as f64;
+                        if integral {
+                            format!("{}", v as i64)
+                        } else {
+                            format!("{}", (v * 1e12).round() / 1e12)
+                        }
+                    })
+                    .collect()
+            } else {
+                spec.split(',')
+                    .map(|v| v.trim().to_string())
+                    .filter(|v| !v.is_empty())
+                    .collect()
+            };
+        if values.is_empty() {
+            return Err(format!("--grid {text}: no values"));
+        }
+        Ok(Grid { key, values })
+    }
+}
+
+/// The Cartesian product of grids: each setting a list of `key=value`.
+pub fn settings(grids: &[Grid]) -> Vec<Vec<(String, String)>> {
+    let mut out: Vec<Vec<(String, String)>> = vec![Vec::new()];
+    for g in grids {
+        let mut next = Vec::with_capacity(out.len() * g.values.len());
+        for s in &out {
+            for v in &g.values {
+                let mut t = s.clone();
+                t.push((g.key.clone(), v.clone()));
+                next.push(t);
+            }
+        }
+        out = next;
+    }
+    out
+}
+
+/// What one setting measured over every log.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct Row {
+    /// `key=value` per grid.
+    pub setting: BTreeMap<String, String>,
+    pub logs: usize,
+    pub attacked: usize,
+    pub detected: usize,
+    pub missed: usize,
+    pub false_isolations: u64,
+    pub honest_pair_hours: f64,
+    pub false_isolations_per_pair_hour: f64,
+    /// Over attacked robots and logs: first isolation after onset, s.
+    pub median_detection_delay_s: Option<f64>,
+    pub worst_detection_delay_s: Option<f64>,
+    /// On honest pairs: fraction of samples with any alarm rate outside its bounds.
+    pub time_outside_bounds: f64,
+    /// From a discovery to the first recognition of the discoverer's signature, s (median).
+    pub signature_delay_s: Option<f64>,
+    /// Mean distance of object estimates to the object, m.
+    pub object_error_m: Option<f64>,
+    /// Promised false isolations per pair-hour of the bounds in force.
+    pub promised_per_pair_hour: f64,
+    /// On the Pareto front of (median delay, false isolations per pair-hour).
+    pub pareto: bool,
+}
+
+fn median(mut v: Vec<f64>) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(|a, b| a.total_cmp(b));
+    let n = v.len();
+    Some(if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        (v[n / 2 - 1] + v[n / 2]) / 2.0
+    })
+}
+
+/// Combines the reports of one setting over every log (each with ground
+/// truth; logs without it count only for false alarms... they have no score
+/// and add nothing).
+pub fn measure(setting: &[(String, String)], reports: &[Report]) -> Row {
+    let mut row = Row {
+        setting: setting.iter().cloned().collect(),
+        logs: reports.len(),
+        ..Row::default()
+    };
+    let mut delays = Vec::new();
+    let mut signature = Vec::new();
+    let mut errors = Vec::new();
+    let (mut outside_weighted, mut hours) = (0.0, 0.0);
+    for r in reports {
+        row.promised_per_pair_hour = r.parameters.computed.false_isolations_per_pair_hour;
+        let Some(s) = &r.score else { continue };
+        row.attacked += s.attacked.len();
+        row.detected += s.detected.len();
+        row.missed += s.missed.len();
+        row.false_isolations += s.false_isolations;
+        row.honest_pair_hours += s.honest_pair_hours;
+        delays.extend(s.first_detection_delay_s.values().copied());
+        // A missed attack is an infinitely late detection.
+        delays.extend(std::iter::repeat_n(f64::INFINITY, s.missed.len()));
+        let any_outside = s
+            .honest_time_outside_bounds
+            .values()
+            .cloned()
+            .fold(0.0, f64::max);
+        outside_weighted += any_outside * s.honest_pair_hours;
+        hours += s.honest_pair_hours;
+        if let Some(e) = s.object_estimate_error_m {
+            errors.push(e);
+        }
+        signature.extend(s.signature_delay_s.values().copied());
+    }
+    row.false_isolations_per_pair_hour = if row.honest_pair_hours > 0.0 {
+        row.false_isolations as f64 / row.honest_pair_hours
+    } else {
+        0.0
+    };
+    row.time_outside_bounds = if hours > 0.0 {
+        outside_weighted / hours
+    } else {
+        0.0
+    };
+    row.worst_detection_delay_s = delays
+        .iter()
+        .cloned()
+        .fold(None, |m: Option<f64>, d| Some(m.map_or(d, |m| m.max(d))));
+    row.median_detection_delay_s = median(delays);
+    row.signature_delay_s = median(signature);
+    row.object_error_m =
+        (!errors.is_empty()).then(|| errors.iter().sum::<f64>() / errors.len() as f64);
+    row
+}
+
+/// Marks the rows on the Pareto front of (median detection delay, false
+/// isolations per pair-hour), both to be small: a row is on the front when
+/// no other row is at least as good in both and better in one. A row with
+/// no attack to detect counts its delay as 0.
+pub fn mark_pareto(rows: &mut [Row]) {
+    let key = |r: &Row| {
+        (
+            r.median_detection_delay_s.unwrap_or(0.0),
+            r.false_isolations_per_pair_hour,
+        )
+    };
+    let keys: Vec<(f64, f64)> = rows.iter().map(key).collect();
+    for (i, row) in rows.iter_mut().enumerate() {
+        let (d, f) = keys[i];
+        row.pareto = !keys
+            .iter()
+            .enumerate()
+            .any(|(j, &(dj, fj))| j != i && dj <= d && fj <= f && (dj < d || fj < f));
+    }
+}
+
+/// The rows as CSV, one per setting, columns in a fixed order.
+pub fn to_csv(rows: &[Row]) -> String {
+    let keys: Vec<String> = rows
+        .first()
+        .map(|r| r.setting.keys().cloned().collect())
+        .unwrap_or_default();
+    let mut out = String::new();
+    let mut header: Vec<String> = keys.clone();
+    header.extend(
+        [
+            "logs",
+            "attacked",
+            "detected",
+            "missed",
+            "false_isolations",
+            "honest_pair_hours",
+            "false_isolations_per_pair_hour",
+            "promised_per_pair_hour",
+            "median_detection_delay_s",
+            "worst_detection_delay_s",
+            "time_outside_bounds",
+            "signature_delay_s",
+            "object_error_m",
+            "pareto",
+        ]
+        .map(String::from),
+    );
+    out.push_str(&header.join(","));
+    out.push('\n');
+    let opt = |v: Option<f64>| {
+        v.map_or(String::new(), |v| {
+            if v.is_finite() {
+                format!("{v:.4}")
+            } else {
+                "inf".into()
+            }
+        })
+    };
+    for r in rows {
+        let mut cells: Vec<String> = keys.iter().map(|k| r.setting[k].clone()).collect();
+        cells.extend([
+            r.logs.to_string(),
+            r.attacked.to_string(),
+            r.detected.to_string(),
+            r.missed.to_string(),
+            r.false_isolations.to_string(),
+            format!("{:.4}", r.honest_pair_hours),
+            format!("{:.6}", r.false_isolations_per_pair_hour),
+            format!("{:.6}", r.promised_per_pair_hour),
+            opt(r.median_detection_delay_s),
+            opt(r.worst_detection_delay_s),
+            format!("{:.6}", r.time_outside_bounds),
+            opt(r.signature_delay_s),
+            opt(r.object_error_m),
+            r.pareto.to_string(),
+        ]);
+        out.push_str(&cells.join(","));
+        out.push('\n');
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grids_parse_lists_and_ranges() {
+        let g = Grid::parse("detector.tau=3,4,5").unwrap();
+        assert_eq!(g.values, ["3", "4", "5"]);
+        let g = Grid::parse("detector.ell=50..100:25").unwrap();
+        assert_eq!(g.values, ["50", "75", "100"]);
+        let g = Grid::parse("detector.alpha=0.1..0.3:0.1").unwrap();
+        assert_eq!(g.values, ["0.1", "0.2", "0.3"]);
+        assert!(Grid::parse("tau=3").is_err());
+        assert!(Grid::parse("detector.ell=100..50:10").is_err());
+    }
+
+    #[test]
+    fn settings_are_the_cartesian_product() {
+        let grids = [
+            Grid::parse("a.x=1,2").unwrap(),
+            Grid::parse("b.y=3,4,5").unwrap(),
+        ];
+        let s = settings(&grids);
+        assert_eq!(s.len(), 6);
+        assert_eq!(
+            s[0],
+            [
+                ("a.x".to_string(), "1".to_string()),
+                ("b.y".to_string(), "3".to_string())
+            ]
+        );
+        assert_eq!(
+            s[5],
+            [
+                ("a.x".to_string(), "2".to_string()),
+                ("b.y".to_string(), "5".to_string())
+            ]
+        );
+    }
+
+    #[test]
+    fn pareto_front_of_a_hand_made_table() {
+        // (median delay, false isolations per pair-hour):
+        // A (2, 0.5) front; B (3, 0.1) front; C (3, 0.5) dominated by A and B;
+        // D (1, 2.0) front; E (2, 0.5) ties A: neither dominates, both front;
+        // F (5, 0.1) dominated by B; G (inf: missed, 0.0) front (nothing has
+        // fewer false isolations).
+        let table = [
+            (Some(2.0), 0.5),
+            (Some(3.0), 0.1),
+            (Some(3.0), 0.5),
+            (Some(1.0), 2.0),
+            (Some(2.0), 0.5),
+            (Some(5.0), 0.1),
+            (Some(f64::INFINITY), 0.0),
+        ];
+        let mut rows: Vec<Row> = table
+            .iter()
+            .map(|&(d, f)| Row {
+                median_detection_delay_s: d,
+                false_isolations_per_pair_hour: f,
+                ..Row::default()
+            })
+            .collect();
+        mark_pareto(&mut rows);
+        let front: Vec<bool> = rows.iter().map(|r| r.pareto).collect();
+        assert_eq!(front, [true, true, false, true, true, false, true]);
+    }
+
+    #[test]
+    fn median_of_even_and_odd_counts() {
+        assert_eq!(median(vec![3.0, 1.0, 2.0]), Some(2.0));
+        assert_eq!(median(vec![4.0, 1.0, 2.0, 3.0]), Some(2.5));
+        assert_eq!(median(vec![]), None);
+    }
+}
+
+/// `meshwatch calibrate`: the detectors' empirical behaviour on a segment
+/// known to be nominal, next to the Markov chain's (Lemma
+/// lem:CUSIGN_exp_AR, Proposition pro:CUSIGN_distribution).
+#[derive(Clone, Debug, Serialize)]
+pub struct Calibration {
+    pub from_s: f64,
+    pub to_s: f64,
+    /// Per element and sign (`px+`, `px-`, ...), per sign over the elements
+    /// (`pooled+`, `pooled-`) and over everything (`pooled`).
+    pub alarm_rates: BTreeMap<String, EmpiricalRate>,
+    /// The residual signs' switch rate per element (1/2 for independent fair
+    /// signs) and the share of positive signs (`p+`, eq:binomial_probs).
+    pub residual_switch_rate: BTreeMap<String, f64>,
+    pub residual_p_plus: BTreeMap<String, f64>,
+    /// A mission fragment with the calibrated values, to paste in.
+    pub fragment: String,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct EmpiricalRate {
+    pub samples: u64,
+    pub rate: f64,
+    /// `E[A]` of the chain.
+    pub expected: f64,
+    pub mre_variance: f64,
+    /// `theta E (1 - E) / (2 ell - 1)` with the chain's `theta`.
+    pub expected_variance: f64,
+    /// The empirical `theta`: variance over `E (1 - E) / (2 ell - 1)`.
+    pub theta: f64,
+    pub expected_theta: f64,
+}
+
+impl Calibration {
+    pub fn new(
+        stats: &crate::replay::WindowStats,
+        setup: &crate::setup::DetectorSetup,
+        from_s: f64,
+        to_s: f64,
+    ) -> Self {
+        let ell = setup.mission.detector.ell;
+        let expected_theta = crate::detect::chain::theta(setup.mission.detector.tau, 0.5, ell);
+        let rate = |n: u64, alarms: u64, sum: f64, sum_sq: f64, expected: f64| {
+            let nf = n.max(1) as f64;
+            let mean = sum / nf;
+            let var = (sum_sq / nf - mean * mean).max(0.0);
+            let r = alarms as f64 / nf;
+            let bern = |e: f64| e * (1.0 - e) / (2.0 * ell - 1.0);
+            EmpiricalRate {
+                samples: n,
+                rate: r,
+                expected,
+                mre_variance: var,
+                expected_variance: expected_theta * bern(expected),
+                theta: if r > 0.0 && r < 1.0 {
+                    var / bern(r)
+                } else {
+                    f64::NAN
+                },
+                expected_theta,
+            }
+        };
+        let mut alarm_rates = BTreeMap::new();
+        let (mut n, mut a, mut s, mut ss) = (0u64, 0u64, 0.0, 0.0);
+        let mut by_sign = [(0u64, 0u64, 0.0, 0.0); 2];
+        for (q, element) in crate::observer::ELEMENTS.iter().enumerate() {
+            for (k, sign) in ["+", "-"].iter().enumerate() {
+                let i = 2 * q + k;
+                let e = if k == 0 {
+                    setup.expected_plus
+                } else {
+                    setup.expected_minus
+                };
+                alarm_rates.insert(
+                    format!("{element}{sign}"),
+                    rate(
+                        stats.samples[i],
+                        stats.alarms[i],
+                        stats.sum[i],
+                        stats.sum_sq[i],
+                        e,
+                    ),
+                );
+                n += stats.samples[i];
+                a += stats.alarms[i];
+                s += stats.sum[i];
+                ss += stats.sum_sq[i];
+                let b = &mut by_sign[k];
+                b.0 += stats.samples[i];
+                b.1 += stats.alarms[i];
+                b.2 += stats.sum[i];
+                b.3 += stats.sum_sq[i];
+            }
+        }
+        for (k, name) in ["pooled+", "pooled-"].iter().enumerate() {
+            let (n, a, s, ss) = by_sign[k];
+            let e = if k == 0 {
+                setup.expected_plus
+            } else {
+                setup.expected_minus
+            };
+            alarm_rates.insert(name.to_string(), rate(n, a, s, ss, e));
+        }
+        let pooled = rate(n, a, s, ss, setup.expected_plus);
+        let fragment = format!(
+            "# meshwatch calibrate, {:.1} s to {:.1} s: {} samples, alarm rate {:.5} (chain {:.5})\n[detector]\ntheta = {:.4}\n",
+            from_s, to_s, pooled.samples, pooled.rate, pooled.expected, pooled.theta
+        );
+        alarm_rates.insert("pooled".into(), pooled);
+        let mut residual_switch_rate = BTreeMap::new();
+        let mut residual_p_plus = BTreeMap::new();
+        for (q, element) in crate::observer::ELEMENTS.iter().enumerate() {
+            let n = stats.sign_samples[q].max(1) as f64;
+            residual_switch_rate.insert(element.to_string(), stats.sign_switches[q] as f64 / n);
+            residual_p_plus.insert(element.to_string(), stats.positive[q] as f64 / n);
+        }
+        Calibration {
+            from_s,
+            to_s,
+            alarm_rates,
+            residual_switch_rate,
+            residual_p_plus,
+            fragment,
+        }
+    }
+
+    /// The table `meshwatch calibrate` prints.
+    pub fn render(&self) -> String {
+        use std::fmt::Write;
+        let mut o = String::new();
+        let _ = writeln!(o, "segment {:.1} s to {:.1} s", self.from_s, self.to_s);
+        let _ = writeln!(
+            o,
+            "{:<8} {:>9} {:>9} {:>9} {:>11} {:>11} {:>7} {:>7}",
+            "rate", "samples", "A", "E[A]", "var A_hat", "theory", "theta", "chain"
+        );
+        for (k, r) in &self.alarm_rates {
+            let _ = writeln!(
+                o,
+                "{k:<8} {:>9} {:>9.5} {:>9.5} {:>11.3e} {:>11.3e} {:>7.4} {:>7.4}",
+                r.samples,
+                r.rate,
+                r.expected,
+                r.mre_variance,
+                r.expected_variance,
+                r.theta,
+                r.expected_theta
+            );
+        }
+        let _ = writeln!(o, "residual signs: p+ {:?}", self.residual_p_plus);
+        let _ = writeln!(
+            o,
+            "residual sign-switch rate (1/2 if independent): {:?}",
+            self.residual_switch_rate
+        );
+        let _ = writeln!(o, "\n{}", self.fragment);
+        o
+    }
+}

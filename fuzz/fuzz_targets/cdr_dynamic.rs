@@ -1,0 +1,84 @@
+//! The dynamic CDR decoder: any definition, any payload.
+//!
+//! Input (see `common::split2`): a definition part, its first line
+//! `ros2msg pkg/msg/Type` or `ros2idl pkg/msg/Type`, the rest the schema
+//! text; then the CDR payload. Checks, besides "no panic": the decoded value
+//! serialises to JSON.
+//!
+//! With `MESHWATCH_FUZZ_AMPLIFICATION=N` in the environment it also fails
+//! when decoding allocates more than N times the payload's size (plus
+//! 64 KiB): the decoded tree's size, which is bounded by the payload only
+//! through that factor.
+#![no_main]
+
+#[path = "common.rs"]
+mod common;
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use libfuzzer_sys::fuzz_target;
+use meshwatch_ingest::dynamic::decode_value;
+use meshwatch_ingest::MsgRegistry;
+
+/// Counts live and peak heap bytes.
+struct Counting;
+
+static LIVE: AtomicUsize = AtomicUsize::new(0);
+static PEAK: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        let p = unsafe { System.alloc(layout) };
+        if !p.is_null() {
+            let live = LIVE.fetch_add(layout.size(), Ordering::Relaxed) + layout.size();
+            PEAK.fetch_max(live, Ordering::Relaxed);
+        }
+        p
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) };
+        LIVE.fetch_sub(layout.size(), Ordering::Relaxed);
+    }
+}
+
+#[global_allocator]
+static ALLOC: Counting = Counting;
+
+fn amplification_limit() -> Option<usize> {
+    static LIMIT: std::sync::OnceLock<Option<usize>> = std::sync::OnceLock::new();
+    *LIMIT.get_or_init(|| {
+        std::env::var("MESHWATCH_FUZZ_AMPLIFICATION")
+            .ok()
+            .and_then(|v| v.parse().ok())
+    })
+}
+
+fuzz_target!(|data: &[u8]| {
+    let (def, payload) = common::split2(data);
+    let Ok(def) = std::str::from_utf8(def) else {
+        return;
+    };
+    let (first, schema) = def.split_once('\n').unwrap_or((def, ""));
+    let (encoding, name) = first.split_once(' ').unwrap_or(("ros2msg", first));
+    let Ok((layout, _)) = MsgRegistry::bundled().resolve_schema(name, encoding, schema.as_bytes())
+    else {
+        return;
+    };
+    let before = LIVE.load(Ordering::Relaxed);
+    PEAK.store(before, Ordering::Relaxed);
+    let value = decode_value(&layout, payload);
+    let peak = PEAK.load(Ordering::Relaxed) - before;
+    if let Some(factor) = amplification_limit() {
+        assert!(
+            peak <= payload.len() * factor + (64 << 10),
+            "decoding {} payload bytes of {} allocated {peak} bytes",
+            payload.len(),
+            layout.name
+        );
+    }
+    if let Ok(v) = value {
+        serde_json::to_string(&v).expect("a decoded value serialises");
+    }
+});

@@ -1,0 +1,2 @@
+std_msgs/msg/Empty
+# nothing

@@ -1,0 +1,504 @@
+//! MCAP records, sans-io: the framing (`opcode u8, length u64, body`), chunk
+//! headers, decompression checked against the declared size, a cap and the
+//! CRC, and the message records of a chunk, indexed in log-time order.
+//!
+//! Everything takes `&[u8]` and returns values or a [`ChunkError`]; the file
+//! reader ([`crate::mcap_read`]) does the I/O. No length read from the input
+//! is trusted before it is checked against what remains.
+
+use std::io::Read;
+
+pub const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+
+pub mod op {
+    pub const HEADER: u8 = 0x01;
+    pub const FOOTER: u8 = 0x02;
+    pub const SCHEMA: u8 = 0x03;
+    pub const CHANNEL: u8 = 0x04;
+    pub const MESSAGE: u8 = 0x05;
+    pub const CHUNK: u8 = 0x06;
+    pub const MESSAGE_INDEX: u8 = 0x07;
+    pub const METADATA: u8 = 0x0C;
+    pub const DATA_END: u8 = 0x0F;
+}
+
+/// A record's name, for messages.
+pub fn opcode_name(opcode: u8) -> &'static str {
+    match opcode {
+        op::HEADER => "header",
+        op::FOOTER => "footer",
+        op::SCHEMA => "schema",
+        op::CHANNEL => "channel",
+        op::MESSAGE => "message",
+        op::CHUNK => "chunk",
+        op::MESSAGE_INDEX => "message index",
+        0x08 => "chunk index",
+        0x09 => "attachment",
+        0x0A => "attachment index",
+        0x0B => "statistics",
+        op::METADATA => "metadata",
+        0x0D => "metadata index",
+        0x0E => "summary offset",
+        op::DATA_END => "data end",
+        _ => "unknown",
+    }
+}
+
+/// Why a chunk could not be used.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum ChunkError {
+    #[error("chunk record is malformed: {0}")]
+    Malformed(&'static str),
+    #[error("chunk compression {0:?} is not supported (zstd, lz4 and none are)")]
+    UnknownCompression(String),
+    #[error("chunk declares {declared} bytes decompressed, more than the cap of {cap}")]
+    TooLarge { declared: u64, cap: u64 },
+    #[error("chunk data does not decompress: {0}")]
+    BadCompressed(String),
+    #[error("chunk decompresses to {actual} bytes, but declares {declared}")]
+    SizeMismatch { declared: u64, actual: u64 },
+    #[error("chunk CRC mismatch: declared {declared:08x}, computed {actual:08x}")]
+    BadCrc { declared: u32, actual: u32 },
+}
+
+impl ChunkError {
+    /// Without the numbers, so that equal failures group.
+    pub fn reason(&self) -> String {
+        match self {
+            ChunkError::Malformed(w) => format!("chunk malformed: {w}"),
+            ChunkError::UnknownCompression(c) => format!("chunk compression {c:?} unsupported"),
+            ChunkError::TooLarge { .. } => "chunk larger than the decompression cap".into(),
+            ChunkError::BadCompressed(_) => "chunk data does not decompress".into(),
+            ChunkError::SizeMismatch { .. } => "chunk size differs from the declared size".into(),
+            ChunkError::BadCrc { .. } => "chunk CRC mismatch".into(),
+        }
+    }
+}
+
+/// Little-endian reads over a record body.
+pub struct Cursor<'a> {
+    buf: &'a [u8],
+    pos: usize,
+}
+
+impl<'a> Cursor<'a> {
+    pub fn new(buf: &'a [u8]) -> Self {
+        Cursor { buf, pos: 0 }
+    }
+
+    pub fn remaining(&self) -> usize {
+        self.buf.len() - self.pos
+    }
+
+    pub fn take(&mut self, n: usize) -> Option<&'a [u8]> {
+        if n > self.remaining() {
+            return None;
+        }
+        let s = &self.buf[self.pos..self.pos + n];
+        self.pos += n;
+        Some(s)
+    }
+
+    pub fn u16(&mut self) -> Option<u16> {
+        Some(u16::from_le_bytes(self.take(2)?.try_into().ok()?))
+    }
+
+    pub fn u32(&mut self) -> Option<u32> {
+        Some(u32::from_le_bytes(self.take(4)?.try_into().ok()?))
+    }
+
+    pub fn u64(&mut self) -> Option<u64> {
+        Some(u64::from_le_bytes(self.take(8)?.try_into().ok()?))
+    }
+
+    pub fn str(&mut self) -> Option<&'a str> {
+        let n = self.u32()? as usize;
+        std::str::from_utf8(self.take(n)?).ok()
+    }
+
+    pub fn rest(&mut self) -> &'a [u8] {
+        let s = &self.buf[self.pos..];
+        self.pos = self.buf.len();
+        s
+    }
+}
+
+/// A chunk record's header and (possibly cut-off) compressed records.
+#[derive(Debug)]
+pub struct ChunkHeader<'a> {
+    pub message_start_time: u64,
+    pub message_end_time: u64,
+    pub uncompressed_size: u64,
+    pub uncompressed_crc: u32,
+    pub compression: &'a str,
+    /// The compressed records; shorter than declared when `partial`.
+    pub records: &'a [u8],
+    pub partial: bool,
+}
+
+/// Parses a chunk body. With `allow_partial`, a body cut inside its records
+/// yields what there is (`partial`).
+pub fn parse_chunk(body: &[u8], allow_partial: bool) -> Result<ChunkHeader<'_>, ChunkError> {
+    let mut c = Cursor::new(body);
+    let short = ChunkError::Malformed("header cut short");
+    let message_start_time = c.u64().ok_or(short.clone())?;
+    let message_end_time = c.u64().ok_or(short.clone())?;
+    let uncompressed_size = c.u64().ok_or(short.clone())?;
+    let uncompressed_crc = c.u32().ok_or(short.clone())?;
+    let compression = c
+        .str()
+        .ok_or(ChunkError::Malformed("bad compression name"))?;
+    let declared = c.u64().ok_or(short)?;
+    let rest = c.rest();
+    let (records, partial) = if declared <= rest.len() as u64 {
+        (&rest[..declared as usize], false)
+    } else if allow_partial {
+        (rest, true)
+    } else {
+        return Err(ChunkError::Malformed("records longer than the chunk"));
+    };
+    Ok(ChunkHeader {
+        message_start_time,
+        message_end_time,
+        uncompressed_size,
+        uncompressed_crc,
+        compression,
+        records,
+        partial,
+    })
+}
+
+/// Decompresses a whole chunk into `out` (cleared first), checking the size
+/// against the declaration and `cap`, and the CRC when one is given.
+pub fn decompress(chunk: &ChunkHeader<'_>, cap: u64, out: &mut Vec<u8>) -> Result<(), ChunkError> {
+    out.clear();
+    let declared = chunk.uncompressed_size;
+    if declared > cap {
+        return Err(ChunkError::TooLarge { declared, cap });
+    }
+    let size = declared as usize;
+    match chunk.compression {
+        "" => out.extend_from_slice(chunk.records),
+        "zstd" => {
+            out.reserve_exact(size);
+            // The output buffer holds exactly the declared size: a frame
+            // that decompresses to more fails here instead of growing.
+            zstd::bulk::Decompressor::new()
+                .and_then(|mut d| d.decompress_to_buffer(chunk.records, out))
+                .map_err(|e| ChunkError::BadCompressed(e.to_string()))?;
+        }
+        "lz4" => {
+            let decoder = lz4::Decoder::new(chunk.records)
+                .map_err(|e| ChunkError::BadCompressed(e.to_string()))?;
+            out.reserve_exact(size);
+            decoder
+                .take(declared + 1)
+                .read_to_end(out)
+                .map_err(|e| ChunkError::BadCompressed(e.to_string()))?;
+        }
+        other => return Err(ChunkError::UnknownCompression(other.to_owned())),
+    }
+    if out.len() as u64 != declared {
+        return Err(ChunkError::SizeMismatch {
+            declared,
+            actual: out.len() as u64,
+        });
+    }
+    if chunk.uncompressed_crc != 0 {
+        let actual = crc32fast::hash(out);
+        if actual != chunk.uncompressed_crc {
+            return Err(ChunkError::BadCrc {
+                declared: chunk.uncompressed_crc,
+                actual,
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Decompresses as much of a cut-off chunk as its bytes allow (at most `cap`).
+pub fn decompress_partial(chunk: &ChunkHeader<'_>, cap: u64) -> Vec<u8> {
+    let mut out = Vec::new();
+    let limit = cap.min(chunk.uncompressed_size);
+    let _ = match chunk.compression {
+        "" => {
+            let n = (chunk.records.len() as u64).min(limit) as usize;
+            out.extend_from_slice(&chunk.records[..n]);
+            Ok(0)
+        }
+        "zstd" => match zstd::stream::read::Decoder::with_buffer(chunk.records) {
+            Ok(d) => read_until_error(d.take(limit), &mut out),
+            Err(e) => Err(e),
+        },
+        "lz4" => match lz4::Decoder::new(chunk.records) {
+            Ok(d) => read_until_error(d.take(limit), &mut out),
+            Err(e) => Err(e),
+        },
+        _ => Ok(0),
+    };
+    out
+}
+
+/// Reads into `out` until the end or the first error, keeping what came.
+fn read_until_error(mut r: impl Read, out: &mut Vec<u8>) -> std::io::Result<usize> {
+    let mut buf = [0u8; 16 * 1024];
+    loop {
+        match r.read(&mut buf) {
+            Ok(0) => return Ok(out.len()),
+            Ok(n) => out.extend_from_slice(&buf[..n]),
+            Err(e) => return Err(e),
+        }
+    }
+}
+
+/// A message inside a decompressed chunk.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct MessageRef {
+    pub log_time: u64,
+    pub channel_id: u16,
+    /// Byte range of the payload in the chunk's records.
+    pub start: usize,
+    pub end: usize,
+}
+
+/// Bytes of a message record before its payload.
+const MESSAGE_HEADER: usize = 2 + 4 + 8 + 8;
+
+/// Parses a message record body: channel, log time, payload.
+pub fn parse_message(body: &[u8]) -> Option<(u16, u64, &[u8])> {
+    let mut c = Cursor::new(body);
+    let channel_id = c.u16()?;
+    let _sequence = c.u32()?;
+    let log_time = c.u64()?;
+    let _publish_time = c.u64()?;
+    Some((channel_id, log_time, c.rest()))
+}
+
+/// Walks the records of a decompressed chunk: messages go to `messages`
+/// (then sorted by log time, stably), other records to `other`. Returns
+/// `Err` with the offset where the framing broke; what came before is kept.
+pub fn index_chunk(
+    records: &[u8],
+    messages: &mut Vec<MessageRef>,
+    mut other: impl FnMut(u8, &[u8]),
+) -> Result<(), usize> {
+    messages.clear();
+    let mut pos = 0;
+    let result = loop {
+        if pos == records.len() {
+            break Ok(());
+        }
+        let Some((opcode, start, end)) = frame(records, pos) else {
+            break Err(pos);
+        };
+        let body = &records[start..end];
+        if opcode == op::MESSAGE {
+            let Some((channel_id, log_time, _)) = parse_message(body) else {
+                break Err(pos);
+            };
+            messages.push(MessageRef {
+                log_time,
+                channel_id,
+                start: start + MESSAGE_HEADER,
+                end,
+            });
+        } else {
+            other(opcode, body);
+        }
+        pos = end;
+    };
+    if !messages.is_sorted_by_key(|m| m.log_time) {
+        messages.sort_by_key(|m| m.log_time);
+    }
+    result
+}
+
+/// The record at `pos`: opcode and body range, if it is whole.
+fn frame(buf: &[u8], pos: usize) -> Option<(u8, usize, usize)> {
+    let opcode = *buf.get(pos)?;
+    let len = u64::from_le_bytes(buf.get(pos + 1..pos + 9)?.try_into().ok()?);
+    let start = pos + 9;
+    let end = start.checked_add(usize::try_from(len).ok()?)?;
+    (end <= buf.len()).then_some((opcode, start, end))
+}
+
+/// How many whole message records `records` starts with.
+pub fn count_messages(records: &[u8]) -> u64 {
+    let mut pos = 0;
+    let mut n = 0;
+    while let Some((opcode, _, end)) = frame(records, pos) {
+        if opcode == op::MESSAGE {
+            n += 1;
+        }
+        pos = end;
+    }
+    n
+}
+
+/// Entries of a message index record body (`channel u16`, then a byte
+/// array of 16-byte `(log_time, offset)` entries).
+pub fn message_index_len(body: &[u8]) -> Option<u64> {
+    let mut c = Cursor::new(body);
+    let _channel = c.u16()?;
+    let n = c.u32()?;
+    Some(u64::from(n) / 16)
+}
+
+/// How many messages the message index records in `buf` list.
+pub fn count_indexed_messages(buf: &[u8]) -> u64 {
+    let mut pos = 0;
+    let mut n = 0;
+    while let Some((opcode, start, end)) = frame(buf, pos) {
+        if opcode == op::MESSAGE_INDEX {
+            n += message_index_len(&buf[start..end]).unwrap_or(0);
+        }
+        pos = end;
+    }
+    n
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn record(opcode: u8, body: &[u8]) -> Vec<u8> {
+        let mut r = vec![opcode];
+        r.extend_from_slice(&(body.len() as u64).to_le_bytes());
+        r.extend_from_slice(body);
+        r
+    }
+
+    fn message(channel: u16, t: u64, data: &[u8]) -> Vec<u8> {
+        let mut b = channel.to_le_bytes().to_vec();
+        b.extend_from_slice(&0u32.to_le_bytes());
+        b.extend_from_slice(&t.to_le_bytes());
+        b.extend_from_slice(&t.to_le_bytes());
+        b.extend_from_slice(data);
+        record(op::MESSAGE, &b)
+    }
+
+    fn chunk(compression: &str, records: &[u8], crc: u32, size: u64) -> Vec<u8> {
+        let compressed = match compression {
+            "zstd" => zstd::bulk::compress(records, 3).unwrap(),
+            _ => records.to_vec(),
+        };
+        let mut b = Vec::new();
+        b.extend_from_slice(&0u64.to_le_bytes());
+        b.extend_from_slice(&0u64.to_le_bytes());
+        b.extend_from_slice(&size.to_le_bytes());
+        b.extend_from_slice(&crc.to_le_bytes());
+        b.extend_from_slice(&(compression.len() as u32).to_le_bytes());
+        b.extend_from_slice(compression.as_bytes());
+        b.extend_from_slice(&(compressed.len() as u64).to_le_bytes());
+        b.extend_from_slice(&compressed);
+        b
+    }
+
+    fn records() -> Vec<u8> {
+        let mut r = message(1, 30, b"c");
+        r.extend(message(2, 10, b"a"));
+        r.extend(record(op::CHANNEL, b"xx"));
+        r.extend(message(1, 20, b"bb"));
+        r
+    }
+
+    #[test]
+    fn chunk_messages_are_indexed_in_log_time_order() {
+        let recs = records();
+        let body = chunk("zstd", &recs, crc32fast::hash(&recs), recs.len() as u64);
+        let header = parse_chunk(&body, false).unwrap();
+        let mut out = Vec::new();
+        decompress(&header, 1 << 20, &mut out).unwrap();
+        let mut msgs = Vec::new();
+        let mut others = Vec::new();
+        index_chunk(&out, &mut msgs, |op, b| others.push((op, b.to_vec()))).unwrap();
+        let got: Vec<_> = msgs
+            .iter()
+            .map(|m| (m.log_time, m.channel_id, &out[m.start..m.end]))
+            .collect();
+        assert_eq!(
+            got,
+            [(10, 2, &b"a"[..]), (20, 1, &b"bb"[..]), (30, 1, &b"c"[..])]
+        );
+        assert_eq!(others, [(op::CHANNEL, b"xx".to_vec())]);
+        assert_eq!(count_messages(&out), 3);
+    }
+
+    #[test]
+    fn bad_crc_size_and_cap_are_errors() {
+        let recs = records();
+        let mut out = Vec::new();
+        let body = chunk("", &recs, 0xdead_beef, recs.len() as u64);
+        let h = parse_chunk(&body, false).unwrap();
+        assert!(matches!(
+            decompress(&h, 1 << 20, &mut out),
+            Err(ChunkError::BadCrc { .. })
+        ));
+        let body = chunk("zstd", &recs, 0, recs.len() as u64 - 1);
+        let h = parse_chunk(&body, false).unwrap();
+        assert!(decompress(&h, 1 << 20, &mut out).is_err());
+        let body = chunk("zstd", &recs, 0, recs.len() as u64 + 5);
+        let h = parse_chunk(&body, false).unwrap();
+        assert!(matches!(
+            decompress(&h, 1 << 20, &mut out),
+            Err(ChunkError::SizeMismatch { .. })
+        ));
+        let body = chunk("zstd", &recs, 0, recs.len() as u64);
+        let h = parse_chunk(&body, false).unwrap();
+        assert!(matches!(
+            decompress(&h, 10, &mut out),
+            Err(ChunkError::TooLarge { cap: 10, .. })
+        ));
+        let mut body = chunk("zstd", &recs, 0, recs.len() as u64);
+        let n = body.len();
+        body[n - 3] ^= 0xff;
+        let h = parse_chunk(&body, false).unwrap();
+        assert!(decompress(&h, 1 << 20, &mut out).is_err());
+        let body = chunk("brotli", &recs, 0, recs.len() as u64);
+        let h = parse_chunk(&body, false).unwrap();
+        assert!(matches!(
+            decompress(&h, 1 << 20, &mut out),
+            Err(ChunkError::UnknownCompression(_))
+        ));
+    }
+
+    #[test]
+    fn a_cut_off_chunk_yields_the_messages_its_bytes_hold() {
+        let mut recs = Vec::new();
+        let mut x = 12345u32;
+        // Over two zstd blocks (128 KiB each): a decoder yields whole blocks.
+        for t in 0..6000 {
+            // Incompressible payloads, so that a cut loses messages.
+            let data: Vec<u8> = (0..40)
+                .map(|_| {
+                    x = x.wrapping_mul(1_103_515_245).wrapping_add(12345);
+                    (x >> 16) as u8
+                })
+                .collect();
+            recs.extend(message(1, t, &data));
+        }
+        let body = chunk("zstd", &recs, 0, recs.len() as u64);
+        assert!(body.len() > 4000);
+        for cut in [50, body.len() / 3, body.len() / 2, body.len() - 1] {
+            let h = parse_chunk(&body[..cut], true).unwrap();
+            assert!(h.partial);
+            let part = decompress_partial(&h, 1 << 20);
+            assert!(count_messages(&part) < 6000, "cut at {cut}");
+        }
+        assert!(parse_chunk(&body[..10], true).is_err());
+        let h = parse_chunk(&body[..body.len() - 1], true).unwrap();
+        assert!(count_messages(&decompress_partial(&h, 1 << 20)) > 0);
+    }
+
+    #[test]
+    fn broken_framing_keeps_what_came_before() {
+        let mut recs = records();
+        recs.extend_from_slice(&[op::MESSAGE, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0x7f]);
+        let mut msgs = Vec::new();
+        assert_eq!(
+            index_chunk(&recs, &mut msgs, |_, _| {}),
+            Err(records().len())
+        );
+        assert_eq!(msgs.len(), 3);
+    }
+}

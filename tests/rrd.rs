@@ -1,0 +1,174 @@
+//! `meshwatch analyze --rrd`: the .rrd read back with Rerun's own reader
+//! (tests/python/check_rrd.py, in the venv scripts/pyenv.sh makes) and
+//! checked against the JSON report and the log, and `rerun rrd verify` on the
+//! .rrd of every sample log.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use common::{meshwatch, run_ok, scratch, venv_python};
+
+fn sample(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("sample_logs")
+        .join(format!("{name}.mcap"))
+}
+
+fn check_rrd() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/check_rrd.py")
+}
+
+/// `analyze LOG --rrd DIR/NAME.rrd --report DIR/NAME.json`.
+fn analyze_to_rrd(dir: &Path, name: &str, log: &Path) -> (PathBuf, PathBuf) {
+    let rrd = dir.join(format!("{name}.rrd"));
+    let report = dir.join(format!("{name}.json"));
+    run_ok(
+        meshwatch()
+            .arg("analyze")
+            .arg(log)
+            .arg("--rrd")
+            .arg(&rrd)
+            .arg("--report")
+            .arg(&report)
+            .arg("--quiet"),
+    );
+    let size = std::fs::metadata(&rrd).expect("the .rrd was written").len();
+    assert!(size > 0, "{} is empty", rrd.display());
+    (rrd, report)
+}
+
+/// Runs check_rrd.py and returns its JSON summary.
+fn read_back(python: &Path, rrd: &Path, report: &Path) -> serde_json::Value {
+    let out = run_ok(Command::new(python).arg(check_rrd()).arg(rrd).arg(report));
+    serde_json::from_slice(&out.stdout).expect("check_rrd.py prints JSON")
+}
+
+#[test]
+fn paper_sim_rrd_reads_back_as_the_report_says() {
+    let dir = scratch("rrd_paper_sim");
+    let (rrd, report) = analyze_to_rrd(&dir, "paper_sim_n10", &sample("paper_sim_n10"));
+    let leftovers: Vec<_> = std::fs::read_dir(&dir)
+        .expect("the scratch dir exists")
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
+        .collect();
+    assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
+
+    let Some(python) = venv_python() else { return };
+    let summary = read_back(&python, &rrd, &report);
+    assert_eq!(summary["robots"], 10, "{summary}");
+    assert_eq!(summary["log_checked"], true, "{summary}");
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&report).expect("the report was written"))
+            .expect("the report is JSON");
+    let events = json["events"].as_array().expect("events").len();
+    assert_eq!(summary["events"], events, "{summary}");
+    // Fig. 5: from vehicle 7's view CUSIGN leaves its bounds for 1, 2, 4, 8, 10.
+    let checked = summary["events_checked_against_series"]
+        .as_u64()
+        .expect("a count");
+    assert!(checked >= 5, "{summary}");
+}
+
+#[test]
+fn the_same_log_gives_the_same_rrd_content() {
+    let dir = scratch("rrd_deterministic");
+    let log = sample("paper_sim_n10");
+    let (a, _) = analyze_to_rrd(&dir, "a", &log);
+    let (b, _) = analyze_to_rrd(&dir, "b", &log);
+    let Some(python) = venv_python() else { return };
+    let digest = |rrd: &Path| {
+        let out = run_ok(
+            Command::new(&python)
+                .arg(check_rrd())
+                .arg("--digest")
+                .arg(rrd),
+        );
+        String::from_utf8_lossy(&out.stdout).trim().to_string()
+    };
+    let (da, db) = (digest(&a), digest(&b));
+    assert!(!da.is_empty());
+    assert_eq!(da, db, "two drawings of one log differ");
+}
+
+#[test]
+fn rerun_rrd_verify_accepts_the_rrd_of_every_sample_log() {
+    let dir = scratch("rrd_verify");
+    let mut logs = vec![("paper_sim_n10".to_string(), sample("paper_sim_n10"))];
+    for scenario in ["turtlebot_exp_n5", "nominal_n10"] {
+        let log = dir.join(format!("{scenario}.mcap"));
+        run_ok(
+            meshwatch()
+                .args(["simulate", scenario, "--seed", "1", "--quiet", "--out"])
+                .arg(&log),
+        );
+        logs.push((scenario.to_string(), log));
+    }
+    let rrds: Vec<PathBuf> = logs
+        .iter()
+        .map(|(name, log)| analyze_to_rrd(&dir, name, log).0)
+        .collect();
+    let Some(python) = venv_python() else { return };
+    let rerun = python.with_file_name("rerun");
+    assert!(
+        rerun.exists(),
+        "{} does not exist: run scripts/pyenv.sh (it installs rerun-sdk)",
+        rerun.display()
+    );
+    for rrd in &rrds {
+        run_ok(Command::new(&rerun).args(["rrd", "verify"]).arg(rrd));
+    }
+}
+
+#[test]
+fn view_without_a_viewer_on_path_says_how_to_install_one() {
+    let dir = scratch("rrd_no_viewer");
+    let out = meshwatch()
+        .env("PATH", &dir)
+        .arg("view")
+        .arg(sample("paper_sim_n10"))
+        .arg("--quiet")
+        .output()
+        .expect("meshwatch starts");
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("pip install rerun-sdk==0.36.3"),
+        "stderr:\n{stderr}"
+    );
+}
+
+#[test]
+fn connect_to_nothing_fails_at_once_with_the_url() {
+    let out = meshwatch()
+        .arg("analyze")
+        .arg(sample("paper_sim_n10"))
+        .args(["--quiet", "--connect", "127.0.0.1:9"])
+        .output()
+        .expect("meshwatch starts");
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("rerun+http://127.0.0.1:9/proxy"),
+        "stderr:\n{stderr}"
+    );
+}
+
+#[test]
+fn an_unknown_observer_is_refused_before_anything_is_written() {
+    let dir = scratch("rrd_bad_observer");
+    let rrd = dir.join("x.rrd");
+    let out = meshwatch()
+        .arg("analyze")
+        .arg(sample("paper_sim_n10"))
+        .arg("--rrd")
+        .arg(&rrd)
+        .args(["--quiet", "--observer", "robot99"])
+        .output()
+        .expect("meshwatch starts");
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("robot99"));
+    assert!(!rrd.exists());
+}

@@ -1,0 +1,274 @@
+//! Where a drawing goes: an `.rrd` file (headless), a viewer this process
+//! starts, or a viewer already running.
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use rerun::{RecordingStream, RecordingStreamBuilder, RecordingStreamError, SpawnError};
+
+use crate::{DrawInput, VizError};
+
+/// The application id of every meshwatch recording (the viewer keeps one
+/// blueprint per application).
+pub const APPLICATION_ID: &str = "meshwatch";
+
+/// How long a spawned viewer gets to start listening.
+const VIEWER_START: Duration = Duration::from_secs(20);
+
+/// How long a viewer gets to take the data before the drawing gives up.
+const VIEWER_FLUSH: Duration = Duration::from_secs(60);
+
+/// Where to draw.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Sink {
+    /// Write an `.rrd` file: no display, no viewer process.
+    Rrd(PathBuf),
+    /// Start a Rerun viewer (`rerun` on PATH) and stream to it; a viewer
+    /// already listening on the default port is used instead.
+    Spawn,
+    /// Stream to a running viewer: a `rerun+http://HOST:PORT/proxy` URL (or
+    /// `HOST:PORT`); `None` or empty: the viewer's default,
+    /// `rerun+http://127.0.0.1:9876/proxy`.
+    Connect(Option<String>),
+}
+
+impl Sink {
+    pub fn describe(&self) -> String {
+        match self {
+            Sink::Rrd(p) => p.display().to_string(),
+            Sink::Spawn => "a new Rerun viewer".to_string(),
+            Sink::Connect(url) => connect_url(url.as_deref()),
+        }
+    }
+
+    pub(crate) fn open(&self, input: &DrawInput<'_>) -> Result<Open, VizError> {
+        let id = recording_id(input);
+        let builder = RecordingStreamBuilder::new(APPLICATION_ID)
+            .recording_id(id.as_str())
+            .send_properties(true)
+            .recording_name(input.name)
+            .recording_started(rerun::datatypes::TimeInt(
+                i64::try_from(input.analysis.start_ns).unwrap_or(i64::MAX),
+            ))
+            // What was asked for is drawn, whatever the RERUN variable says.
+            .enabled(true);
+        match self {
+            Sink::Rrd(dest) => {
+                let tmp = temporary_path(dest);
+                let rec = builder.save(&tmp).map_err(|e| match e {
+                    RecordingStreamError::FileSink(source) => VizError::Io {
+                        what: format!("creating {}", tmp.display()),
+                        source: std::io::Error::other(source.to_string()),
+                    },
+                    e => e.into(),
+                })?;
+                Ok(Open {
+                    id,
+                    rec: Some(rec),
+                    file: Some((tmp, dest.clone())),
+                    what: self.describe(),
+                })
+            }
+            Sink::Spawn => {
+                // What `RecordingStreamBuilder::spawn` does, with a check between
+                // the two steps: a viewer that died at start (no display) is an
+                // error now, not a flush timeout later.
+                // Not the SDK's wait_for_bind: a debug build asserts when
+                // the viewer fails to bind, where this should say why.
+                let opts = rerun::SpawnOptions::default();
+                let port = rerun::spawn(&opts)
+                    .map_err(|e| match e {
+                        SpawnError::ExecutableNotFoundInPath { .. } => VizError::ViewerNotFound,
+                        e => VizError::Rerun(e.into()),
+                    })?
+                    .port;
+                let url = format!("rerun+http://127.0.0.1:{port}/proxy");
+                let started = std::time::Instant::now();
+                while !listening(&url) && started.elapsed() < VIEWER_START {
+                    std::thread::sleep(Duration::from_millis(250));
+                }
+                if !listening(&url) {
+                    return Err(VizError::ViewerDidNotStart { url });
+                }
+                let rec = builder.connect_grpc_opts(url)?;
+                Ok(Open {
+                    id,
+                    rec: Some(rec),
+                    file: None,
+                    what: self.describe(),
+                })
+            }
+            Sink::Connect(url) => {
+                let url = connect_url(url.as_deref());
+                // Fail now, not after the flush timeout, when nobody listens.
+                if !listening(&url) {
+                    return Err(VizError::NoViewerAt { url });
+                }
+                let rec = builder.connect_grpc_opts(url)?;
+                Ok(Open {
+                    id,
+                    rec: Some(rec),
+                    file: None,
+                    what: self.describe(),
+                })
+            }
+        }
+    }
+}
+
+/// `rerun+http://HOST:PORT/proxy` from what the user gave.
+fn connect_url(url: Option<&str>) -> String {
+    match url.map(str::trim).filter(|u| !u.is_empty()) {
+        None => rerun::DEFAULT_CONNECT_URL.to_string(),
+        Some(u) if u.contains("://") => u.to_string(),
+        Some(host_port) => format!("rerun+http://{host_port}/proxy"),
+    }
+}
+
+/// Whether something accepts TCP connections at the URL's host and port.
+fn listening(url: &str) -> bool {
+    use std::net::{TcpStream, ToSocketAddrs};
+    let authority = url
+        .split_once("://")
+        .map_or(url, |(_, rest)| rest)
+        .split('/')
+        .next()
+        .unwrap_or_default();
+    let Ok(addrs) = authority.to_socket_addrs() else {
+        return false;
+    };
+    addrs
+        .into_iter()
+        .any(|a| TcpStream::connect_timeout(&a, Duration::from_secs(2)).is_ok())
+}
+
+/// Beside the destination, so that the rename stays on one file system.
+fn temporary_path(dest: &Path) -> PathBuf {
+    let name = dest
+        .file_name()
+        .map_or_else(|| "out.rrd".into(), |n| n.to_string_lossy().into_owned());
+    dest.with_file_name(format!(".{name}.{}.tmp", std::process::id()))
+}
+
+/// A recording id that is a function of the analysis: the same log gives
+/// the same id, different logs different ones (FNV-1a).
+fn recording_id(input: &DrawInput<'_>) -> String {
+    let a = input.analysis;
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |bytes: &[u8]| {
+        for b in bytes {
+            h ^= u64::from(*b);
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    };
+    eat(input.name.as_bytes());
+    eat(&a.start_ns.to_le_bytes());
+    eat(&a.end_s.to_le_bytes());
+    for n in a.robots.names() {
+        eat(n.as_bytes());
+    }
+    for t in &a.transitions {
+        eat(&t.stamp.to_le_bytes());
+        eat(&[t.observer as u8, t.subject as u8, t.to as u8]);
+    }
+    format!("meshwatch-{h:016x}")
+}
+
+/// An open recording; [`Open::finish`] completes it.
+pub(crate) struct Open {
+    /// The recording id (see [`recording_id`]).
+    pub id: String,
+    pub rec: Option<RecordingStream>,
+    /// For a file: the temporary path and the destination.
+    file: Option<(PathBuf, PathBuf)>,
+    what: String,
+}
+
+impl Open {
+    pub fn rec(&self) -> &RecordingStream {
+        self.rec
+            .as_ref()
+            .expect("the stream is only taken by finish and drop")
+    }
+
+    /// Flushes; for a file, closes it and moves it into place. Returns the
+    /// file's size.
+    pub fn finish(mut self) -> Result<Option<u64>, VizError> {
+        let rec = self
+            .rec
+            .take()
+            .expect("the stream is only taken by finish and drop");
+        let flushed = if self.file.is_some() {
+            rec.flush_blocking()
+        } else {
+            rec.flush_with_timeout(VIEWER_FLUSH)
+        };
+        // Dropping the last handle closes the sink (a file sink writes its
+        // footer and joins its thread).
+        drop(rec);
+        flushed.map_err(|e| VizError::Flush {
+            sink: self.what.clone(),
+            message: if self.file.is_some() {
+                e.to_string()
+            } else {
+                format!("{e} (is a Rerun viewer running there? start one with `rerun`)")
+            },
+        })?;
+        let Some((tmp, dest)) = self.file.take() else {
+            return Ok(None);
+        };
+        let io = |what: String| move |source| VizError::Io { what, source };
+        let size = std::fs::metadata(&tmp)
+            .map_err(io(format!("reading {}", tmp.display())))?
+            .len();
+        if let Err(e) = std::fs::rename(&tmp, &dest) {
+            let _ = std::fs::remove_file(&tmp);
+            return Err(io(format!(
+                "moving {} to {}",
+                tmp.display(),
+                dest.display()
+            ))(e));
+        }
+        Ok(Some(size))
+    }
+}
+
+impl Drop for Open {
+    /// An unfinished file is removed, never left half-written.
+    fn drop(&mut self) {
+        drop(self.rec.take());
+        if let Some((tmp, _)) = self.file.take() {
+            let _ = std::fs::remove_file(tmp);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn connect_accepts_a_url_a_host_and_port_or_nothing() {
+        assert_eq!(connect_url(None), "rerun+http://127.0.0.1:9876/proxy");
+        assert_eq!(connect_url(Some("")), "rerun+http://127.0.0.1:9876/proxy");
+        assert_eq!(
+            connect_url(Some("10.0.0.2:9000")),
+            "rerun+http://10.0.0.2:9000/proxy"
+        );
+        assert_eq!(
+            connect_url(Some("rerun+http://h:1/proxy")),
+            "rerun+http://h:1/proxy"
+        );
+    }
+
+    #[test]
+    fn the_temporary_file_sits_beside_the_destination() {
+        let t = temporary_path(Path::new("/x/y/run.rrd"));
+        assert_eq!(t.parent(), Some(Path::new("/x/y")));
+        assert!(t
+            .file_name()
+            .unwrap()
+            .to_string_lossy()
+            .starts_with(".run.rrd."));
+    }
+}
