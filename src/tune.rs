@@ -128,7 +128,7 @@ pub fn run(args: &TuneArgs) -> Result<Vec<Row>> {
                         let r = replay_one(log, args, setting);
                         let n = done.fetch_add(1, Ordering::Relaxed) + 1;
                         bar.set_position(n as u64);
-                        if !terminal && !args.quiet && (n % 10 == 0 || n == total) {
+                        if !terminal && !args.quiet && (n.is_multiple_of(10) || n == total) {
                             eprintln!(
                                 "tune: {n}/{total} replays, {:.1} s",
                                 started.elapsed().as_secs_f64()

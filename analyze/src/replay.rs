@@ -46,6 +46,9 @@ pub enum LogEvent<'a> {
 
 /// A [`LogEvent`] that owns its message: what a sweep keeps in memory to
 /// replay one decoded log under many settings.
+// Odometry's covariances make that variant large; a box per message would
+// cost more than the space.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug)]
 pub enum OwnedEvent {
     Received {
@@ -413,7 +416,7 @@ impl ObserverSink for Collector {
                     .last_signs
                     .entry((s.observer, s.subject))
                     .or_insert([0; 4]);
-                for q in 0..4 {
+                for (q, last) in last.iter_mut().enumerate() {
                     let sign = if s.residual[q] > 0.0 {
                         1
                     } else if s.residual[q] < 0.0 {
@@ -424,8 +427,8 @@ impl ObserverSink for Collector {
                     if sign != 0 {
                         st.sign_samples[q] += 1;
                         st.positive[q] += (sign > 0) as u64;
-                        st.sign_switches[q] += (last[q] == -sign) as u64;
-                        last[q] = sign;
+                        st.sign_switches[q] += (*last == -sign) as u64;
+                        *last = sign;
                     }
                 }
             }

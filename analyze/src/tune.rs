@@ -41,7 +41,7 @@ impl Grid {
                         .map_err(|_| format!("--grid {text}: `{s}` is not a number"))
                 };
                 let (a, b, step) = (num(a)?, num(b)?, num(step)?);
-                if !(step > 0.0) || !a.is_finite() || !b.is_finite() || b < a {
+                if step.is_nan() || step <= 0.0 || !a.is_finite() || !b.is_finite() || b < a {
                     return Err(format!("--grid {text}: need A <= B and STEP > 0"));
                 }
                 let n = ((b - a) / step + 1e-9).floor() as usize + 1;

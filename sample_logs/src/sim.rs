@@ -191,7 +191,7 @@ pub fn simulate<R: Recorder>(
     let mut rng = ChaCha8Rng::seed_from_u64(run.seed);
     // Losses draw from a stream of their own, so that a lossless run's noise
     // does not depend on whether losses are simulated.
-    let mut radio = ChaCha8Rng::seed_from_u64(run.seed ^ 0x5eed_0f_10_55);
+    let mut radio = ChaCha8Rng::seed_from_u64(run.seed ^ 0x005e_ed0f_1055);
     let loss = run.scenario.meta.packet_loss;
     let process = Normal::new(0.0, mission.noise.process_std).expect("validated noise");
     let measure = Normal::new(0.0, mission.noise.measurement_std).expect("validated noise");
