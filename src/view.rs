@@ -53,16 +53,19 @@ impl VizArgs {
 
 /// Draws an analysis where the flags say.
 pub fn draw(outcome: &Outcome, args: &VizArgs) -> Result<()> {
-    let name = outcome
-        .report
-        .logs
-        .first()
-        .map(|l| {
-            std::path::Path::new(l)
-                .file_name()
-                .map_or_else(|| l.clone(), |n| n.to_string_lossy().into_owned())
-        })
-        .unwrap_or_else(|| "meshwatch".to_string());
+    // The recording's name: the log's file name (the first, when several
+    // were merged).
+    let logs = &outcome.report.logs;
+    let file_name = |l: &String| {
+        std::path::Path::new(l)
+            .file_name()
+            .map_or_else(|| l.clone(), |n| n.to_string_lossy().into_owned())
+    };
+    let name = match logs.len() {
+        0 => "meshwatch".to_string(),
+        1 => file_name(&logs[0]),
+        n => format!("{} (+{} more)", file_name(&logs[0]), n - 1),
+    };
     let input = DrawInput {
         analysis: &outcome.analysis,
         report: &outcome.report,
