@@ -108,9 +108,9 @@ for t in "${targets[@]}"; do
         result="CRASH: $found new in fuzz/artifacts/$t/ (log: ${log#"$root"/})"
         status=1
     fi
-    execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' | tail -n 1)
+    execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' | tail -n 1 || true)
     # Fork mode prints no final stats: its last progress line counts.
-    [ -n "$execs" ] || execs=$(grep -oE '^#[0-9]+' "$log" | tr -d '#' | tail -n 1)
+    [ -n "$execs" ] || execs=$(grep -oE '^#[0-9]+' "$log" | tr -d '#' | tail -n 1 || true)
     corpus=$(ls "$fuzz/corpus/$t" | wc -l)
     summary+=("$(printf '%-16s %10s executions in %4s s, corpus %5s inputs: %s' "$t" "${execs:-?}" "$seconds" "$corpus" "$result")")
     echo "${summary[-1]}"

@@ -37,7 +37,6 @@ use inputs::*;
 // MCAP files cut off, as when a robot's battery dies mid-recording.
 
 #[test]
-#[ignore = "the CLI does not report read losses (src/analyze.rs never reads LogReader::losses): exit 0 or no message (issue 8)"]
 fn mcap_cut_right_after_the_magic() {
     let dir = common::scratch("mcap_cut_right_after_the_magic");
     let path = file(&dir, "cut.mcap", &sample_bytes()[..8]);
@@ -45,7 +44,6 @@ fn mcap_cut_right_after_the_magic() {
 }
 
 #[test]
-#[ignore = "the CLI does not report read losses (src/analyze.rs never reads LogReader::losses): exit 0 or no message (issue 8)"]
 fn mcap_cut_inside_the_header_record() {
     let dir = common::scratch("mcap_cut_inside_the_header_record");
     let path = file(&dir, "cut.mcap", &sample_bytes()[..20]);
@@ -53,7 +51,6 @@ fn mcap_cut_inside_the_header_record() {
 }
 
 #[test]
-#[ignore = "the CLI does not report read losses (src/analyze.rs never reads LogReader::losses): exit 0 or no message (issue 8)"]
 fn mcap_cut_at_a_tenth() {
     check(
         "mcap_cut_at_a_tenth",
@@ -62,7 +59,6 @@ fn mcap_cut_at_a_tenth() {
 }
 
 #[test]
-#[ignore = "the CLI does not report read losses (src/analyze.rs never reads LogReader::losses): exit 0 or no message (issue 8)"]
 fn mcap_cut_at_half() {
     check("mcap_cut_at_half", &cut_sample("mcap_cut_at_half", 0.5));
 }
@@ -76,7 +72,6 @@ fn mcap_cut_inside_the_summary() {
 }
 
 #[test]
-#[ignore = "the CLI does not report read losses (src/analyze.rs never reads LogReader::losses): exit 0 or no message (issue 8)"]
 fn mcap_unclosed_chunk() {
     // The recorder died while writing a chunk: its records stop mid-way
     // and nothing follows.
@@ -99,7 +94,6 @@ fn mcap_unclosed_chunk() {
 }
 
 #[test]
-#[ignore = "the profile is chosen from LogReader::topics() at open (src/analyze.rs), but a file without summary declares its channels inside its chunks: a cut log is analysed in the odometry profile and its broadcasts ignored (issue 8)"]
 fn a_cut_log_is_analysed_in_the_profile_of_the_whole_log() {
     // A file cut before its summary declares its channels only inside its
     // chunks: the profile must not be chosen before they are read.
@@ -124,7 +118,6 @@ fn assert_rest_read(outcome: &Outcome) {
 }
 
 #[test]
-#[ignore = "the CLI does not report read losses (src/analyze.rs never reads LogReader::losses): exit 0 or no message (issue 8)"]
 fn mcap_chunk_with_a_bad_crc() {
     let built = patch_third_chunk("mcap_chunk_with_a_bad_crc", |body| {
         body[mcap::chunk_body::CRC] ^= 0x5a;
@@ -133,7 +126,6 @@ fn mcap_chunk_with_a_bad_crc() {
 }
 
 #[test]
-#[ignore = "the CLI does not report read losses (src/analyze.rs never reads LogReader::losses): exit 0 or no message (issue 8)"]
 fn mcap_chunk_with_bad_zstd_data() {
     let built = patch_third_chunk("mcap_chunk_with_bad_zstd_data", |body| {
         let start = mcap::chunk_body::records_start(body);
@@ -146,7 +138,6 @@ fn mcap_chunk_with_bad_zstd_data() {
 }
 
 #[test]
-#[ignore = "the CLI does not report read losses (src/analyze.rs never reads LogReader::losses): exit 0 or no message (issue 8)"]
 fn mcap_chunk_smaller_than_it_declares() {
     let built = patch_third_chunk("mcap_chunk_smaller_than_it_declares", |body| {
         let at = mcap::chunk_body::UNCOMPRESSED_SIZE;
@@ -157,7 +148,6 @@ fn mcap_chunk_smaller_than_it_declares() {
 }
 
 #[test]
-#[ignore = "the CLI does not report read losses (src/analyze.rs never reads LogReader::losses): exit 0 or no message (issue 8)"]
 fn mcap_chunk_declaring_a_petabyte() {
     let built = patch_third_chunk("mcap_chunk_declaring_a_petabyte", |body| {
         let at = mcap::chunk_body::UNCOMPRESSED_SIZE;
@@ -167,7 +157,6 @@ fn mcap_chunk_declaring_a_petabyte() {
 }
 
 #[test]
-#[ignore = "the CLI does not report read losses (src/analyze.rs never reads LogReader::losses): exit 0 or no message (issue 8)"]
 fn mcap_indexed_chunk_with_a_length_of_u64_max() {
     let case = "mcap_indexed_chunk_with_a_length_of_u64_max";
     let dir = common::scratch(case);
@@ -290,6 +279,23 @@ fn mcap_chunk_index_pointing_near_u64_max() {
 }
 
 #[test]
+#[ignore = "aborts (allocation failure): McapReader::top_level_record hands schema, channel and metadata records to mcap::parse_record (mcap 0.26), whose McapString and string-map parsers allocate the length a string claims before reading it; the summary reader does the same (issue 8)"]
+fn mcap_channel_record_with_a_string_length_of_4_gib() {
+    // A channel record of 8 bytes whose topic claims 0xFFFF_FFF0 bytes:
+    // the length must be checked against the record before anything is
+    // allocated.
+    let case = "mcap_channel_record_with_a_string_length_of_4_gib";
+    let dir = common::scratch(case);
+    let mut channel = 9u16.to_le_bytes().to_vec();
+    channel.extend_from_slice(&1u16.to_le_bytes());
+    channel.extend_from_slice(&0xFFFF_FFF0u32.to_le_bytes());
+    let mut body = mcap::record(mcap::op::CHANNEL, &channel);
+    body.extend(good_records(T0, 5));
+    let path = file(&dir, "huge-string.mcap", &handmade(&body));
+    check(case, &Built::new(&dir, path));
+}
+
+#[test]
 fn mcap_not_an_mcap_file() {
     let dir = common::scratch("mcap_not_an_mcap_file");
     let path = file(&dir, "noise.mcap", &[0x42; 4096]);
@@ -304,7 +310,7 @@ fn mcap_empty_file() {
 }
 
 #[test]
-#[ignore = "the skip reasons of the report carry neither the topic nor the log time (src/analyze.rs folds LogReader::skipped into `undecodable TYPE: REASON`) (issue 8)"]
+#[ignore = "the skip reasons of the report name the topic but not the log time: src/load.rs reader_losses keeps neither Skipped::first_log_time_ns nor Skipped::first_error (issue 8)"]
 fn mcap_message_on_an_undeclared_channel() {
     let dir = common::scratch("mcap_message_on_an_undeclared_channel");
     let mut body = good_records(T0, 5);
@@ -343,7 +349,7 @@ fn mcap_log_times_out_of_order_across_chunks() {
 // Payloads that do not match their definition.
 
 #[test]
-#[ignore = "the skip reasons of the report carry neither the topic nor the log time (src/analyze.rs folds LogReader::skipped into `undecodable TYPE: REASON`) (issue 8)"]
+#[ignore = "the skip reasons of the report name the topic but not the log time: src/load.rs reader_losses keeps neither Skipped::first_log_time_ns nor Skipped::first_error (issue 8)"]
 fn cdr_string_with_a_length_of_u32_max() {
     let dir = common::scratch("cdr_string_with_a_length_of_u32_max");
     let mut p = vec![0, 1, 0, 0];
@@ -356,7 +362,7 @@ fn cdr_string_with_a_length_of_u32_max() {
 }
 
 #[test]
-#[ignore = "the skip reasons of the report carry neither the topic nor the log time (src/analyze.rs folds LogReader::skipped into `undecodable TYPE: REASON`) (issue 8)"]
+#[ignore = "the skip reasons of the report name the topic but not the log time: src/load.rs reader_losses keeps neither Skipped::first_log_time_ns nor Skipped::first_error (issue 8)"]
 fn cdr_sequence_with_a_count_of_u32_max() {
     let dir = common::scratch("cdr_sequence_with_a_count_of_u32_max");
     let mut b = broadcast(2, "robot2", "robot1");
@@ -371,7 +377,7 @@ fn cdr_sequence_with_a_count_of_u32_max() {
 }
 
 #[test]
-#[ignore = "the skip reasons of the report carry neither the topic nor the log time (src/analyze.rs folds LogReader::skipped into `undecodable TYPE: REASON`) (issue 8)"]
+#[ignore = "the skip reasons of the report name the topic but not the log time: src/load.rs reader_losses keeps neither Skipped::first_log_time_ns nor Skipped::first_error (issue 8)"]
 fn cdr_payload_cut_inside_a_field() {
     let dir = common::scratch("cdr_payload_cut_inside_a_field");
     let p = encode(&broadcast(2, "robot2", "robot1"));
@@ -382,7 +388,7 @@ fn cdr_payload_cut_inside_a_field() {
 }
 
 #[test]
-#[ignore = "the skip reasons of the report carry neither the topic nor the log time (src/analyze.rs folds LogReader::skipped into `undecodable TYPE: REASON`) (issue 8)"]
+#[ignore = "the skip reasons of the report name the topic but not the log time: src/load.rs reader_losses keeps neither Skipped::first_log_time_ns nor Skipped::first_error (issue 8)"]
 fn cdr_bytes_left_over_after_the_message() {
     let dir = common::scratch("cdr_bytes_left_over_after_the_message");
     let mut p = encode(&broadcast(2, "robot2", "robot1"));
@@ -394,7 +400,7 @@ fn cdr_bytes_left_over_after_the_message() {
 }
 
 #[test]
-#[ignore = "the skip reasons of the report carry neither the topic nor the log time (src/analyze.rs folds LogReader::skipped into `undecodable TYPE: REASON`) (issue 8)"]
+#[ignore = "the skip reasons of the report name the topic but not the log time: src/load.rs reader_losses keeps neither Skipped::first_log_time_ns nor Skipped::first_error (issue 8)"]
 fn cdr_odometry_bytes_under_the_broadcast_type() {
     let dir = common::scratch("cdr_odometry_bytes_under_the_broadcast_type");
     let odom = base_log()
@@ -412,7 +418,6 @@ fn cdr_odometry_bytes_under_the_broadcast_type() {
 }
 
 #[test]
-#[ignore = "the skip reasons of the report do not name the topic (src/analyze.rs) (issue 8)"]
 fn cdr_unsupported_encapsulation() {
     let dir = common::scratch("cdr_unsupported_encapsulation");
     let mut p = encode(&broadcast(2, "robot2", "robot1"));
@@ -427,7 +432,7 @@ fn cdr_unsupported_encapsulation() {
 // themselves, or nest without end.
 
 #[test]
-#[ignore = "types outside the log schema are counted by type alone (`ignored: TYPE outside the log schema`), without their topic (src/analyze.rs) (issue 8)"]
+#[ignore = "the skip reason of the report does not name the topic (src/analyze.rs replay: `ignored: TYPE outside the log schema`, `a TYPE on a schema topic of another type`) (issue 8)"]
 fn unknown_message_type() {
     let dir = common::scratch("unknown_message_type");
     let built = handmade_typed(
@@ -441,7 +446,7 @@ fn unknown_message_type() {
 }
 
 #[test]
-#[ignore = "the skip reasons of the report do not name the topic (src/analyze.rs) (issue 8)"]
+#[ignore = "the skip reason of the report does not name the topic (src/analyze.rs replay: `ignored: TYPE outside the log schema`, `a TYPE on a schema topic of another type`) (issue 8)"]
 fn unknown_message_type_on_a_schema_topic() {
     let dir = common::scratch("unknown_message_type_on_a_schema_topic");
     let built = handmade_typed(
@@ -455,7 +460,6 @@ fn unknown_message_type_on_a_schema_topic() {
 }
 
 #[test]
-#[ignore = "the skip reasons of the report do not name the topic (src/analyze.rs) (issue 8)"]
 fn embedded_definition_differs_from_the_log_schema() {
     let dir = common::scratch("embedded_definition_differs_from_the_log_schema");
     let mut text = meshwatch_ingest::msgdef::schema_text(Broadcast::TYPE_NAME).expect("bundled");
@@ -802,7 +806,6 @@ fn rosbag2_db3_that_is_not_sqlite() {
 }
 
 #[test]
-#[ignore = "the CLI does not report read losses (src/analyze.rs never reads LogReader::losses): exit 0 or no message (issue 8)"]
 fn rosbag2_metadata_declares_more_messages_than_stored() {
     let dir = common::scratch("rosbag2_metadata_declares_more_messages_than_stored");
     let bag = copy_bag(&dir);
@@ -867,7 +870,6 @@ fn rosbag2_split_bag_reads_whole() {
 }
 
 #[test]
-#[ignore = "the CLI does not report read losses (src/analyze.rs never reads LogReader::losses): exit 0 or no message (issue 8)"]
 fn rosbag2_split_bag_with_a_missing_piece() {
     let dir = common::scratch("rosbag2_split_bag_with_a_missing_piece");
     let bag = split_bag(&dir);

@@ -28,5 +28,9 @@ fuzz_target!(|data: &[u8]| {
     let written = mission.to_toml_string();
     let back = Mission::from_toml_str(&written)
         .unwrap_or_else(|e| panic!("a written mission does not parse back: {e}\n{written}"));
-    assert_eq!(back.to_toml_string(), written, "the TOML round trip changes the mission");
+    assert_eq!(
+        back.to_toml_string(),
+        written,
+        "the TOML round trip changes the mission"
+    );
 });
