@@ -696,7 +696,6 @@ fn embedded_mission_is_not_toml() {
 }
 
 #[test]
-#[ignore = "hangs: analyze/src/mission.rs validate accepts any positive model.dt; DetectorSetup::new then simulates 600/dt steps (model/hidden.rs HiddenProfile::simulate) and task_duration/dt per calibration run (calibrate.rs) (issue 8)"]
 fn embedded_mission_with_a_tiny_dt() {
     check(
         "embedded_mission_with_a_tiny_dt",
@@ -705,7 +704,6 @@ fn embedded_mission_with_a_tiny_dt() {
 }
 
 #[test]
-#[ignore = "aborts (allocation failure): analyze/src/mission.rs validate accepts any hidden.task_duration; calibrate.rs hidden_model_speeds reserves task_duration/dt speeds (issue 8)"]
 fn embedded_mission_with_a_huge_task_duration() {
     check(
         "embedded_mission_with_a_huge_task_duration",
@@ -717,7 +715,6 @@ fn embedded_mission_with_a_huge_task_duration() {
 }
 
 #[test]
-#[ignore = "hangs: analyze/src/mission.rs validate accepts any detector.ell >= 1; detect/chain.rs MreDistribution power-iterates up to 2000 * ell times (issue 8)"]
 fn embedded_mission_with_a_huge_ell() {
     check(
         "embedded_mission_with_a_huge_ell",
@@ -729,7 +726,6 @@ fn embedded_mission_with_a_huge_ell() {
 }
 
 #[test]
-#[ignore = "panics: analyze/src/mission.rs validate accepts detector.ell = 1 (at_least_one), detect/chain.rs MreDistribution::with_bins asserts ell > 1 (issue 8)"]
 fn embedded_mission_with_ell_of_one() {
     check(
         "embedded_mission_with_ell_of_one",

@@ -432,7 +432,15 @@ impl Mission {
     /// Checks ranges that serde cannot: each error names its key.
     pub fn validate(&self) -> Result<(), MissionError> {
         let m = &self.model;
-        positive("model.dt", m.dt)?;
+        // The hidden-model tables and the calibration simulate at dt: keep
+        // their step counts bounded.
+        bounded("model.dt", m.dt, 1e-3, 10.0)?;
+        bounded(
+            "hidden.task_duration",
+            self.hidden.task_duration,
+            0.0,
+            3600.0,
+        )?;
         for (k, v) in [
             ("model.kappa_v", m.kappa_v),
             ("model.l0_v", m.l0_v),
@@ -464,7 +472,9 @@ impl Mission {
         if d.tau > 64 {
             return Err(err("detector.tau", "must be at most 64"));
         }
-        at_least_one("detector.ell", d.ell)?;
+        // The MRE's exact distribution needs ell > 1, and its cost grows
+        // with ell: bound it where a mission stays sensible.
+        bounded("detector.ell", d.ell, 2.0, 100_000.0)?;
         probability("detector.alpha", d.alpha)?;
         if !["budget", "paper"].contains(&d.bounds.as_str()) {
             return Err(err(
@@ -478,7 +488,7 @@ impl Mission {
         )?;
         computed("detector.theta", &d.theta, &["renewal"], |v| v > 0.0)?;
         let s = &self.signature;
-        at_least_one("signature.ell", s.ell)?;
+        bounded("signature.ell", s.ell, 2.0, 100_000.0)?;
         probability("signature.alpha", s.alpha)?;
         computed(
             "signature.switch_rate",
@@ -527,11 +537,11 @@ fn non_negative(key: &str, v: f64) -> Result<(), MissionError> {
     }
 }
 
-fn at_least_one(key: &str, v: f64) -> Result<(), MissionError> {
-    if v.is_finite() && v >= 1.0 {
+fn bounded(key: &str, v: f64, low: f64, high: f64) -> Result<(), MissionError> {
+    if v.is_finite() && v >= low && v <= high {
         Ok(())
     } else {
-        Err(err(key, format!("must be at least 1, got {v}")))
+        Err(err(key, format!("must lie in [{low}, {high}], got {v}")))
     }
 }
 
@@ -623,6 +633,19 @@ mod tests {
         assert_eq!(m.detector.tau, 4);
         assert_eq!(m.detector.ell, 60.0);
         assert_eq!(m.detector.alpha, 0.001);
+    }
+
+    #[test]
+    fn values_that_would_hang_or_panic_the_detectors_are_refused() {
+        for (set, key) in [
+            ("detector.ell=1", "detector.ell"),
+            ("detector.ell=1e12", "detector.ell"),
+            ("model.dt=1e-9", "model.dt"),
+            ("hidden.task_duration=1e12", "hidden.task_duration"),
+        ] {
+            let e = Mission::default().set(set).unwrap_err();
+            assert_eq!(e.key, key, "{set}");
+        }
     }
 
     #[test]
