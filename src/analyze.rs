@@ -193,7 +193,7 @@ fn replay(
         let role = roles
             .entry(record.topic.clone())
             .or_insert_with(|| TopicRole::classify(&record.topic));
-        let event = match classify(role, &record.message) {
+        let event = match classify(role, &record.topic, &record.message) {
             Classified::Event(e) => e,
             Classified::Ignored(reason) => {
                 unread.skip(&reason);

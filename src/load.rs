@@ -103,8 +103,13 @@ pub enum Classified<'a> {
     Unusable(String),
 }
 
-/// Maps a record of a topic with `role` to a replay event.
-pub fn classify<'a>(role: &'a Option<TopicRole>, message: &'a Message) -> Classified<'a> {
+/// Maps a record of `topic` (whose role is `role`) to a replay event; the
+/// reasons for what is not one name the type and the topic.
+pub fn classify<'a>(
+    role: &'a Option<TopicRole>,
+    topic: &str,
+    message: &'a Message,
+) -> Classified<'a> {
     match (role, message) {
         (Some(TopicRole::Received(r)), Message::Broadcast(m)) => {
             Classified::Event(LogEvent::Received { robot: r, msg: m })
@@ -118,11 +123,25 @@ pub fn classify<'a>(role: &'a Option<TopicRole>, message: &'a Message) -> Classi
         (Some(TopicRole::Status(r)), Message::Status(m)) => {
             Classified::Event(LogEvent::Status { robot: r, msg: m })
         }
-        (Some(_), m) => Classified::Unusable(format!(
-            "a {} on a schema topic of another type",
+        (Some(role), m) => Classified::Unusable(format!(
+            "a {} on {topic}, a schema topic of {}",
+            type_of(m),
+            role_type(role)
+        )),
+        (None, m) => Classified::Ignored(format!(
+            "ignored: {} on {topic}, outside the log schema",
             type_of(m)
         )),
-        (None, m) => Classified::Ignored(format!("ignored: {} outside the log schema", type_of(m))),
+    }
+}
+
+/// The type a schema topic carries.
+fn role_type(role: &TopicRole) -> &'static str {
+    match role {
+        TopicRole::Received(_) => "meshwatch_msgs/msg/Broadcast",
+        TopicRole::Odometry(_) => "nav_msgs/msg/Odometry",
+        TopicRole::GroundTruth(_) => "geometry_msgs/msg/PoseStamped",
+        TopicRole::Status(_) => "meshwatch_msgs/msg/Status",
     }
 }
 
@@ -136,17 +155,44 @@ fn type_of(m: &Message) -> String {
     }
 }
 
-/// Reader-side losses: messages the reader could not decode, and messages
-/// lost to damage (a cut, a bad chunk, a missing bag piece), by reason.
+/// A log time in ns since the epoch as seconds, to the nanosecond.
+fn log_time(ns: u64) -> String {
+    format!("{}.{:09}", ns / 1_000_000_000, ns % 1_000_000_000)
+}
+
+/// Reader-side losses: messages the reader could not decode (named by
+/// type, topic and file, with the first one's log time and error, which
+/// names its field), messages lost to damage (a cut, a bad chunk, a missing
+/// bag piece), by reason; and the reader's warnings, with a count of 0 (they
+/// lost nothing, but make the run incomplete unless they concern only
+/// topics outside the log schema: then they start with `ignored`).
 pub fn reader_losses(reader: &LogReader, into: &mut MessageUse) {
     for s in reader.skipped() {
+        let what = if s.type_name.is_empty() {
+            format!("undecodable message on {}", s.topic)
+        } else {
+            format!("undecodable {} on {}", s.type_name, s.topic)
+        };
         *into
             .skipped
             .entry(format!(
-                "undecodable {} on {}: {}",
-                s.type_name, s.topic, s.reason
+                "{what} in {}: {} (the first at log time {} s: {})",
+                s.file.display(),
+                s.reason,
+                log_time(s.first_log_time_ns),
+                s.first_error
             ))
             .or_default() += s.count;
+    }
+    for w in reader.warnings() {
+        let key = match &w.topic {
+            Some(topic) if TopicRole::classify(topic).is_none() => {
+                format!("ignored: {topic} in {}: {}", w.file.display(), w.message)
+            }
+            Some(topic) => format!("warning: {topic} in {}: {}", w.file.display(), w.message),
+            None => format!("warning: {}: {}", w.file.display(), w.message),
+        };
+        into.skipped.entry(key).or_default();
     }
     for l in reader.losses() {
         let bound = if l.at_least { " (at least)" } else { "" };
@@ -191,7 +237,7 @@ pub fn load(path: &Path) -> Result<Loaded> {
             let robot: Arc<str> = role.as_ref().map_or("", |r| r.robot()).into();
             (role, robot)
         });
-        match classify(role, &record.message) {
+        match classify(role, &record.topic, &record.message) {
             Classified::Event(e) => events.push(OwnedEvent::from_event(&e, robot)),
             Classified::Ignored(reason) => unread.skip(&reason),
             Classified::Unusable(reason) => events.push(OwnedEvent::Unusable {

@@ -188,13 +188,13 @@ fn mcap_zstd_bomb_at_the_default_cap() {
 }
 
 #[test]
-#[ignore = "aborts: ingest/src/mcap_read.rs next_into loads every indexed chunk that starts before the earliest waiting message, so chunks that overlap in time are all held decompressed at once, whatever their total size (issue 8)"]
 fn mcap_overlapping_chunks_that_expand_beyond_the_budget() {
-    // Four indexed chunks, 100 MiB each once decompressed, all starting at
-    // the same time: a reader that merges them holds 400 MiB.
+    // Four indexed chunks, 40 MiB each once decompressed (under the 64 MiB
+    // cap of one chunk), all starting at the same time: a reader that
+    // merges them all holds 160 MiB, past the 128 MiB cap of what it holds.
     let case = "mcap_overlapping_chunks_that_expand_beyond_the_budget";
     let dir = common::scratch(case);
-    let size: u64 = 100 << 20;
+    let size: u64 = 40 << 20;
     let mut f = mcap::start();
     let text = meshwatch_ingest::msgdef::schema_text(Broadcast::TYPE_NAME).expect("bundled");
     f.extend(mcap::schema(
@@ -239,11 +239,16 @@ fn mcap_overlapping_chunks_that_expand_beyond_the_budget() {
         summary.extend(mcap::chunk_index(i));
     }
     let path = file(&dir, "overlapping.mcap", &mcap::finish(f, &summary));
-    check(case, &Built::new(&dir, path));
+    let outcome = check(case, &Built::new(&dir, path));
+    assert_eq!(
+        outcome.messages()["used"],
+        4,
+        "every chunk is read: {}",
+        outcome.messages()
+    );
 }
 
 #[test]
-#[ignore = "panics: ingest/src/mcap_read.rs scan_top_level computes `pos + 9 + len` on the record length read from the file (overflow) (issue 8)"]
 fn mcap_record_length_of_u64_max_without_summary() {
     // The magic, then a record that claims 2^64-1 bytes: 17 bytes in all.
     let case = "mcap_record_length_of_u64_max_without_summary";
@@ -256,7 +261,6 @@ fn mcap_record_length_of_u64_max_without_summary() {
 }
 
 #[test]
-#[ignore = "panics: ingest/src/mcap_read.rs load_indexed calls record_header(span.offset) before checking that the offset fits, and record_header computes `pos + 9` (overflow) (issue 8)"]
 fn mcap_chunk_index_pointing_near_u64_max() {
     let case = "mcap_chunk_index_pointing_near_u64_max";
     let dir = common::scratch(case);
@@ -279,7 +283,6 @@ fn mcap_chunk_index_pointing_near_u64_max() {
 }
 
 #[test]
-#[ignore = "aborts (allocation failure): McapReader::top_level_record hands schema, channel and metadata records to mcap::parse_record (mcap 0.26), whose McapString and string-map parsers allocate the length a string claims before reading it; the summary reader does the same (issue 8)"]
 fn mcap_channel_record_with_a_string_length_of_4_gib() {
     // A channel record of 8 bytes whose topic claims 0xFFFF_FFF0 bytes:
     // the length must be checked against the record before anything is
@@ -310,7 +313,6 @@ fn mcap_empty_file() {
 }
 
 #[test]
-#[ignore = "the skip reasons of the report name the topic but not the log time: src/load.rs reader_losses keeps neither Skipped::first_log_time_ns nor Skipped::first_error (issue 8)"]
 fn mcap_message_on_an_undeclared_channel() {
     let dir = common::scratch("mcap_message_on_an_undeclared_channel");
     let mut body = good_records(T0, 5);
@@ -349,7 +351,6 @@ fn mcap_log_times_out_of_order_across_chunks() {
 // Payloads that do not match their definition.
 
 #[test]
-#[ignore = "the skip reasons of the report name the topic but not the log time: src/load.rs reader_losses keeps neither Skipped::first_log_time_ns nor Skipped::first_error (issue 8)"]
 fn cdr_string_with_a_length_of_u32_max() {
     let dir = common::scratch("cdr_string_with_a_length_of_u32_max");
     let mut p = vec![0, 1, 0, 0];
@@ -362,7 +363,6 @@ fn cdr_string_with_a_length_of_u32_max() {
 }
 
 #[test]
-#[ignore = "the skip reasons of the report name the topic but not the log time: src/load.rs reader_losses keeps neither Skipped::first_log_time_ns nor Skipped::first_error (issue 8)"]
 fn cdr_sequence_with_a_count_of_u32_max() {
     let dir = common::scratch("cdr_sequence_with_a_count_of_u32_max");
     let mut b = broadcast(2, "robot2", "robot1");
@@ -377,7 +377,6 @@ fn cdr_sequence_with_a_count_of_u32_max() {
 }
 
 #[test]
-#[ignore = "the skip reasons of the report name the topic but not the log time: src/load.rs reader_losses keeps neither Skipped::first_log_time_ns nor Skipped::first_error (issue 8)"]
 fn cdr_payload_cut_inside_a_field() {
     let dir = common::scratch("cdr_payload_cut_inside_a_field");
     let p = encode(&broadcast(2, "robot2", "robot1"));
@@ -388,7 +387,6 @@ fn cdr_payload_cut_inside_a_field() {
 }
 
 #[test]
-#[ignore = "the skip reasons of the report name the topic but not the log time: src/load.rs reader_losses keeps neither Skipped::first_log_time_ns nor Skipped::first_error (issue 8)"]
 fn cdr_bytes_left_over_after_the_message() {
     let dir = common::scratch("cdr_bytes_left_over_after_the_message");
     let mut p = encode(&broadcast(2, "robot2", "robot1"));
@@ -400,7 +398,6 @@ fn cdr_bytes_left_over_after_the_message() {
 }
 
 #[test]
-#[ignore = "the skip reasons of the report name the topic but not the log time: src/load.rs reader_losses keeps neither Skipped::first_log_time_ns nor Skipped::first_error (issue 8)"]
 fn cdr_odometry_bytes_under_the_broadcast_type() {
     let dir = common::scratch("cdr_odometry_bytes_under_the_broadcast_type");
     let odom = base_log()
@@ -432,7 +429,6 @@ fn cdr_unsupported_encapsulation() {
 // themselves, or nest without end.
 
 #[test]
-#[ignore = "the skip reason of the report does not name the topic (src/analyze.rs replay: `ignored: TYPE outside the log schema`, `a TYPE on a schema topic of another type`) (issue 8)"]
 fn unknown_message_type() {
     let dir = common::scratch("unknown_message_type");
     let built = handmade_typed(
@@ -446,7 +442,6 @@ fn unknown_message_type() {
 }
 
 #[test]
-#[ignore = "the skip reason of the report does not name the topic (src/analyze.rs replay: `ignored: TYPE outside the log schema`, `a TYPE on a schema topic of another type`) (issue 8)"]
 fn unknown_message_type_on_a_schema_topic() {
     let dir = common::scratch("unknown_message_type_on_a_schema_topic");
     let built = handmade_typed(
@@ -475,7 +470,6 @@ fn embedded_definition_differs_from_the_log_schema() {
 }
 
 #[test]
-#[ignore = "a definition error of a channel is never reported: ChannelDecoder::new (ingest/src/read.rs) keeps it only with decode_other for types outside the log schema, and for the types of the log schema falls back to the bundled definition silently (issue 8)"]
 fn self_referential_definition() {
     let dir = common::scratch("self_referential_definition");
     let built = handmade_typed(
@@ -489,7 +483,6 @@ fn self_referential_definition() {
 }
 
 #[test]
-#[ignore = "a definition error of a channel is never reported: ChannelDecoder::new (ingest/src/read.rs) keeps it only with decode_other for types outside the log schema, and for the types of the log schema falls back to the bundled definition silently (issue 8)"]
 fn self_referential_definition_of_a_schema_type() {
     let dir = common::scratch("self_referential_definition_of_a_schema_type");
     let text = meshwatch_ingest::msgdef::schema_text(Broadcast::TYPE_NAME)
@@ -510,7 +503,6 @@ fn self_referential_definition_of_a_schema_type() {
 }
 
 #[test]
-#[ignore = "a definition error of a channel is never reported: ChannelDecoder::new (ingest/src/read.rs) keeps it only with decode_other for types outside the log schema, and for the types of the log schema falls back to the bundled definition silently (issue 8)"]
 fn definition_nested_ten_thousand_deep() {
     let dir = common::scratch("definition_nested_ten_thousand_deep");
     let built = handmade_typed(
@@ -524,7 +516,6 @@ fn definition_nested_ten_thousand_deep() {
 }
 
 #[test]
-#[ignore = "stack overflow (SIGABRT): ingest/src/definition.rs IdlParser::definitions recurses once per nested `module`, without a bound (issue 8)"]
 fn idl_modules_nested_a_hundred_thousand_deep() {
     let dir = common::scratch("idl_modules_nested_a_hundred_thousand_deep");
     let n = 100_000;
@@ -538,7 +529,6 @@ fn idl_modules_nested_a_hundred_thousand_deep() {
 }
 
 #[test]
-#[ignore = "stack overflow (SIGABRT): ingest/src/definition.rs IdlParser::type_spec recurses once per nested `sequence<`, without a bound (issue 8)"]
 fn idl_sequences_nested_a_hundred_thousand_deep() {
     let dir = common::scratch("idl_sequences_nested_a_hundred_thousand_deep");
     let n = 100_000;
@@ -734,7 +724,6 @@ fn embedded_mission_with_ell_of_one() {
 }
 
 #[test]
-#[ignore = "hangs: analyze/src/mission.rs merge_table re-serialises and re-validates the whole mission once per key, quadratic in the number of [robots.<r>] tables (issue 8)"]
 fn embedded_mission_with_twenty_thousand_robots() {
     let mut mission = String::new();
     for i in 0..20_000 {
@@ -768,7 +757,6 @@ fn embedded_ground_truth_is_not_json() {
 // rosbag2 bags: storage cut off, metadata.yaml that disagrees, missing pieces.
 
 #[test]
-#[ignore = "exit 1: a sqlite3 error on a cut .db3 ends the whole read (ReadError::Sqlite, ingest/src/rosbag2) instead of counting what was lost (issue 8)"]
 fn rosbag2_db3_cut_in_half() {
     let dir = common::scratch("rosbag2_db3_cut_in_half");
     let bag = copy_bag(&dir);
@@ -780,7 +768,6 @@ fn rosbag2_db3_cut_in_half() {
 }
 
 #[test]
-#[ignore = "exit 1: a sqlite3 error on a cut .db3 ends the whole read (ReadError::Sqlite, ingest/src/rosbag2) instead of counting what was lost (issue 8)"]
 fn rosbag2_db3_alone_cut_at_three_quarters() {
     let dir = common::scratch("rosbag2_db3_alone_cut_at_three_quarters");
     let bytes = std::fs::read(base_bag().join("bag_0.db3")).expect("the db3 is there");
@@ -814,7 +801,6 @@ fn rosbag2_metadata_declares_more_messages_than_stored() {
 }
 
 #[test]
-#[ignore = "not reported at all: ingest/src/rosbag2/read.rs open_dir only counts a deficit, and the CLI does not read losses (issue 8)"]
 fn rosbag2_metadata_declares_fewer_messages_than_stored() {
     let dir = common::scratch("rosbag2_metadata_declares_fewer_messages_than_stored");
     let bag = copy_bag(&dir);

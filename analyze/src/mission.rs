@@ -367,9 +367,13 @@ impl Mission {
     }
 
     /// Merges a parsed table over `self`, key by key, so that every error
-    /// names the key it is about.
+    /// names the key it is about. Linear in the size of `overrides`: each
+    /// key is checked by deserialising only what it changes (its section,
+    /// or its `[robots.<r>]` table), the whole mission once at the end.
     fn merge_table(&mut self, overrides: &toml::Table) -> Result<(), MissionError> {
         let known = Mission::default_table();
+        let mut base = toml::Table::try_from(&*self).expect("a Mission serialises to a table");
+        let mut last_key = String::new();
         for (section, value) in overrides {
             let Some(known_section) = known.get(section).and_then(|s| s.as_table()) else {
                 let names: Vec<_> = known.keys().cloned().collect();
@@ -382,6 +386,11 @@ impl Mission {
                 return Err(err(section.clone(), "expected a [section] table"));
             };
             let free_keys = section == "robots";
+            let base_t = base
+                .entry(section.clone())
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+                .as_table_mut()
+                .expect("every known section serialises as a table");
             for (key, v) in over_t {
                 let full = format!("{section}.{key}");
                 if !free_keys && !known_section.contains_key(key) {
@@ -391,12 +400,7 @@ impl Mission {
                         format!("unknown key (known in [{section}]: {})", names.join(", ")),
                     ));
                 }
-                let mut base =
-                    toml::Table::try_from(&*self).expect("a Mission serialises to a table");
-                let base_t = base
-                    .get_mut(section)
-                    .and_then(|s| s.as_table_mut())
-                    .expect("every known section serialises as a table");
+                let bad = |e: toml::de::Error| err(full.clone(), bad_value(&e));
                 if free_keys {
                     let entry = base_t
                         .entry(key.clone())
@@ -407,21 +411,26 @@ impl Mission {
                     for (k, vv) in o {
                         e.insert(k.clone(), vv.clone());
                     }
+                    RobotParams::deserialize(entry.clone()).map_err(bad)?;
                 } else {
                     base_t.insert(key.clone(), v.clone());
+                    let mut only = toml::Table::new();
+                    only.insert(section.clone(), toml::Value::Table(base_t.clone()));
+                    Mission::deserialize(toml::Value::Table(only)).map_err(bad)?;
                 }
-                let candidate: Mission = toml::Value::Table(base)
-                    .try_into()
-                    .map_err(|e: toml::de::Error| err(full.clone(), bad_value(&e)))?;
-                candidate.validate().map_err(|mut e| {
-                    if e.key.is_empty() {
-                        e.key = full.clone();
-                    }
-                    e
-                })?;
-                *self = candidate;
+                last_key = full;
             }
         }
+        let candidate: Mission = toml::Value::Table(base)
+            .try_into()
+            .map_err(|e: toml::de::Error| err(last_key.clone(), bad_value(&e)))?;
+        candidate.validate().map_err(|mut e| {
+            if e.key.is_empty() {
+                e.key = last_key;
+            }
+            e
+        })?;
+        *self = candidate;
         Ok(())
     }
 
@@ -576,6 +585,24 @@ fn computed(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn many_robot_tables_merge_in_one_pass_and_errors_name_their_robot() {
+        // merge_table once re-validated the whole mission per key: 20 000
+        // robots took hours. Linear now.
+        let mut text = String::new();
+        for i in 0..20_000 {
+            text.push_str(&format!("[robots.r{i}]\nodom_origin = [{i}.0, 0.0, 0.0]\n"));
+        }
+        let started = std::time::Instant::now();
+        let m = Mission::from_toml_str(&text).unwrap();
+        assert_eq!(m.robots.len(), 20_000);
+        assert_eq!(m.robots["r19999"].odom_origin, Some([19999.0, 0.0, 0.0]));
+        assert!(started.elapsed().as_secs() < 20, "{:?}", started.elapsed());
+        text.push_str("[robots.bad]\nodom_origin = [1.0]\n");
+        let e = Mission::from_toml_str(&text).unwrap_err();
+        assert_eq!(e.key, "robots.bad", "{e}");
+    }
 
     #[test]
     fn an_empty_file_gives_the_defaults() {

@@ -3,12 +3,12 @@
 //! Input (see `common::split2`): a definition part, its first line
 //! `ros2msg pkg/msg/Type` or `ros2idl pkg/msg/Type`, the rest the schema
 //! text; then the CDR payload. Checks, besides "no panic": the decoded value
-//! serialises to JSON.
+//! serialises to JSON, and decoding allocates no more than the decoder's
+//! bound on a tree (`dynamic::decoded_budget`, 128 times the payload and
+//! 64 KiB) plus 64 KiB.
 //!
-//! With `MESHWATCH_FUZZ_AMPLIFICATION=N` in the environment it also fails
-//! when decoding allocates more than N times the payload's size (plus
-//! 64 KiB): the decoded tree's size, which is bounded by the payload only
-//! through that factor.
+//! With `MESHWATCH_FUZZ_AMPLIFICATION=N` in the environment the bound is N
+//! times the payload's size (plus 64 KiB) instead.
 #![no_main]
 
 #[path = "common.rs"]
@@ -18,7 +18,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use libfuzzer_sys::fuzz_target;
-use meshwatch_ingest::dynamic::decode_value;
+use meshwatch_ingest::dynamic::{decode_value, decoded_budget};
 use meshwatch_ingest::MsgRegistry;
 
 /// Counts live and peak heap bytes.
@@ -70,14 +70,16 @@ fuzz_target!(|data: &[u8]| {
     PEAK.store(before, Ordering::Relaxed);
     let value = decode_value(&layout, payload);
     let peak = PEAK.load(Ordering::Relaxed) - before;
-    if let Some(factor) = amplification_limit() {
-        assert!(
-            peak <= payload.len() * factor + (64 << 10),
-            "decoding {} payload bytes of {} allocated {peak} bytes",
-            payload.len(),
-            layout.name
-        );
-    }
+    let bound = match amplification_limit() {
+        Some(factor) => payload.len() * factor + (64 << 10),
+        None => decoded_budget(payload.len()) + (64 << 10),
+    };
+    assert!(
+        peak <= bound,
+        "decoding {} payload bytes of {} allocated {peak} bytes (bound {bound})",
+        payload.len(),
+        layout.name
+    );
     if let Ok(v) = value {
         serde_json::to_string(&v).expect("a decoded value serialises");
     }

@@ -95,6 +95,13 @@ pub enum CdrError {
         offset: usize,
         what: &'static str,
     },
+    #[error("{field} at offset {offset}: the decoded value would take more than {limit} bytes, the bound for a payload of {len} bytes")]
+    TooLarge {
+        field: Cow<'static, str>,
+        offset: usize,
+        len: usize,
+        limit: usize,
+    },
 }
 
 impl CdrError {
@@ -110,6 +117,9 @@ impl CdrError {
             CdrError::InvalidUtf8 { field, .. } => format!("{field}: string not UTF-8"),
             CdrError::TrailingBytes { .. } => "bytes left over after the message".into(),
             CdrError::Unsupported { field, what, .. } => format!("{field}: {what} not supported"),
+            CdrError::TooLarge { field, .. } => {
+                format!("{field}: decoded value too large for its payload")
+            }
         }
     }
 
@@ -120,7 +130,8 @@ impl CdrError {
             | CdrError::LengthTooLarge { field, .. }
             | CdrError::StringNotTerminated { field, .. }
             | CdrError::InvalidUtf8 { field, .. }
-            | CdrError::Unsupported { field, .. } => field,
+            | CdrError::Unsupported { field, .. }
+            | CdrError::TooLarge { field, .. } => field,
             _ => "",
         }
     }
@@ -132,7 +143,8 @@ impl CdrError {
         | CdrError::LengthTooLarge { field, .. }
         | CdrError::StringNotTerminated { field, .. }
         | CdrError::InvalidUtf8 { field, .. }
-        | CdrError::Unsupported { field, .. } = &mut self
+        | CdrError::Unsupported { field, .. }
+        | CdrError::TooLarge { field, .. } = &mut self
         {
             *field = if field.is_empty() {
                 Cow::Owned(outer.to_owned())

@@ -512,9 +512,16 @@ fn tokenize_idl(text: &str) -> Result<Vec<(usize, Tok)>, DefError> {
     Ok(toks)
 }
 
+/// How deep `module`s and `sequence<`s may nest in a ros2idl text: the
+/// registry's bound on nested message types ([`crate::registry::MAX_DEPTH`]),
+/// so that no text can overflow the parser's stack.
+pub const MAX_IDL_DEPTH: usize = crate::registry::MAX_DEPTH;
+
 struct IdlParser {
     toks: Vec<(usize, Tok)>,
     pos: usize,
+    /// Nested `sequence<`s being parsed.
+    sequence_depth: usize,
     modules: Vec<String>,
     /// typedefs by scoped name (`pkg::msg::name`) and by bare name.
     typedefs: Vec<(Vec<String>, FieldType)>,
@@ -633,6 +640,10 @@ impl IdlParser {
                 Some(Tok::Ident(kw)) => match kw.as_str() {
                     "module" => {
                         self.pos += 1;
+                        if self.modules.len() >= MAX_IDL_DEPTH {
+                            return Err(self
+                                .err(format!("modules nest deeper than {MAX_IDL_DEPTH} levels")));
+                        }
                         let name = self.ident()?;
                         self.expect_punct('{')?;
                         self.modules.push(name);
@@ -818,7 +829,13 @@ impl IdlParser {
         };
         if self.eat_keyword("sequence") {
             self.expect_punct('<')?;
-            let inner = self.type_spec()?;
+            if self.sequence_depth >= MAX_IDL_DEPTH {
+                return Err(self.err(format!("sequences nest deeper than {MAX_IDL_DEPTH} levels")));
+            }
+            self.sequence_depth += 1;
+            let inner = self.type_spec();
+            self.sequence_depth -= 1;
+            let inner = inner?;
             if inner.array != ArrayKind::Single {
                 return Err(self.err("sequences of arrays are not supported"));
             }
@@ -941,6 +958,7 @@ pub fn parse_idl(text: &str) -> Result<Vec<MsgSpec>, DefError> {
     let mut p = IdlParser {
         toks: tokenize_idl(&cleaned)?,
         pos: 0,
+        sequence_depth: 0,
         modules: Vec::new(),
         typedefs: Vec::new(),
         specs: Vec::new(),
@@ -1233,6 +1251,30 @@ module my_pkg {
                 },
             ]
         );
+    }
+
+    #[test]
+    fn idl_nested_past_the_bound_is_an_error_not_a_stack_overflow() {
+        let modules = |n: usize| {
+            let (open, close) = ("module m { ".repeat(n), "};".repeat(n));
+            format!("{open}struct T {{ int32 x; }};{close}")
+        };
+        let sequences = |n: usize| {
+            let (open, close) = ("sequence<".repeat(n), ">".repeat(n));
+            format!("module p {{ module msg {{ struct T {{ {open}int32{close} x; }}; }}; }};")
+        };
+        for (text, what) in [
+            (modules(100_000), "modules"),
+            (sequences(100_000), "sequences"),
+        ] {
+            let e = parse_idl(&text).unwrap_err().to_string();
+            assert!(
+                e.contains(&format!("{what} nest deeper than 32 levels")),
+                "{e}"
+            );
+        }
+        // At the bound, modules still parse.
+        assert_eq!(parse_idl(&modules(MAX_IDL_DEPTH)).unwrap().len(), 1);
     }
 
     #[test]

@@ -9,6 +9,12 @@
 //! allocated; a sequence of `n` elements needs `n` times the element's least
 //! wire size. XCDR1 (LE and BE) aligns 8-byte primitives to 8, XCDR2 plain
 //! to 4 (see [`crate::cdr`]). At most 3 bytes may follow the message.
+//!
+//! The tree a payload decodes to is bounded by the payload: a field of one
+//! byte is a [`Value`] of 32, and nested one-field messages add a field
+//! entry each, so a hostile definition could make a few kilobytes a tree
+//! of gigabytes. Decoding stops with [`CdrError::TooLarge`] once the tree
+//! would take more than [`decoded_budget`] bytes.
 
 use std::sync::Arc;
 
@@ -122,26 +128,75 @@ impl serde::Serialize for Value {
     }
 }
 
+/// How many times its payload's size a decoded tree may take.
+pub const AMPLIFICATION: usize = 128;
+
+/// The most heap bytes the [`Value`] tree of a payload of `len` bytes may
+/// take: [`AMPLIFICATION`] times `len`, and 64 KiB more for small payloads.
+/// (A `bool[]` takes 32 times its bytes, an array of one-`bool` messages
+/// 80 times.)
+pub fn decoded_budget(len: usize) -> usize {
+    len.saturating_mul(AMPLIFICATION).saturating_add(64 << 10)
+}
+
 /// Decodes a whole payload (encapsulation header included) of `layout`.
 pub fn decode_value(layout: &MsgLayout, payload: &[u8]) -> Result<Value, CdrError> {
     let mut r = CdrReader::new(payload)?;
-    let value = read_struct(&mut r, layout)?;
+    let mut budget = Budget {
+        len: payload.len(),
+        limit: decoded_budget(payload.len()),
+        left: decoded_budget(payload.len()),
+    };
+    let value = read_struct(&mut r, layout, &mut budget)?;
     r.finish()?;
     Ok(value)
 }
 
-fn read_struct(r: &mut CdrReader<'_>, layout: &MsgLayout) -> Result<Value, CdrError> {
+/// Heap bytes the tree may still take.
+struct Budget {
+    len: usize,
+    limit: usize,
+    left: usize,
+}
+
+impl Budget {
+    /// Takes `n` elements of `T` from the budget, before they are allocated.
+    fn take<T>(&mut self, r: &CdrReader<'_>, n: usize) -> Result<(), CdrError> {
+        let bytes = n.saturating_mul(std::mem::size_of::<T>());
+        if bytes > self.left {
+            return Err(CdrError::TooLarge {
+                field: "".into(),
+                offset: r.offset(),
+                len: self.len,
+                limit: self.limit,
+            });
+        }
+        self.left -= bytes;
+        Ok(())
+    }
+}
+
+fn read_struct(
+    r: &mut CdrReader<'_>,
+    layout: &MsgLayout,
+    budget: &mut Budget,
+) -> Result<Value, CdrError> {
+    budget.take::<(Arc<str>, Value)>(r, layout.fields.len())?;
     let mut fields = Vec::with_capacity(layout.fields.len());
     for field in &layout.fields {
-        let v = read_field(r, field).map_err(|e| e.within(&field.name))?;
+        let v = read_field(r, field, budget).map_err(|e| e.within(&field.name))?;
         fields.push((field.name.clone(), v));
     }
     Ok(Value::Struct(fields))
 }
 
-fn read_field(r: &mut CdrReader<'_>, field: &LayoutField) -> Result<Value, CdrError> {
+fn read_field(
+    r: &mut CdrReader<'_>,
+    field: &LayoutField,
+    budget: &mut Budget,
+) -> Result<Value, CdrError> {
     let n = match field.array {
-        ArrayKind::Single => return read_element(r, &field.kind),
+        ArrayKind::Single => return read_element(r, &field.kind, budget),
         ArrayKind::Fixed(n) => n,
         // Bounds are not enforced on reading, as rosbags does not.
         ArrayKind::Bounded(_) | ArrayKind::Unbounded => r.u32("")? as usize,
@@ -156,16 +211,22 @@ fn read_field(r: &mut CdrReader<'_>, field: &LayoutField) -> Result<Value, CdrEr
         });
     }
     if let FieldKind::Primitive(Primitive::U8 | Primitive::Byte | Primitive::Char) = field.kind {
+        budget.take::<u8>(r, n)?;
         return Ok(Value::Bytes(r.bytes(n, "")?.to_vec()));
     }
+    budget.take::<Value>(r, n)?;
     let mut items = Vec::with_capacity(n);
     for i in 0..n {
-        items.push(read_element(r, &field.kind).map_err(|e| e.within(&format!("[{i}]")))?);
+        items.push(read_element(r, &field.kind, budget).map_err(|e| e.within(&format!("[{i}]")))?);
     }
     Ok(Value::Array(items))
 }
 
-fn read_element(r: &mut CdrReader<'_>, kind: &FieldKind) -> Result<Value, CdrError> {
+fn read_element(
+    r: &mut CdrReader<'_>,
+    kind: &FieldKind,
+    budget: &mut Budget,
+) -> Result<Value, CdrError> {
     Ok(match kind {
         FieldKind::Primitive(p) => match p {
             Primitive::Bool => Value::Bool(r.bool("")?),
@@ -183,6 +244,7 @@ fn read_element(r: &mut CdrReader<'_>, kind: &FieldKind) -> Result<Value, CdrErr
         FieldKind::String { .. } => {
             let mut s = String::new();
             r.string_into(&mut s, "")?;
+            budget.take::<u8>(r, s.len())?;
             Value::String(s)
         }
         FieldKind::WString { .. } => {
@@ -192,7 +254,7 @@ fn read_element(r: &mut CdrReader<'_>, kind: &FieldKind) -> Result<Value, CdrErr
                 what: "wstring",
             })
         }
-        FieldKind::Message(m) => read_struct(r, m)?,
+        FieldKind::Message(m) => read_struct(r, m, budget)?,
     })
 }
 
@@ -210,6 +272,35 @@ mod tests {
                 .unwrap();
         }
         reg.resolve(top).unwrap()
+    }
+
+    #[test]
+    fn a_tree_much_larger_than_its_payload_is_an_error() {
+        // 30 nested one-field messages around a bool, in a sequence: each
+        // payload byte would be a Value and 30 field entries (~1500 bytes).
+        let mut defs = vec![("t/L0".to_string(), "bool b\n".to_string())];
+        for i in 1..30 {
+            defs.push((format!("t/L{i}"), format!("t/L{} x\n", i - 1)));
+        }
+        defs.push(("t/Top".into(), "t/L29[] items\n".into()));
+        let defs: Vec<(&str, &str)> = defs.iter().map(|(a, b)| (&a[..], &b[..])).collect();
+        let l = layout(&defs, "t/Top");
+        let n = 60_000u32;
+        let mut payload = vec![0, 1, 0, 0];
+        payload.extend_from_slice(&n.to_le_bytes());
+        payload.extend(std::iter::repeat_n(1u8, n as usize));
+        let e = decode_value(&l, &payload).unwrap_err();
+        assert!(matches!(e, CdrError::TooLarge { .. }), "{e}");
+        assert!(e.to_string().starts_with("items["), "{e}");
+        // A short sequence of them is well within the bound.
+        let mut small = vec![0, 1, 0, 0];
+        small.extend_from_slice(&3u32.to_le_bytes());
+        small.extend_from_slice(&[1, 0, 1]);
+        let v = decode_value(&l, &small).unwrap();
+        let Some(Value::Array(items)) = v.field("items") else {
+            panic!("items is an array")
+        };
+        assert_eq!(items.len(), 3);
     }
 
     #[test]

@@ -77,7 +77,8 @@ pub use info::{describe, describe_with, render, Info};
 pub use message::RosMessage;
 pub use read::{
     open, open_many, open_with, Accounting, KnownType, LogReader, Loss, Message, OpenOptions,
-    ReadError, Record, Skipped, TopicInfo,
+    ReadError, Record, Skipped, TopicInfo, Warning, DEFAULT_MAX_CHUNK_BYTES,
+    DEFAULT_MAX_HELD_CHUNK_BYTES,
 };
 pub use registry::{DefinitionSource, MsgRegistry};
 pub use write::{Format, LogWriter, TopicCount, WriteError, WriteSummary};

@@ -14,8 +14,13 @@
 //! ([`crate::OpenOptions::max_chunk_bytes`]) is skipped and recorded as a
 //! [`Loss`], with its message count from the message index when there is
 //! one, or from the whole message records of a cut-off chunk. The rest of
-//! the file is read. The summary comes from the `mcap` crate's sans-io
-//! `SummaryReader`; the records are parsed by [`crate::mcap_records`].
+//! the file is read. The summary and every record are parsed by
+//! [`crate::mcap_records`], each length checked against the bytes there are
+//! before anything is allocated (the `mcap` crate's parsers allocate what a
+//! string claims first). Chunks that overlap in time are held decompressed
+//! together only up to [`crate::OpenOptions::max_held_chunk_bytes`]; past it
+//! the reader hands out what it holds before loading more, and counts the
+//! messages that come out of log-time order.
 
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
@@ -23,16 +28,14 @@ use std::io::{BufReader, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use ::mcap::records::Record as McapRecord;
-use ::mcap::sans_io::summary_reader::{SummaryReadEvent, SummaryReader, SummaryReaderOptions};
-use ::mcap::{McapError, Summary};
-
 use crate::mcap_records::{
-    self as rec, count_indexed_messages, count_messages, decompress, decompress_partial,
-    index_chunk, message_index_len, op, parse_chunk, parse_message, ChunkError, MessageRef,
+    self as rec, count_messages, decompress, decompress_partial, index_chunk, op, parse_channel,
+    parse_chunk, parse_footer, parse_message, parse_metadata, parse_schema, parse_summary,
+    ChunkError, MessageRef, Summary, FOOTER_AND_MAGIC,
 };
 use crate::read::{
     ChannelDecoder, DecodeContext, Loss, ReadError, Record, SkipCounter, Skipped, TopicInfo,
+    Warning,
 };
 
 /// A chunk as the summary indexes it.
@@ -41,6 +44,7 @@ struct ChunkSpan {
     start_time: u64,
     offset: u64,
     length: u64,
+    uncompressed_size: u64,
     index_offset: Option<u64>,
     index_length: u64,
 }
@@ -91,6 +95,13 @@ pub struct McapReader {
     declared: Option<u64>,
     skipped: SkipCounter,
     losses: Vec<Loss>,
+    warnings: Vec<Warning>,
+    /// Overlapping chunks needed more than the held-bytes cap: some were
+    /// read before chunks that start earlier.
+    over_budget: bool,
+    /// Log time of the last record handed out, and how many came before it.
+    last_time: u64,
+    out_of_order: u64,
     /// Chunks being merged, in load order (ties go to the earlier).
     active: Vec<Loaded>,
     spare: Vec<Loaded>,
@@ -116,7 +127,10 @@ impl McapReader {
             });
         }
         // A summary that cannot be read is the same as none: read linearly.
-        let summary = read_summary(&mut file, file_size).ok().flatten();
+        let cap = ctx
+            .max_chunk_bytes
+            .max(crate::read::DEFAULT_MAX_CHUNK_BYTES);
+        let summary = read_summary(&mut file, file_size, cap).unwrap_or(None);
         let mut reader = McapReader {
             path: path.to_owned(),
             file,
@@ -132,8 +146,12 @@ impl McapReader {
             metadata: BTreeMap::new(),
             topics: Vec::new(),
             declared: None,
-            skipped: SkipCounter::default(),
+            skipped: SkipCounter::new(path),
             losses: Vec::new(),
+            warnings: Vec::new(),
+            over_budget: false,
+            last_time: 0,
+            out_of_order: 0,
             active: Vec::new(),
             spare: Vec::new(),
             body: Vec::new(),
@@ -164,50 +182,52 @@ impl McapReader {
                 SchemaInfo {
                     name: schema.name.clone(),
                     encoding: schema.encoding.clone(),
-                    data: schema.data.to_vec(),
+                    data: schema.data.clone(),
                 },
             );
         }
-        let mut ids: Vec<_> = summary.channels.keys().copied().collect();
-        ids.sort_unstable();
-        for id in ids {
-            let channel = &summary.channels[&id];
-            let schema = channel
-                .schema
-                .as_ref()
-                .map(|s| (s.encoding.as_str(), &s.data[..]));
-            let type_name = channel.schema.as_ref().map_or("", |s| s.name.as_str());
-            let decoder = ChannelDecoder::new(
-                &channel.topic,
-                type_name,
-                &channel.message_encoding,
-                schema,
-                &self.ctx,
-            );
+        for (&id, channel) in &summary.channels {
             let count = counts.map(|c| c.get(&id).copied().unwrap_or(0));
-            add_topic(&mut self.topics, &decoder, count);
-            self.channels.insert(id, decoder);
+            self.add_channel(
+                id,
+                channel.schema_id,
+                &channel.topic,
+                &channel.message_encoding,
+                count,
+            );
         }
         for index in &summary.metadata_indexes {
-            let mut buf = vec![0; usize::try_from(index.length.min(self.file_size)).unwrap_or(0)];
-            self.file
-                .seek(SeekFrom::Start(index.offset))
-                .and_then(|_| self.file.read_exact(&mut buf))
-                .map_err(|e| self.io_error(e))?;
-            match parse_whole_record(&buf) {
-                Some(Ok(McapRecord::Metadata(m))) => {
+            let fits = index
+                .offset
+                .checked_add(index.length)
+                .is_some_and(|e| e <= self.file_size);
+            let parsed = if fits && index.length <= self.ctx.max_chunk_bytes {
+                let mut buf = vec![0; usize::try_from(index.length).unwrap_or(0)];
+                self.file
+                    .seek(SeekFrom::Start(index.offset))
+                    .and_then(|_| self.file.read_exact(&mut buf))
+                    .map_err(|e| self.io_error(e))?;
+                parse_whole_record(&buf)
+                    .filter(|(opcode, _)| *opcode == op::METADATA)
+                    .and_then(|(_, body)| parse_metadata(body))
+            } else {
+                None
+            };
+            match parsed {
+                Some(m) => {
                     self.metadata.insert(m.name, m.metadata);
                 }
-                _ => self.losses.push(Loss {
-                    file: self.path.clone(),
-                    reason: format!(
-                        "metadata index points at no metadata (offset {})",
-                        index.offset
-                    ),
-                    messages: Some(0),
-                    at_least: false,
-                    bytes: index.length,
-                }),
+                None => {
+                    self.loss(
+                        format!(
+                            "metadata index {:?} points at no metadata record (offset {}, {} bytes)",
+                            index.name, index.offset, index.length
+                        ),
+                        Some(0),
+                        false,
+                        index.length,
+                    );
+                }
             }
         }
         let mut chunks: Vec<ChunkSpan> = summary
@@ -217,6 +237,7 @@ impl McapReader {
                 start_time: c.message_start_time,
                 offset: c.chunk_start_offset,
                 length: c.chunk_length,
+                uncompressed_size: c.uncompressed_size,
                 index_offset: c.message_index_offsets.values().min().copied(),
                 index_length: c.message_index_length,
             })
@@ -232,12 +253,11 @@ impl McapReader {
     fn scan_top_level(&mut self) -> Result<(), ReadError> {
         let mut pos = 8;
         while let Some((opcode, len)) = self.record_header(pos)? {
-            let end = pos + 9 + len;
-            if end > self.file_size {
+            let Some(end) = record_end(pos, len).filter(|&e| e <= self.file_size) else {
                 break;
-            }
+            };
             match opcode {
-                op::METADATA | op::SCHEMA | op::CHANNEL => {
+                op::METADATA | op::SCHEMA | op::CHANNEL if len <= self.ctx.max_chunk_bytes => {
                     let body = self.read_body(pos, len)?;
                     self.top_level_record(opcode, &body);
                 }
@@ -249,26 +269,56 @@ impl McapReader {
         Ok(())
     }
 
+    /// A schema, channel or metadata record outside the summary; a
+    /// malformed one is a warning (its messages, if any, are then counted
+    /// as on an undeclared channel).
     fn top_level_record(&mut self, opcode: u8, body: &[u8]) {
-        match ::mcap::parse_record(opcode, body) {
-            Ok(McapRecord::Metadata(m)) => {
+        let ok = match opcode {
+            op::METADATA => parse_metadata(body).map(|m| {
                 self.metadata.entry(m.name).or_insert(m.metadata);
-            }
-            Ok(McapRecord::Schema { header, data }) => {
-                self.schemas.entry(header.id).or_insert(SchemaInfo {
-                    name: header.name,
-                    encoding: header.encoding,
-                    data: data.to_vec(),
+            }),
+            op::SCHEMA => parse_schema(body).map(|s| {
+                self.schemas.entry(s.id).or_insert(SchemaInfo {
+                    name: s.name.to_owned(),
+                    encoding: s.encoding.to_owned(),
+                    data: s.data.to_vec(),
                 });
-            }
-            Ok(McapRecord::Channel(c)) => {
-                self.add_channel(c.id, c.schema_id, &c.topic, &c.message_encoding)
-            }
-            _ => {}
+            }),
+            op::CHANNEL => parse_channel(body)
+                .map(|c| self.add_channel(c.id, c.schema_id, c.topic, c.message_encoding, None)),
+            _ => Some(()),
+        };
+        if ok.is_none() {
+            self.warn(
+                None,
+                format!(
+                    "a {} record of {} bytes is malformed (a length in it runs past its end)",
+                    rec::opcode_name(opcode),
+                    body.len()
+                ),
+            );
         }
     }
 
-    fn add_channel(&mut self, id: u16, schema_id: u16, topic: &str, encoding: &str) {
+    fn warn(&mut self, topic: Option<&str>, message: String) {
+        let w = Warning {
+            file: self.path.clone(),
+            topic: topic.map(str::to_owned),
+            message,
+        };
+        if !self.warnings.contains(&w) {
+            self.warnings.push(w);
+        }
+    }
+
+    fn add_channel(
+        &mut self,
+        id: u16,
+        schema_id: u16,
+        topic: &str,
+        encoding: &str,
+        count: Option<u64>,
+    ) {
         if self.channels.contains_key(&id) {
             return; // repeated: the first declaration stands
         }
@@ -280,14 +330,18 @@ impl McapReader {
             schema.map(|s| (s.encoding.as_str(), &s.data[..])),
             &self.ctx,
         );
-        add_topic(&mut self.topics, &decoder, None);
+        if let Some(why) = decoder.definition_error() {
+            let why = why.to_owned();
+            self.warn(Some(topic), why);
+        }
+        add_topic(&mut self.topics, &decoder, count);
         self.channels.insert(id, decoder);
     }
 
     /// Opcode and length of the record at `pos`; `None` past the end or
     /// when fewer than 9 bytes remain.
     fn record_header(&mut self, pos: u64) -> Result<Option<(u8, u64)>, ReadError> {
-        if pos + 9 > self.file_size {
+        if pos.checked_add(9).is_none_or(|e| e > self.file_size) {
             return Ok(None);
         }
         let mut h = [0u8; 9];
@@ -300,7 +354,7 @@ impl McapReader {
     }
 
     /// The body of the record at `pos` (whose header said `len`); the
-    /// caller has checked that it lies inside the file.
+    /// caller has checked that it lies inside the file and under the cap.
     fn read_body(&mut self, pos: u64, len: u64) -> Result<Vec<u8>, ReadError> {
         let mut body = std::mem::take(&mut self.body);
         body.resize(usize::try_from(len).unwrap_or(0), 0);
@@ -327,13 +381,34 @@ impl McapReader {
         &self.losses
     }
 
+    /// What was read but is not right: a malformed record outside a chunk,
+    /// a channel whose definition is broken, chunks read out of order.
+    pub fn warnings(&self) -> Vec<Warning> {
+        let mut all = self.warnings.clone();
+        if self.over_budget {
+            all.push(Warning {
+                file: self.path.clone(),
+                topic: None,
+                message: format!(
+                    "chunks that overlap in log time would need more than {} bytes held \
+                     decompressed (the cap): read partly in file order, {} messages out of \
+                     log-time order",
+                    self.ctx.max_held_chunk_bytes, self.out_of_order
+                ),
+            });
+        }
+        all
+    }
+
     /// The statistics' message count, when the file has a summary.
     pub fn declared_message_count(&self) -> Option<u64> {
         self.declared
     }
 
+    /// Read through the summary's chunk index, in log-time order (false
+    /// once overlapping chunks went over the held-bytes cap).
     pub fn is_indexed(&self) -> bool {
-        matches!(self.mode, Mode::Indexed { .. })
+        matches!(self.mode, Mode::Indexed { .. }) && !self.over_budget
     }
 
     fn loss(&mut self, reason: String, messages: Option<u64>, at_least: bool, bytes: u64) -> usize {
@@ -384,7 +459,12 @@ impl McapReader {
             .offset
             .checked_add(span.length)
             .is_some_and(|e| e <= self.file_size);
-        let Some((opcode, len)) = self.record_header(span.offset)?.filter(|_| fits) else {
+        let header = if fits {
+            self.record_header(span.offset)?
+        } else {
+            None
+        };
+        let Some((opcode, len)) = header else {
             let n = self.indexed_count(span)?;
             self.loss(
                 format!(
@@ -434,21 +514,43 @@ impl McapReader {
         Ok(())
     }
 
-    /// How many messages a chunk's message index records list.
+    /// How many messages a chunk's message index records list: their
+    /// headers are read one by one, never the whole records.
     fn indexed_count(&mut self, span: &ChunkSpan) -> Result<Option<u64>, ReadError> {
         let Some(offset) = span.index_offset else {
             return Ok(Some(0)); // a chunk without message indexes holds none
         };
-        let len = span.index_length;
-        if offset.checked_add(len).is_none_or(|e| e > self.file_size) || len > (1 << 30) {
+        let Some(end) = offset
+            .checked_add(span.index_length)
+            .filter(|&e| e <= self.file_size)
+        else {
             return Ok(None);
+        };
+        let mut pos = offset;
+        let mut n = 0u64;
+        while pos < end {
+            let Some((opcode, len)) = self.record_header(pos)? else {
+                return Ok(None);
+            };
+            let Some(next) = record_end(pos, len).filter(|&e| e <= end) else {
+                return Ok(None);
+            };
+            if opcode == op::MESSAGE_INDEX {
+                // channel u16, then the entries' byte length u32
+                let mut head = [0u8; 6];
+                if len < 6 {
+                    return Ok(None);
+                }
+                self.file
+                    .seek(SeekFrom::Start(pos + 9))
+                    .and_then(|_| self.file.read_exact(&mut head))
+                    .map_err(|e| self.io_error(e))?;
+                let bytes = u32::from_le_bytes(head[2..6].try_into().expect("4 bytes"));
+                n += u64::from(bytes) / 16;
+            }
+            pos = next;
         }
-        let mut buf = vec![0; len as usize];
-        self.file
-            .seek(SeekFrom::Start(offset))
-            .and_then(|_| self.file.read_exact(&mut buf))
-            .map_err(|e| self.io_error(e))?;
-        Ok(Some(count_indexed_messages(&buf)))
+        Ok(Some(n))
     }
 
     /// Reads top-level records from `pos` until a chunk or message is
@@ -477,16 +579,26 @@ impl McapReader {
                 ended = true;
                 break;
             };
-            let end = pos.saturating_add(9).saturating_add(len);
-            if end > self.file_size {
+            let Some(end) = record_end(pos, len).filter(|&e| e <= self.file_size) else {
                 self.cut_record(opcode, pos, len)?;
                 ended = true;
                 break;
-            }
+            };
             if opcode != op::MESSAGE_INDEX {
                 pending_loss = None;
             }
+            let cap = self.ctx.max_chunk_bytes;
             match opcode {
+                op::MESSAGE | op::SCHEMA | op::CHANNEL | op::METADATA if len > cap => {
+                    let name = rec::opcode_name(opcode);
+                    let n = u64::from(opcode == op::MESSAGE);
+                    self.loss(
+                        format!("{name} record of {len} bytes is more than the cap of {cap}"),
+                        Some(n),
+                        false,
+                        len + 9,
+                    );
+                }
                 op::CHUNK if len > self.ctx.max_chunk_bytes => {
                     let cap = self.ctx.max_chunk_bytes;
                     let i = self.loss(
@@ -512,8 +624,8 @@ impl McapReader {
                 }
                 op::MESSAGE_INDEX => {
                     if let Some(i) = pending_loss {
-                        let body = self.read_body(pos, len)?;
-                        let n = message_index_len(&body).unwrap_or(0);
+                        let body = self.read_body(pos, len.min(6))?;
+                        let n = rec::message_index_len(&body).unwrap_or(0);
                         self.body = body;
                         let l = &mut self.losses[i];
                         l.messages = Some(l.messages.unwrap_or(0) + n);
@@ -559,8 +671,8 @@ impl McapReader {
 
     /// The file ends inside the record at `pos`: count what can be counted.
     fn cut_record(&mut self, opcode: u8, pos: u64, len: u64) -> Result<(), ReadError> {
-        let available = self.file_size - pos - 9;
-        let bytes = self.file_size - pos;
+        let available = self.file_size.saturating_sub(pos).saturating_sub(9);
+        let bytes = self.file_size.saturating_sub(pos);
         let name = rec::opcode_name(opcode);
         let reason = format!(
             "file cut off at byte {} inside a {name} record",
@@ -596,7 +708,16 @@ impl McapReader {
             if let Mode::Indexed { chunks, next } = &mut self.mode {
                 let min_head = self.active.iter().filter_map(Loaded::head_time).min();
                 if let Some(span) = chunks.get(*next) {
-                    if min_head.is_none_or(|t| span.start_time <= t) {
+                    // Past the cap of bytes held, what is held goes out first.
+                    let held: u64 = self.active.iter().map(|c| c.data.len() as u64).sum();
+                    let within = self.active.is_empty()
+                        || held.saturating_add(span.uncompressed_size)
+                            <= self.ctx.max_held_chunk_bytes;
+                    let overlaps = min_head.is_none_or(|t| span.start_time <= t);
+                    if overlaps && !within {
+                        self.over_budget = true;
+                    }
+                    if overlaps && within {
                         let span = span.clone();
                         *next += 1;
                         if let Err(e) = self.load_indexed(&span) {
@@ -631,6 +752,10 @@ impl McapReader {
             let chunk = &mut self.active[i];
             let m = chunk.messages[chunk.next];
             chunk.next += 1;
+            if m.log_time < self.last_time {
+                self.out_of_order += 1;
+            }
+            self.last_time = m.log_time;
             let data = &chunk.data[m.start..m.end];
             let ok = match self.channels.get(&m.channel_id) {
                 Some(chan) => chan.decode_into(&mut self.skipped, m.log_time, data, record),
@@ -679,28 +804,51 @@ fn add_topic(topics: &mut Vec<TopicInfo>, decoder: &ChannelDecoder, count: Optio
     }
 }
 
-fn read_summary(file: &mut BufReader<File>, size: u64) -> Result<Option<Summary>, McapError> {
-    let mut reader =
-        SummaryReader::new_with_options(SummaryReaderOptions::default().with_file_size(size));
-    while let Some(event) = reader.next_event() {
-        match event? {
-            SummaryReadEvent::ReadRequest(n) => {
-                let read = file.read(reader.insert(n))?;
-                reader.notify_read(read);
-            }
-            SummaryReadEvent::SeekRequest(to) => {
-                let pos = file.seek(to)?;
-                reader.notify_seeked(pos);
-            }
+/// The summary section, when the file ends in a footer that points at one
+/// (its CRC checked when it has one) no larger than `cap`.
+fn read_summary(
+    file: &mut BufReader<File>,
+    size: u64,
+    cap: u64,
+) -> std::io::Result<Option<Summary>> {
+    let Some(footer_at) = size.checked_sub(FOOTER_AND_MAGIC).filter(|&p| p >= 8) else {
+        return Ok(None);
+    };
+    let mut tail = [0u8; FOOTER_AND_MAGIC as usize];
+    file.seek(SeekFrom::Start(footer_at))?;
+    file.read_exact(&mut tail)?;
+    let Some(footer) = parse_footer(&tail) else {
+        return Ok(None);
+    };
+    let start = footer.summary_start;
+    if start < 8 || start > footer_at || footer_at - start > cap {
+        return Ok(None);
+    }
+    let mut section = vec![0u8; (footer_at - start) as usize];
+    file.seek(SeekFrom::Start(start))?;
+    file.read_exact(&mut section)?;
+    if footer.summary_crc != 0 {
+        // The CRC covers the summary and the footer up to the CRC itself.
+        let mut h = crc32fast::Hasher::new();
+        h.update(&section);
+        h.update(&tail[..9 + 16]);
+        if h.finalize() != footer.summary_crc {
+            return Ok(None);
         }
     }
-    Ok(reader.finish())
+    Ok(parse_summary(&section).ok())
 }
 
-/// Parses a buffer holding exactly one record: opcode, u64 length, body.
-fn parse_whole_record(buf: &[u8]) -> Option<Result<McapRecord<'_>, McapError>> {
+/// Where the record at `pos` with body length `len` ends; `None` when that
+/// is past `u64::MAX`.
+fn record_end(pos: u64, len: u64) -> Option<u64> {
+    pos.checked_add(9)?.checked_add(len)
+}
+
+/// A buffer holding exactly one record: opcode and body.
+fn parse_whole_record(buf: &[u8]) -> Option<(u8, &[u8])> {
     let (&opcode, rest) = buf.split_first()?;
     let (len, body) = rest.split_first_chunk::<8>()?;
     let len = usize::try_from(u64::from_le_bytes(*len)).ok()?;
-    Some(::mcap::parse_record(opcode, body.get(..len)?))
+    Some((opcode, body.get(..len)?))
 }

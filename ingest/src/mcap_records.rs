@@ -6,6 +6,7 @@
 //! reader ([`crate::mcap_read`]) does the I/O. No length read from the input
 //! is trusted before it is checked against what remains.
 
+use std::collections::BTreeMap;
 use std::io::Read;
 
 pub const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
@@ -18,7 +19,10 @@ pub mod op {
     pub const MESSAGE: u8 = 0x05;
     pub const CHUNK: u8 = 0x06;
     pub const MESSAGE_INDEX: u8 = 0x07;
+    pub const CHUNK_INDEX: u8 = 0x08;
+    pub const STATISTICS: u8 = 0x0B;
     pub const METADATA: u8 = 0x0C;
+    pub const METADATA_INDEX: u8 = 0x0D;
     pub const DATA_END: u8 = 0x0F;
 }
 
@@ -32,12 +36,12 @@ pub fn opcode_name(opcode: u8) -> &'static str {
         op::MESSAGE => "message",
         op::CHUNK => "chunk",
         op::MESSAGE_INDEX => "message index",
-        0x08 => "chunk index",
+        op::CHUNK_INDEX => "chunk index",
         0x09 => "attachment",
         0x0A => "attachment index",
-        0x0B => "statistics",
+        op::STATISTICS => "statistics",
         op::METADATA => "metadata",
-        0x0D => "metadata index",
+        op::METADATA_INDEX => "metadata index",
         0x0E => "summary offset",
         op::DATA_END => "data end",
         _ => "unknown",
@@ -121,6 +125,281 @@ impl<'a> Cursor<'a> {
         self.pos = self.buf.len();
         s
     }
+}
+
+/// A schema record: `id u16, name string, encoding string, data bytes`.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct SchemaRecord<'a> {
+    pub id: u16,
+    pub name: &'a str,
+    pub encoding: &'a str,
+    pub data: &'a [u8],
+}
+
+/// A channel record: `id u16, schema_id u16, topic string, message_encoding
+/// string, metadata map<string, string>` (the metadata is checked, not kept).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ChannelRecord<'a> {
+    pub id: u16,
+    pub schema_id: u16,
+    pub topic: &'a str,
+    pub message_encoding: &'a str,
+}
+
+/// A metadata record: `name string, metadata map<string, string>`.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct MetadataRecord {
+    pub name: String,
+    pub metadata: BTreeMap<String, String>,
+}
+
+impl<'a> Cursor<'a> {
+    /// `u32` byte length, then that many bytes.
+    pub fn bytes(&mut self) -> Option<&'a [u8]> {
+        let n = usize::try_from(self.u32()?).ok()?;
+        self.take(n)
+    }
+
+    /// A `map<string, string>`: a `u32` byte length, then key/value pairs
+    /// filling exactly that many bytes. Every length is checked against the
+    /// bytes there are before anything is allocated.
+    pub fn string_map(&mut self) -> Option<BTreeMap<String, String>> {
+        let mut inner = Cursor::new(self.bytes()?);
+        let mut map = BTreeMap::new();
+        while inner.remaining() > 0 {
+            let k = inner.str()?;
+            let v = inner.str()?;
+            map.insert(k.to_owned(), v.to_owned());
+        }
+        Some(map)
+    }
+
+    /// A `map<u16, u64>` (`u32` byte length, 10-byte entries).
+    pub fn u16_u64_map(&mut self) -> Option<BTreeMap<u16, u64>> {
+        let mut inner = Cursor::new(self.bytes()?);
+        let mut map = BTreeMap::new();
+        while inner.remaining() > 0 {
+            let k = inner.u16()?;
+            map.insert(k, inner.u64()?);
+        }
+        Some(map)
+    }
+}
+
+/// Parses a schema record body; `None` when it is malformed.
+pub fn parse_schema(body: &[u8]) -> Option<SchemaRecord<'_>> {
+    let mut c = Cursor::new(body);
+    Some(SchemaRecord {
+        id: c.u16()?,
+        name: c.str()?,
+        encoding: c.str()?,
+        data: c.bytes()?,
+    })
+}
+
+/// Parses a channel record body; `None` when it is malformed.
+pub fn parse_channel(body: &[u8]) -> Option<ChannelRecord<'_>> {
+    let mut c = Cursor::new(body);
+    let record = ChannelRecord {
+        id: c.u16()?,
+        schema_id: c.u16()?,
+        topic: c.str()?,
+        message_encoding: c.str()?,
+    };
+    // The metadata map must be well formed too (but is not kept): walk it
+    // without allocating.
+    let mut m = Cursor::new(c.bytes()?);
+    while m.remaining() > 0 {
+        m.str()?;
+        m.str()?;
+    }
+    Some(record)
+}
+
+/// Parses a metadata record body; `None` when it is malformed.
+pub fn parse_metadata(body: &[u8]) -> Option<MetadataRecord> {
+    let mut c = Cursor::new(body);
+    let name = c.str()?.to_owned();
+    Some(MetadataRecord {
+        name,
+        metadata: c.string_map()?,
+    })
+}
+
+/// A chunk index record of the summary.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ChunkIndexRecord {
+    pub message_start_time: u64,
+    pub message_end_time: u64,
+    pub chunk_start_offset: u64,
+    pub chunk_length: u64,
+    /// Offsets of the chunk's message index records, by channel.
+    pub message_index_offsets: BTreeMap<u16, u64>,
+    pub message_index_length: u64,
+    pub uncompressed_size: u64,
+}
+
+/// A metadata index record of the summary: where a metadata record is.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct MetadataIndexRecord {
+    pub offset: u64,
+    pub length: u64,
+    pub name: String,
+}
+
+/// The statistics record of the summary (the counts meshwatch uses).
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct StatisticsRecord {
+    pub message_count: u64,
+    pub channel_message_counts: BTreeMap<u16, u64>,
+}
+
+/// An owned schema of the summary.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct SummarySchema {
+    pub name: String,
+    pub encoding: String,
+    pub data: Vec<u8>,
+}
+
+/// An owned channel of the summary.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct SummaryChannel {
+    pub schema_id: u16,
+    pub topic: String,
+    pub message_encoding: String,
+}
+
+/// The summary section of an MCAP file, parsed by meshwatch: the records a
+/// reader needs, every length checked against the section's bytes.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Summary {
+    pub schemas: BTreeMap<u16, SummarySchema>,
+    pub channels: BTreeMap<u16, SummaryChannel>,
+    pub chunk_indexes: Vec<ChunkIndexRecord>,
+    pub metadata_indexes: Vec<MetadataIndexRecord>,
+    pub stats: Option<StatisticsRecord>,
+}
+
+/// Why a summary section cannot be used.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum SummaryError {
+    #[error("summary record {0} at byte {1} of the summary is malformed")]
+    Malformed(&'static str, usize),
+    #[error("summary records break off at byte {0} of the summary")]
+    Framing(usize),
+}
+
+/// The footer record (the last record before the closing magic):
+/// `summary_start u64, summary_offset_start u64, summary_crc u32`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Footer {
+    pub summary_start: u64,
+    pub summary_offset_start: u64,
+    pub summary_crc: u32,
+}
+
+/// Bytes of the footer record with the closing magic.
+pub const FOOTER_AND_MAGIC: u64 = 9 + 20 + 8;
+
+/// Parses the last [`FOOTER_AND_MAGIC`] bytes of a file.
+pub fn parse_footer(tail: &[u8]) -> Option<Footer> {
+    let mut c = Cursor::new(tail);
+    if c.take(1)? != [op::FOOTER] || c.u64()? != 20 {
+        return None;
+    }
+    let footer = Footer {
+        summary_start: c.u64()?,
+        summary_offset_start: c.u64()?,
+        summary_crc: c.u32()?,
+    };
+    (c.take(8)? == MAGIC).then_some(footer)
+}
+
+/// Parses the records of a summary section (from `summary_start` up to the
+/// footer). Records it does not need are skipped; a malformed one is an
+/// error, so that the file is read linearly instead.
+pub fn parse_summary(section: &[u8]) -> Result<Summary, SummaryError> {
+    let mut summary = Summary::default();
+    let mut pos = 0;
+    while pos < section.len() {
+        let (opcode, start, end) = frame(section, pos).ok_or(SummaryError::Framing(pos))?;
+        let body = &section[start..end];
+        let bad = |what| SummaryError::Malformed(what, pos);
+        match opcode {
+            op::SCHEMA => {
+                let s = parse_schema(body).ok_or(bad("schema"))?;
+                summary.schemas.entry(s.id).or_insert(SummarySchema {
+                    name: s.name.to_owned(),
+                    encoding: s.encoding.to_owned(),
+                    data: s.data.to_vec(),
+                });
+            }
+            op::CHANNEL => {
+                let c = parse_channel(body).ok_or(bad("channel"))?;
+                summary.channels.entry(c.id).or_insert(SummaryChannel {
+                    schema_id: c.schema_id,
+                    topic: c.topic.to_owned(),
+                    message_encoding: c.message_encoding.to_owned(),
+                });
+            }
+            op::CHUNK_INDEX => {
+                let mut c = Cursor::new(body);
+                let index = (|| {
+                    let message_start_time = c.u64()?;
+                    let message_end_time = c.u64()?;
+                    let chunk_start_offset = c.u64()?;
+                    let chunk_length = c.u64()?;
+                    let message_index_offsets = c.u16_u64_map()?;
+                    let message_index_length = c.u64()?;
+                    let _compression = c.str()?;
+                    let _compressed_size = c.u64()?;
+                    let uncompressed_size = c.u64()?;
+                    Some(ChunkIndexRecord {
+                        message_start_time,
+                        message_end_time,
+                        chunk_start_offset,
+                        chunk_length,
+                        message_index_offsets,
+                        message_index_length,
+                        uncompressed_size,
+                    })
+                })()
+                .ok_or(bad("chunk index"))?;
+                summary.chunk_indexes.push(index);
+            }
+            op::METADATA_INDEX => {
+                let mut c = Cursor::new(body);
+                let index = (|| {
+                    Some(MetadataIndexRecord {
+                        offset: c.u64()?,
+                        length: c.u64()?,
+                        name: c.str()?.to_owned(),
+                    })
+                })()
+                .ok_or(bad("metadata index"))?;
+                summary.metadata_indexes.push(index);
+            }
+            op::STATISTICS => {
+                let mut c = Cursor::new(body);
+                let stats = (|| {
+                    let message_count = c.u64()?;
+                    // schema u16, channel, attachment, metadata, chunk
+                    // counts u32, message start and end times u64.
+                    c.take(2 + 4 * 4 + 8 + 8)?;
+                    Some(StatisticsRecord {
+                        message_count,
+                        channel_message_counts: c.u16_u64_map()?,
+                    })
+                })()
+                .ok_or(bad("statistics"))?;
+                summary.stats = Some(stats);
+            }
+            _ => {}
+        }
+        pos = end;
+    }
+    Ok(summary)
 }
 
 /// A chunk record's header and (possibly cut-off) compressed records.

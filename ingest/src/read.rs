@@ -160,6 +160,19 @@ pub struct Loss {
     pub bytes: u64,
 }
 
+/// Something read that is not right but lost no message: a channel whose
+/// embedded definition is broken (decoded with the bundled one, or not at
+/// all), a malformed record outside the chunks, a `metadata.yaml` that
+/// declares fewer messages than its storage holds, chunks read out of
+/// log-time order.
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct Warning {
+    pub file: PathBuf,
+    /// The topic it concerns, when it concerns one.
+    pub topic: Option<String>,
+    pub message: String,
+}
+
 /// Every message a recording declares, as used, skipped or lost.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct Accounting {
@@ -203,13 +216,24 @@ pub struct OpenOptions {
     /// they pass as [`Message::Other`] without decoding).
     pub decode_other: bool,
     /// The largest decompressed MCAP chunk accepted, in bytes; a larger one
-    /// is skipped as a loss.
+    /// is skipped as a loss. Also the largest schema, channel, metadata or
+    /// unchunked message record (a summary section may take this or
+    /// [`DEFAULT_MAX_CHUNK_BYTES`], the larger).
     pub max_chunk_bytes: u64,
+    /// The most bytes of decompressed MCAP chunks held at once. Chunks that
+    /// overlap in log time are merged, so all of them are held; past this
+    /// cap the reader hands out what it holds before it loads the next
+    /// chunk, and warns with the count of messages that came out of
+    /// log-time order. At least one chunk is always held.
+    pub max_held_chunk_bytes: u64,
 }
 
-/// 256 MiB: far above any recorder's chunk size (rosbag2 and Foxglove write
+/// 64 MiB: far above any recorder's chunk size (rosbag2 and Foxglove write
 /// a few MiB), low enough that a hostile file cannot exhaust memory.
-pub const DEFAULT_MAX_CHUNK_BYTES: u64 = 256 << 20;
+pub const DEFAULT_MAX_CHUNK_BYTES: u64 = 64 << 20;
+
+/// 128 MiB: two chunks at the cap, or dozens of a recorder's that overlap.
+pub const DEFAULT_MAX_HELD_CHUNK_BYTES: u64 = 128 << 20;
 
 impl Default for OpenOptions {
     fn default() -> Self {
@@ -217,6 +241,7 @@ impl Default for OpenOptions {
             msg_paths: Vec::new(),
             decode_other: false,
             max_chunk_bytes: DEFAULT_MAX_CHUNK_BYTES,
+            max_held_chunk_bytes: DEFAULT_MAX_HELD_CHUNK_BYTES,
         }
     }
 }
@@ -227,6 +252,7 @@ pub(crate) struct DecodeContext {
     pub(crate) registry: MsgRegistry,
     pub(crate) decode_other: bool,
     pub(crate) max_chunk_bytes: u64,
+    pub(crate) max_held_chunk_bytes: u64,
 }
 
 impl OpenOptions {
@@ -249,6 +275,7 @@ impl OpenOptions {
             registry: self.registry()?,
             decode_other: self.decode_other,
             max_chunk_bytes: self.max_chunk_bytes,
+            max_held_chunk_bytes: self.max_held_chunk_bytes,
         }))
     }
 }
@@ -256,6 +283,8 @@ impl OpenOptions {
 /// Messages of one topic that could not be decoded for one reason.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Skipped {
+    /// The file the first of them was read from.
+    pub file: PathBuf,
     pub topic: String,
     pub type_name: String,
     /// What went wrong, without offsets, so that equal failures group.
@@ -423,12 +452,21 @@ impl LogReader {
             Source::Mcap(r) => r.skipped().cloned().collect(),
             Source::Rosbag2(r) => r.skipped(),
             Source::Merged(m) => {
-                let mut all = SkipCounter::default();
+                let mut all = SkipCounter::new(Path::new(""));
                 for r in &m.readers {
                     all.absorb(r.skipped().iter());
                 }
                 all.values().cloned().collect()
             }
+        }
+    }
+
+    /// What was read but is not right, so far (see [`Warning`]).
+    pub fn warnings(&self) -> Vec<Warning> {
+        match &self.source {
+            Source::Mcap(r) => r.warnings(),
+            Source::Rosbag2(r) => r.warnings(),
+            Source::Merged(m) => m.readers.iter().flat_map(LogReader::warnings).collect(),
         }
     }
 
@@ -627,6 +665,8 @@ pub(crate) struct ChannelDecoder {
     type_name: Arc<str>,
     decoder: Decoder,
     definition: DefinitionSource,
+    /// The embedded definition could not be used: why, and what was done.
+    definition_error: Option<String>,
 }
 
 #[derive(Clone, Debug)]
@@ -666,9 +706,24 @@ impl ChannelDecoder {
                 .get(type_name)
                 .map_or(DefinitionSource::Missing, |(_, s)| s),
         };
+        let known = KnownType::from_type_name(type_name);
+        let definition_error = match &resolved {
+            Err(e) if !schema_text.is_empty() => Some(match known {
+                Some(_) => format!(
+                    "the recording's definition of {type_name} is unusable ({e}): decoded with the log schema's"
+                ),
+                None if ctx.decode_other => {
+                    format!("the recording's definition of {type_name} is unusable ({e}): its messages are skipped")
+                }
+                None => format!(
+                    "the recording's definition of {type_name} is unusable ({e}); its messages are outside the log schema and not decoded"
+                ),
+            }),
+            _ => None,
+        };
         let decoder = if encoding != "cdr" {
             Decoder::Unusable(format!("message encoding {encoding:?} is not CDR"))
-        } else if let Some(kind) = KnownType::from_type_name(type_name) {
+        } else if let Some(kind) = known {
             known_decoder(kind, &resolved)
         } else {
             match resolved {
@@ -684,7 +739,15 @@ impl ChannelDecoder {
             type_name: type_name.into(),
             decoder,
             definition,
+            definition_error,
         }
+    }
+
+    /// Why the recording's own definition of this channel's type could not
+    /// be used, when it could not (a parse error, a type that refers to
+    /// itself, nesting too deep), and what was done instead.
+    pub(crate) fn definition_error(&self) -> Option<&str> {
+        self.definition_error.as_deref()
     }
 
     pub(crate) fn topic(&self) -> &str {
@@ -788,13 +851,27 @@ fn same_wire_layout(a: &MsgLayout, b: &MsgLayout) -> bool {
         })
 }
 
-/// Counts undecodable messages by `(topic, reason)`.
+/// Counts undecodable messages by `(topic, reason)`, naming the file the
+/// first of them came from.
 #[derive(Debug, Default)]
 pub(crate) struct SkipCounter {
+    file: PathBuf,
     entries: BTreeMap<(String, String), Skipped>,
 }
 
 impl SkipCounter {
+    pub(crate) fn new(file: &Path) -> Self {
+        SkipCounter {
+            file: file.to_owned(),
+            entries: BTreeMap::new(),
+        }
+    }
+
+    /// The file that new entries name.
+    pub(crate) fn set_file(&mut self, file: &Path) {
+        file.clone_into(&mut self.file);
+    }
+
     pub(crate) fn add(
         &mut self,
         topic: &str,
@@ -806,6 +883,7 @@ impl SkipCounter {
         self.entries
             .entry((topic.to_owned(), reason.clone()))
             .or_insert_with(|| Skipped {
+                file: self.file.clone(),
                 topic: topic.to_owned(),
                 type_name: type_name.to_owned(),
                 reason,

@@ -13,6 +13,20 @@ use meshwatch_ingest::{open, open_with, Message, OpenOptions, RosMessage};
 
 /// Writes `n` broadcasts in small zstd chunks; returns the bytes.
 fn many_chunks(path: &std::path::Path, n: u32) -> Vec<u8> {
+    write_chunks(path, n, |k| 1_000_000_000 + u64::from(k) * 1_000_000)
+}
+
+/// Writes `n` broadcasts in small zstd chunks whose log times alternate
+/// between early and late, so that every chunk overlaps every other.
+fn overlapping_chunks(path: &std::path::Path, n: u32) {
+    write_chunks(path, n, |k| {
+        1_000_000_000 + u64::from(k % 2) * 1_000_000_000_000 + u64::from(k) * 1_000_000
+    });
+}
+
+/// Writes `n` broadcasts in small zstd chunks, the `k`-th at `log_time(k)`;
+/// returns the bytes.
+fn write_chunks(path: &std::path::Path, n: u32, log_time: impl Fn(u32) -> u64) -> Vec<u8> {
     let file = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
     let mut w = mcap::WriteOptions::new()
         .profile("ros2")
@@ -36,7 +50,7 @@ fn many_chunks(path: &std::path::Path, n: u32) -> Vec<u8> {
     for k in 0..n {
         payload.clear();
         broadcast(k).encode(&mut payload);
-        let t = 1_000_000_000 + k as u64 * 1_000_000;
+        let t = log_time(k);
         let header = mcap::records::MessageHeader {
             channel_id: ch,
             sequence: k,
@@ -48,6 +62,42 @@ fn many_chunks(path: &std::path::Path, n: u32) -> Vec<u8> {
     w.finish().unwrap();
     drop(w);
     std::fs::read(path).unwrap()
+}
+
+#[test]
+fn overlapping_chunks_past_the_held_cap_are_read_in_file_order_and_counted() {
+    let n = 400;
+    let path = scratch("losses_overlap.mcap");
+    overlapping_chunks(&path, n);
+    // Under the default cap: merged, in log-time order, nothing to say.
+    let mut reader = open(&path).unwrap();
+    let times: Vec<u64> = (&mut reader).map(|r| r.unwrap().log_time_ns).collect();
+    assert_eq!(times.len(), n as usize);
+    assert!(times.is_sorted());
+    assert!(reader.is_time_ordered());
+    assert!(reader.warnings().is_empty(), "{:?}", reader.warnings());
+    // A cap of one chunk: each chunk is handed out before the next is
+    // loaded; every message is still read, those out of order counted.
+    let options = OpenOptions {
+        max_held_chunk_bytes: 1,
+        ..OpenOptions::default()
+    };
+    let mut reader = open_with(&path, &options).unwrap();
+    let times: Vec<u64> = (&mut reader).map(|r| r.unwrap().log_time_ns).collect();
+    assert_eq!(times.len(), n as usize);
+    let back = times.windows(2).filter(|w| w[1] < w[0]).count();
+    assert!(back > 0);
+    assert!(!reader.is_time_ordered());
+    assert!(reader.accounting().balances(), "{:?}", reader.accounting());
+    let warnings = reader.warnings();
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+    assert!(
+        warnings[0]
+            .message
+            .contains(&format!("{back} messages out of log-time order")),
+        "{warnings:?}"
+    );
+    assert_eq!(warnings[0].file, path);
 }
 
 /// (chunk record end offset, messages in it), in file order.

@@ -2,7 +2,11 @@
 //! 9), or a `.db3` given alone. Storage files are read one after the other
 //! (rosbag2 splits a bag by size or duration, so each file follows the one
 //! before). A storage file listed but missing, or holding fewer messages
-//! than `metadata.yaml` declares, is a [`Loss`]; the rest is read.
+//! than `metadata.yaml` declares, is a [`Loss`]; one holding more is a
+//! [`Warning`]. A `.db3` cut short, or whose rows stop at a sqlite error, is
+//! read up to the damage and what it held beyond is a [`Loss`] (counted from
+//! `metadata.yaml`, or from the file's own count when it could be taken);
+//! the rest of the bag is read.
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
@@ -11,6 +15,7 @@ use std::sync::Arc;
 use crate::mcap_read::McapReader;
 use crate::read::{
     ChannelDecoder, DecodeContext, Loss, ReadError, Record, SkipCounter, Skipped, TopicInfo,
+    Warning,
 };
 use crate::registry::DefinitionSource;
 use crate::rosbag2::metadata::{unflatten_custom_data, BagInfo};
@@ -26,6 +31,10 @@ struct SqliteSource {
     path: PathBuf,
     reader: SqliteReader,
     channels: HashMap<i64, ChannelDecoder>,
+    /// Rows read so far.
+    rows: u64,
+    /// Rows the file should hold: its own count, else `metadata.yaml`'s.
+    expected: Option<u64>,
 }
 
 enum FileSource {
@@ -46,7 +55,10 @@ pub struct Rosbag2Reader {
     declared: Option<u64>,
     skipped: SkipCounter,
     losses: Vec<Loss>,
-    /// Losses of MCAP storage files already read through.
+    warnings: Vec<Warning>,
+    /// Per storage file: the rows it was counted to hold when opened, else
+    /// what `metadata.yaml` lists for it.
+    expected: HashMap<PathBuf, u64>,
     done: bool,
 }
 
@@ -60,25 +72,55 @@ fn sqlite_error(path: &Path) -> impl Fn(rusqlite::Error) -> ReadError + '_ {
 /// Per topic: message count and definition source, as one storage file has them.
 type FileTopics = Vec<(String, String, Option<u64>, DefinitionSource)>;
 
+/// The channels of a `.db3` with its topics (counted when `with_counts` and
+/// the file allows); definition problems go to `warnings`.
 fn sqlite_channels(
     reader: &SqliteReader,
     path: &Path,
     ctx: &DecodeContext,
     with_counts: bool,
+    warnings: &mut Vec<Warning>,
 ) -> Result<(HashMap<i64, ChannelDecoder>, FileTopics), ReadError> {
-    let defs = reader.definitions().map_err(sqlite_error(path))?;
+    let defs = match reader.definitions() {
+        Ok(defs) => defs,
+        Err(e) => {
+            warnings.push(Warning {
+                file: path.to_owned(),
+                topic: None,
+                message: format!(
+                    "the message_definitions table is unreadable ({e}): bundled definitions are used"
+                ),
+            });
+            HashMap::new()
+        }
+    };
+    let listed = if with_counts {
+        reader.topics_counted_if_possible()
+    } else {
+        reader.topics(false)
+    };
     let mut channels = HashMap::new();
     let mut topics = Vec::new();
-    for t in reader.topics(with_counts).map_err(sqlite_error(path))? {
+    for t in listed.map_err(sqlite_error(path))? {
         let schema = defs
             .get(&t.type_name)
             .filter(|(encoding, text)| !text.is_empty() && encoding != "unknown")
             .map(|(encoding, text)| (encoding.as_str(), text.as_bytes()));
         let chan = ChannelDecoder::new(&t.name, &t.type_name, &t.serialization_format, schema, ctx);
+        if let Some(why) = chan.definition_error() {
+            let w = Warning {
+                file: path.to_owned(),
+                topic: Some(t.name.clone()),
+                message: why.to_owned(),
+            };
+            if !warnings.contains(&w) {
+                warnings.push(w);
+            }
+        }
         topics.push((
             t.name.clone(),
             t.type_name.clone(),
-            Some(t.count),
+            t.count,
             chan.definition(),
         ));
         channels.insert(t.id, chan);
@@ -132,8 +174,10 @@ impl Rosbag2Reader {
             topics: Vec::new(),
             distro: info.ros_distro.clone(),
             declared: Some(info.message_count),
-            skipped: SkipCounter::default(),
+            skipped: SkipCounter::new(dir),
             losses: Vec::new(),
+            warnings: Vec::new(),
+            expected: HashMap::new(),
             done: false,
         };
         // Up to version 3 paths were relative to the working directory; the
@@ -159,24 +203,43 @@ impl Rosbag2Reader {
                 });
                 continue;
             }
+            let listed = info
+                .files
+                .iter()
+                .find(|f| Path::new(&f.path).file_name() == path.file_name())
+                .map(|f| f.message_count);
+            let mut file_count = Some(0);
             for (topic, ty, count, def) in reader.file_topics(&path)? {
-                present_count = present_count.zip(count).map(|(a, b)| a + b);
+                file_count = file_count.zip(count).map(|(a, b)| a + b);
                 storage_topics.entry(topic).or_insert((ty, def));
+            }
+            present_count = present_count.zip(file_count).map(|(a, b)| a + b);
+            if let Some(n) = file_count.or(listed) {
+                reader.expected.insert(path.clone(), n);
             }
             reader.files.push(path);
         }
         if let Some(present) = present_count {
-            let deficit = info.message_count.saturating_sub(present + missing_count);
-            if deficit > 0 {
+            let accounted = present + missing_count;
+            let declared = info.message_count;
+            if declared > accounted {
                 reader.losses.push(Loss {
                     file: yaml_path.clone(),
                     reason: format!(
-                        "metadata.yaml declares {} messages, the storage files hold {present}",
-                        info.message_count
+                        "metadata.yaml declares {declared} messages, the storage files hold {present}"
                     ),
-                    messages: Some(deficit),
+                    messages: Some(declared - accounted),
                     at_least: false,
                     bytes: 0,
+                });
+            } else if declared < accounted {
+                reader.warnings.push(Warning {
+                    file: yaml_path.clone(),
+                    topic: None,
+                    message: format!(
+                        "metadata.yaml declares {declared} messages, the storage files hold {present} ({} more than declared)",
+                        accounted - declared
+                    ),
                 });
             }
         }
@@ -199,11 +262,11 @@ impl Rosbag2Reader {
     }
 
     /// Topics, counts and definition sources of one storage file.
-    fn file_topics(&self, path: &Path) -> Result<FileTopics, ReadError> {
+    fn file_topics(&mut self, path: &Path) -> Result<FileTopics, ReadError> {
         Ok(match self.storage {
             StorageKind::Sqlite3 => {
                 let r = SqliteReader::open(path).map_err(sqlite_error(path))?;
-                sqlite_channels(&r, path, &self.ctx, true)?.1
+                sqlite_channels(&r, path, &self.ctx, true, &mut self.warnings)?.1
             }
             StorageKind::Mcap => McapReader::open(path, &self.ctx)?
                 .topics()
@@ -224,7 +287,8 @@ impl Rosbag2Reader {
     /// from its tables, metadata from its `metadata` table when it has one.
     pub(crate) fn open_db3(path: &Path, ctx: &Arc<DecodeContext>) -> Result<Self, ReadError> {
         let reader = SqliteReader::open(path).map_err(sqlite_error(path))?;
-        let (_, file_topics) = sqlite_channels(&reader, path, ctx, true)?;
+        let mut warnings = Vec::new();
+        let (_, file_topics) = sqlite_channels(&reader, path, ctx, true, &mut warnings)?;
         let mut topics: Vec<TopicInfo> = file_topics
             .into_iter()
             .map(|(topic, type_name, count, definition)| TopicInfo {
@@ -235,14 +299,17 @@ impl Rosbag2Reader {
             })
             .collect();
         topics.sort_by(|a, b| a.topic.cmp(&b.topic));
-        let held: u64 = topics.iter().filter_map(|t| t.message_count).sum();
+        // A lone file declares what it holds, when it could be counted.
+        let held: Option<u64> = topics.iter().map(|t| t.message_count).sum();
+        // What a damaged file cannot say is left out, not an error.
         let info = reader
             .stored_metadata()
-            .map_err(sqlite_error(path))?
+            .ok()
+            .flatten()
             .and_then(|text| BagInfo::from_yaml_inner(&text).ok());
         let distro = match info.as_ref().and_then(|i| i.ros_distro.clone()) {
             Some(d) => Some(d),
-            None => reader.distro().map_err(sqlite_error(path))?,
+            None => reader.distro().ok().flatten(),
         };
         Ok(Rosbag2Reader {
             storage: StorageKind::Sqlite3,
@@ -256,11 +323,12 @@ impl Rosbag2Reader {
                 .map(unflatten_custom_data)
                 .unwrap_or_default(),
             distro,
-            // A lone file declares what it holds.
-            declared: Some(held),
+            declared: held,
             topics,
-            skipped: SkipCounter::default(),
+            skipped: SkipCounter::new(path),
             losses: Vec::new(),
+            warnings,
+            expected: held.map(|n| (path.to_owned(), n)).into_iter().collect(),
             done: false,
         })
     }
@@ -309,12 +377,45 @@ impl Rosbag2Reader {
         all
     }
 
-    /// Drops the current file source, keeping its skip counts and losses.
+    pub fn warnings(&self) -> Vec<Warning> {
+        let mut all = self.warnings.clone();
+        if let Some(FileSource::Mcap(r)) = &self.current {
+            all.extend(r.warnings());
+        }
+        all
+    }
+
+    /// Drops the current file source, keeping its skip counts, losses and
+    /// warnings.
     fn close_current(&mut self) {
         if let Some(FileSource::Mcap(r)) = self.current.take() {
             self.skipped.absorb(r.skipped());
             self.losses.extend_from_slice(r.losses());
+            self.warnings.extend(r.warnings());
         }
+    }
+
+    /// The rows of the current `.db3` ended, at its end or at `error`: a cut
+    /// file or an error loses what the file held beyond the rows read.
+    fn end_sqlite(&mut self, error: Option<rusqlite::Error>) {
+        let Some(FileSource::Sqlite(src)) = self.current.take() else {
+            return;
+        };
+        let mut why: Vec<String> = src.reader.cut().map(str::to_owned).into_iter().collect();
+        if let Some(e) = error {
+            why.push(format!("sqlite3 error after {} rows: {e}", src.rows));
+        }
+        if why.is_empty() {
+            return;
+        }
+        let size = std::fs::metadata(&src.path).map_or(0, |m| m.len());
+        self.losses.push(Loss {
+            file: src.path.clone(),
+            reason: format!("{}; {} rows read before it", why.join("; "), src.rows),
+            messages: src.expected.map(|n| n.saturating_sub(src.rows)),
+            at_least: false,
+            bytes: if src.expected.is_some() { 0 } else { size },
+        });
     }
 
     fn open_next_file(&mut self) -> Result<bool, ReadError> {
@@ -323,15 +424,21 @@ impl Rosbag2Reader {
             return Ok(false);
         };
         self.next_file += 1;
+        self.skipped.set_file(&path);
         self.current = Some(match self.storage {
             StorageKind::Mcap => FileSource::Mcap(Box::new(McapReader::open(&path, &self.ctx)?)),
             StorageKind::Sqlite3 => {
                 let reader = SqliteReader::open(&path).map_err(sqlite_error(&path))?;
-                let (channels, _) = sqlite_channels(&reader, &path, &self.ctx, false)?;
+                // Definition warnings were gathered when the bag was opened.
+                let (channels, _) =
+                    sqlite_channels(&reader, &path, &self.ctx, false, &mut Vec::new())?;
+                let expected = self.expected.get(&path).copied();
                 FileSource::Sqlite(Box::new(SqliteSource {
                     path,
                     reader,
                     channels,
+                    rows: 0,
+                    expected,
                 }))
             }
         });
@@ -354,9 +461,10 @@ impl Rosbag2Reader {
                     None => self.close_current(),
                 },
                 FileSource::Sqlite(src) => match src.reader.next_row() {
-                    Err(e) => return Some(Err(sqlite_error(&src.path)(e))),
-                    Ok(None) => self.current = None,
+                    Err(e) => self.end_sqlite(Some(e)),
+                    Ok(None) => self.end_sqlite(None),
                     Ok(Some(row)) => {
+                        src.rows += 1;
                         let log_time = u64::try_from(row.timestamp).unwrap_or(0);
                         let Some(chan) = src.channels.get(&row.topic_id) else {
                             self.skipped.add(

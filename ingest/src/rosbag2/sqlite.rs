@@ -8,6 +8,12 @@
 //! Foxy to Jazzy has (`topics(id, name, type, serialization_format)`,
 //! `messages(id, topic_id, timestamp, data)`) and uses the `schema`,
 //! `metadata` and `message_definitions` tables when they are there.
+//!
+//! A file shorter than its header declares (a recorder that died, a copy
+//! cut short) is read in rowid order, the order rows were written in, up
+//! to the first page that is gone: the timestamp index may have lost pages
+//! the rows it points at still have. A sqlite error while paging ends the
+//! file's rows; the rows before it are handed out first.
 
 use std::collections::{HashMap, VecDeque};
 use std::path::Path;
@@ -134,7 +140,9 @@ pub(crate) struct SqliteTopic {
     pub(crate) name: String,
     pub(crate) type_name: String,
     pub(crate) serialization_format: String,
-    pub(crate) count: u64,
+    /// Rows of the topic; `None` when they could not be counted (a damaged
+    /// file) or were not asked for.
+    pub(crate) count: Option<u64>,
 }
 
 /// One stored message.
@@ -151,6 +159,45 @@ pub(crate) struct SqliteReader {
     after: Option<(i64, i64)>,
     page: VecDeque<SqliteRow>,
     exhausted: bool,
+    /// Why the file is shorter than its header says, when it is.
+    cut: Option<String>,
+    /// The error that ended paging, handed out after the rows before it.
+    failed: Option<rusqlite::Error>,
+}
+
+/// Whether a `.db3` is shorter than its header declares: the page size
+/// (bytes 16-17, big-endian, 1 meaning 65536) times the page count (bytes
+/// 28-31, valid when bytes 92-95 equal the change counter at 24-27).
+pub(crate) fn cut_off(path: &Path) -> Option<String> {
+    use std::io::Read;
+    let mut file = std::fs::File::open(path).ok()?;
+    let size = file.metadata().ok()?.len();
+    let mut h = [0u8; 100];
+    if file.read_exact(&mut h).is_err() {
+        return Some(format!(
+            "file cut off at byte {size}, inside the 100-byte sqlite3 header"
+        ));
+    }
+    let be32 = |at: usize| u32::from_be_bytes(h[at..at + 4].try_into().expect("4 bytes"));
+    let page_size = match u16::from_be_bytes([h[16], h[17]]) {
+        1 => 65536,
+        n => u64::from(n),
+    };
+    if page_size < 512 {
+        return None;
+    }
+    let pages = u64::from(be32(28));
+    let declared = if be32(92) == be32(24) && pages > 0 {
+        pages * page_size
+    } else {
+        size.div_ceil(page_size) * page_size
+    };
+    (size < declared).then(|| {
+        format!(
+            "file cut off at byte {size}: its sqlite3 header declares {declared} bytes ({} pages of {page_size})",
+            declared / page_size
+        )
+    })
 }
 
 const PAGE: i64 = 1024;
@@ -161,12 +208,27 @@ impl SqliteReader {
             path,
             OpenFlags::SQLITE_OPEN_READ_ONLY | OpenFlags::SQLITE_OPEN_NO_MUTEX,
         )?;
+        let cut = cut_off(path);
+        if cut.is_some() {
+            // sqlite refuses a file shorter than its header declares unless
+            // the schema is "writable": then it takes the file's own length,
+            // and a page past the cut is an error only when it is reached.
+            // (The connection stays read-only.)
+            conn.execute_batch("PRAGMA writable_schema = ON")?;
+        }
         Ok(SqliteReader {
             conn,
             after: None,
             page: VecDeque::new(),
             exhausted: false,
+            cut,
+            failed: None,
         })
+    }
+
+    /// Why the file is shorter than its header declares, if it is.
+    pub(crate) fn cut(&self) -> Option<&str> {
+        self.cut.as_deref()
     }
 
     fn has_column(&self, table: &str, column: &str) -> Result<bool, rusqlite::Error> {
@@ -197,10 +259,24 @@ impl SqliteReader {
                 name: row.get(1)?,
                 type_name: row.get(2)?,
                 serialization_format: row.get(3)?,
-                count: row.get::<_, i64>(4)? as u64,
+                count: with_counts
+                    .then(|| row.get::<_, i64>(4))
+                    .transpose()?
+                    .map(|n| n as u64),
             })
         })?;
         rows.collect()
+    }
+
+    /// [`SqliteReader::topics`] with counts, or without them when counting
+    /// fails (a damaged `messages` table: the topics may still be there).
+    pub(crate) fn topics_counted_if_possible(&self) -> Result<Vec<SqliteTopic>, rusqlite::Error> {
+        if self.cut.is_none() {
+            if let Ok(topics) = self.topics(true) {
+                return Ok(topics);
+            }
+        }
+        self.topics(false)
     }
 
     /// The bag metadata YAML that Iron and later store in the file, if any.
@@ -256,21 +332,32 @@ impl SqliteReader {
         rows.collect()
     }
 
-    /// The next message in (timestamp, id) order.
+    /// The next message in (timestamp, id) order (rowid order in a cut
+    /// file). An error comes after the rows read before it, and ends them.
     pub(crate) fn next_row(&mut self) -> Result<Option<SqliteRow>, rusqlite::Error> {
         if self.page.is_empty() && !self.exhausted {
-            self.fill_page()?;
+            if let Err(e) = self.fill_page() {
+                self.exhausted = true;
+                self.failed = Some(e);
+            }
         }
-        Ok(self.page.pop_front())
+        match self.page.pop_front() {
+            Some(row) => Ok(Some(row)),
+            None => self.failed.take().map_or(Ok(None), Err),
+        }
     }
 
     fn fill_page(&mut self) -> Result<(), rusqlite::Error> {
         let (ts, id) = self.after.unwrap_or((i64::MIN, i64::MIN));
-        let mut stmt = self.conn.prepare_cached(
+        let sql = if self.cut.is_some() {
+            "SELECT id, topic_id, timestamp, data FROM messages \
+             WHERE id > ?2 AND ?1 = ?1 ORDER BY id LIMIT ?3"
+        } else {
             "SELECT id, topic_id, timestamp, data FROM messages \
              WHERE (timestamp, id) > (?1, ?2) \
-             ORDER BY timestamp, id LIMIT ?3",
-        )?;
+             ORDER BY timestamp, id LIMIT ?3"
+        };
+        let mut stmt = self.conn.prepare_cached(sql)?;
         let mut rows = stmt.query(params![ts, id, PAGE])?;
         let mut fetched = 0;
         while let Some(row) = rows.next()? {
