@@ -16,7 +16,8 @@
 # toolchain is enough with RUSTC_BOOTSTRAP=1, which this script sets. The seed
 # corpora (fuzz/corpus/TARGET/, not committed) are made on first use by
 # fuzz/make_seeds.py, with the venv of scripts/pyenv.sh and the debug
-# meshwatch binary. Crashes land in fuzz/artifacts/TARGET/.
+# meshwatch binary (in $CARGO_TARGET_DIR when set, else target/). Crashes
+# land in fuzz/artifacts/TARGET/; logs in fuzz/target/.
 set -euo pipefail
 
 root="$(cd "$(dirname "$0")/.." && pwd)"
@@ -57,12 +58,18 @@ if [ $need_seeds = 1 ]; then
     python="${MESHWATCH_PYTHON:-$root/.venv/bin/python}"
     [ -x "$python" ] || { echo "fuzz.sh: $python is missing: run scripts/pyenv.sh" >&2; exit 2; }
     (cd "$root" && cargo build --quiet --bin meshwatch)
-    "$python" "$fuzz/make_seeds.py" "$root/target/debug/meshwatch" "$fuzz/corpus"
+    "$python" "$fuzz/make_seeds.py" "${CARGO_TARGET_DIR:-$root/target}/debug/meshwatch" "$fuzz/corpus"
 fi
+mkdir -p "$fuzz/target"
 
-# One build of every target asked for: release, debug assertions and
-# overflow checks on (cargo-fuzz's default), AddressSanitizer.
-(cd "$fuzz" && for t in "${targets[@]}"; do cargo fuzz build "$t"; done)
+# One build of every target asked for (all of them in one cargo run when
+# all are asked for): release, debug assertions and overflow checks on
+# (cargo-fuzz's default), AddressSanitizer. `cargo fuzz run` below reuses it.
+if [ ${#targets[@]} = ${#all_targets[@]} ]; then
+    (cd "$fuzz" && cargo fuzz build)
+else
+    (cd "$fuzz" && for t in "${targets[@]}"; do cargo fuzz build "$t"; done)
+fi
 
 # Limits: a hang is an input that takes longer than 10 s; the ingest targets
 # open files with a 4 MiB decompression cap, so any single allocation past
