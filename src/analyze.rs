@@ -1,6 +1,5 @@
 //! `meshwatch analyze`: read the logs, replay them, report.
 
-use std::collections::BTreeMap;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -70,14 +69,42 @@ pub fn bundled_sample() -> Result<PathBuf> {
     Ok(path)
 }
 
-/// Reads, replays and reports.
-pub fn run(args: &AnalyzeArgs, options: ReplayOptions) -> Result<Outcome> {
-    let logs = if args.logs.is_empty() {
-        vec![bundled_sample()?]
-    } else {
-        args.logs.clone()
-    };
+impl AnalyzeArgs {
+    /// The recordings to read: as given, or the bundled sample.
+    pub fn resolved_logs(&self) -> Result<Vec<PathBuf>> {
+        if self.logs.is_empty() {
+            Ok(vec![bundled_sample()?])
+        } else {
+            Ok(self.logs.clone())
+        }
+    }
+}
+
+/// Detector samples a streamed drawing takes from the replay at a time
+/// (about 150 bytes each while held). `MESHWATCH_DRAW_PIECE` sets another
+/// (the tests draw a short log in many pieces).
+const DRAW_PIECE: usize = 1 << 17;
+
+fn draw_piece() -> usize {
+    std::env::var("MESHWATCH_DRAW_PIECE")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .filter(|&n| n > 0)
+        .unwrap_or(DRAW_PIECE)
+}
+
+/// Reads, replays and reports; with a `drawing`, the detector series are
+/// sent to it as the replay makes them (`Drawing::finish` is the caller's).
+pub fn run(
+    args: &AnalyzeArgs,
+    options: ReplayOptions,
+    mut drawing: Option<&mut meshwatch_viz::Drawing>,
+) -> Result<Outcome> {
+    let logs = args.resolved_logs()?;
     let (reader, info) = open_log(&logs, &args.msg_paths)?;
+    if let Some(d) = drawing.as_deref() {
+        d.check_observer(&info.robots)?;
+    }
     let setup = Arc::new(resolve_mission(&info, args.mission.as_deref(), &args.sets)?);
     let profile = info.profile(args.profile.as_deref())?;
     let progress = progress_bar(args.quiet, info.declared);
@@ -88,6 +115,7 @@ pub fn run(args: &AnalyzeArgs, options: ReplayOptions) -> Result<Outcome> {
         RobotTable::new(&info.robots),
         options,
         &progress,
+        drawing.as_deref_mut(),
     )?;
     progress.finish_and_clear();
     reader_losses(&reader, &mut unread);
@@ -163,6 +191,26 @@ fn progress_bar(quiet: bool, total: Option<u64>) -> indicatif::ProgressBar {
 
 type Replayed = (Analysis, u64, MessageUse, LogReader);
 
+/// The role of each topic, found once per topic. A reader hands out one
+/// `Arc` per channel, so its address finds the role without a string
+/// compare; the `Arc`s are kept so that no address is reused.
+#[derive(Default)]
+struct Roles {
+    index: std::collections::HashMap<usize, usize>,
+    roles: Vec<(Arc<str>, Option<TopicRole>)>,
+}
+
+impl Roles {
+    fn of(&mut self, topic: &Arc<str>) -> &Option<TopicRole> {
+        let key = Arc::as_ptr(topic) as *const u8 as usize;
+        let i = *self.index.entry(key).or_insert_with(|| {
+            self.roles.push((topic.clone(), TopicRole::classify(topic)));
+            self.roles.len() - 1
+        });
+        &self.roles[i].1
+    }
+}
+
 fn replay(
     mut reader: LogReader,
     setup: Arc<DetectorSetup>,
@@ -170,13 +218,17 @@ fn replay(
     robots: RobotTable,
     options: ReplayOptions,
     progress: &indicatif::ProgressBar,
+    mut drawing: Option<&mut meshwatch_viz::Drawing>,
 ) -> Result<Replayed> {
+    let piece = draw_piece();
     let mut replay: Option<Replay> = None;
     let mut unread = MessageUse::default();
     let mut read = 0u64;
-    let mut roles: BTreeMap<Arc<str>, Option<TopicRole>> = BTreeMap::new();
-    for record in &mut reader {
-        let record = record?;
+    let mut roles = Roles::default();
+    // One record read into over and over: its buffers are reused.
+    let mut record = meshwatch_ingest::Record::default();
+    while let Some(item) = reader.next_into(&mut record) {
+        item?;
         read += 1;
         if read.is_multiple_of(4096) {
             progress.set_position(read);
@@ -190,9 +242,7 @@ fn replay(
                 options.clone(),
             )
         });
-        let role = roles
-            .entry(record.topic.clone())
-            .or_insert_with(|| TopicRole::classify(&record.topic));
+        let role = roles.of(&record.topic);
         let event = match classify(role, &record.topic, &record.message) {
             Classified::Event(e) => e,
             Classified::Ignored(reason) => {
@@ -205,6 +255,13 @@ fn replay(
             }
         };
         replay.push(event);
+        if let Some(d) = drawing.as_deref_mut() {
+            if replay.buffered_samples() >= piece {
+                let pieces = replay.take_series();
+                d.series(&setup, replay.robots(), replay.start_ns(), &pieces)
+                    .with_context(|| format!("drawing to {}", d.describe()))?;
+            }
+        }
     }
     let replay = replay.unwrap_or_else(|| Replay::new(setup, profile, robots, 0, options));
     Ok((replay.finish(), read, unread, reader))

@@ -112,15 +112,15 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
 }
 
 fn analyze(args: crate::analyze::AnalyzeArgs) -> Result<ExitCode> {
-    let drawing = args.viz.wanted();
+    let mut drawing = args.viz.drawing(&args.resolved_logs()?);
     let options = meshwatch_analyze::replay::ReplayOptions {
-        series: drawing,
-        trails: drawing,
+        series: drawing.is_some(),
+        trails: drawing.is_some(),
         ..Default::default()
     };
-    let outcome = crate::analyze::run(&args, options)?;
-    if drawing {
-        crate::view::draw(&outcome, &args.viz)?;
+    let outcome = crate::analyze::run(&args, options, drawing.as_mut())?;
+    if let Some(drawing) = drawing {
+        crate::view::finish(&outcome, drawing)?;
     }
     if !args.quiet {
         print!("{}", outcome.report.summary());

@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
-use meshwatch_viz::{DrawInput, DrawOptions, Sink};
+use meshwatch_viz::{DrawInput, DrawOptions, Drawing, Sink};
 
 use crate::analyze::Outcome;
 
@@ -51,21 +51,41 @@ impl VizArgs {
     }
 }
 
-/// Draws an analysis where the flags say.
-pub fn draw(outcome: &Outcome, args: &VizArgs) -> Result<()> {
-    // The recording's name: the log's file name (the first, when several
-    // were merged).
-    let logs = &outcome.report.logs;
-    let file_name = |l: &String| {
-        std::path::Path::new(l)
-            .file_name()
-            .map_or_else(|| l.clone(), |n| n.to_string_lossy().into_owned())
+impl VizArgs {
+    /// A drawing into every sink the flags ask for (none: `None`), for the
+    /// recordings `logs`.
+    pub fn drawing(&self, logs: &[PathBuf]) -> Option<Drawing> {
+        if !self.wanted() {
+            return None;
+        }
+        let options = DrawOptions {
+            observer: self.observer.clone(),
+            residuals: self.residuals,
+        };
+        Some(Drawing::new(self.sinks(), &recording_name(logs), options))
+    }
+}
+
+/// The recording's name: the log's file name (the first, when several were
+/// merged).
+fn recording_name(logs: &[PathBuf]) -> String {
+    let file_name = |l: &PathBuf| {
+        l.file_name().map_or_else(
+            || l.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        )
     };
-    let name = match logs.len() {
+    match logs.len() {
         0 => "meshwatch".to_string(),
         1 => file_name(&logs[0]),
         n => format!("{} (+{} more)", file_name(&logs[0]), n - 1),
-    };
+    }
+}
+
+/// Finishes a drawing the replay streamed its series into.
+pub fn finish(outcome: &Outcome, drawing: Drawing) -> Result<()> {
+    let name = drawing.name().to_string();
+    let what = drawing.describe();
     let input = DrawInput {
         analysis: &outcome.analysis,
         report: &outcome.report,
@@ -73,14 +93,8 @@ pub fn draw(outcome: &Outcome, args: &VizArgs) -> Result<()> {
         truth: outcome.truth.as_ref(),
         name: &name,
     };
-    let options = DrawOptions {
-        observer: args.observer.clone(),
-        residuals: args.residuals,
-    };
-    for sink in args.sinks() {
-        let what = sink.describe();
-        meshwatch_viz::draw(&input, sink, &options)
-            .with_context(|| format!("drawing to {what}"))?;
-    }
+    drawing
+        .finish(&input)
+        .with_context(|| format!("drawing to {what}"))?;
     Ok(())
 }

@@ -45,6 +45,17 @@ fn read_back(python: &Path, rrd: &Path, report: &Path) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).expect("check_rrd.py prints JSON")
 }
 
+/// check_rrd.py's hash of a recording's content (without its random ids).
+fn digest(python: &Path, rrd: &Path) -> String {
+    let out = run_ok(
+        Command::new(python)
+            .arg(check_rrd())
+            .arg("--digest")
+            .arg(rrd),
+    );
+    String::from_utf8_lossy(&out.stdout).trim().to_string()
+}
+
 #[test]
 fn paper_sim_rrd_reads_back_as_the_report_says() {
     let dir = scratch("rrd_paper_sim");
@@ -79,18 +90,33 @@ fn the_same_log_gives_the_same_rrd_content() {
     let (a, _) = analyze_to_rrd(&dir, "a", &log);
     let (b, _) = analyze_to_rrd(&dir, "b", &log);
     let Some(python) = venv_python() else { return };
-    let digest = |rrd: &Path| {
-        let out = run_ok(
-            Command::new(&python)
-                .arg(check_rrd())
-                .arg("--digest")
-                .arg(rrd),
-        );
-        String::from_utf8_lossy(&out.stdout).trim().to_string()
-    };
-    let (da, db) = (digest(&a), digest(&b));
+    let (da, db) = (digest(&python, &a), digest(&python, &b));
     assert!(!da.is_empty());
     assert_eq!(da, db, "two drawings of one log differ");
+}
+
+#[test]
+fn a_log_drawn_in_pieces_gives_the_same_content_as_in_one_go() {
+    // The replay hands the drawing its detector series in pieces of
+    // MESHWATCH_DRAW_PIECE samples; the sample log (about 100 000 samples)
+    // is one piece by default, 98 pieces here.
+    let dir = scratch("rrd_pieces");
+    let log = sample("paper_sim_n10");
+    let (whole, _) = analyze_to_rrd(&dir, "whole", &log);
+    let pieces = dir.join("pieces.rrd");
+    run_ok(
+        meshwatch()
+            .env("MESHWATCH_DRAW_PIECE", "1000")
+            .arg("analyze")
+            .arg(&log)
+            .arg("--rrd")
+            .arg(&pieces)
+            .arg("--quiet"),
+    );
+    let Some(python) = venv_python() else { return };
+    let (a, b) = (digest(&python, &whole), digest(&python, &pieces));
+    assert!(!a.is_empty());
+    assert_eq!(a, b, "the drawing in pieces differs from the one in one go");
 }
 
 #[test]

@@ -379,6 +379,8 @@ struct Collector {
     last_signs: BTreeMap<(RobotId, RobotId), [i8; 4]>,
     transitions: Vec<Transition>,
     series: BTreeMap<(RobotId, RobotId), PairSeries>,
+    /// Samples in `series` since it was last taken.
+    buffered: usize,
     monitored: BTreeMap<(RobotId, RobotId), u64>,
     no_residual: BTreeMap<SkipReason, u64>,
 }
@@ -452,6 +454,7 @@ impl ObserverSink for Collector {
                 ..PairSeries::default()
             });
         p.t_s.push(s.stamp);
+        self.buffered += 1;
         for q in 0..4 {
             p.a_plus[q].push(s.a_plus[q]);
             p.a_minus[q].push(s.a_minus[q]);
@@ -774,6 +777,33 @@ impl Replay {
                 replay,
             });
         }
+    }
+
+    /// The robots seen so far.
+    pub fn robots(&self) -> &RobotTable {
+        &self.robots
+    }
+
+    /// Log time of the log's first message, ns since the epoch.
+    pub fn start_ns(&self) -> u64 {
+        self.start_ns
+    }
+
+    /// Detector samples recorded ([`ReplayOptions::series`]) since the series
+    /// were last taken.
+    pub fn buffered_samples(&self) -> usize {
+        self.collector.buffered
+    }
+
+    /// Takes the detector series recorded so far, each pair's in time order,
+    /// so that a caller can draw a long log in pieces instead of holding all
+    /// of it: the pieces of one pair, concatenated, are its whole series.
+    /// What is not taken ends up in [`Analysis::series`].
+    pub fn take_series(&mut self) -> Vec<PairSeries> {
+        self.collector.buffered = 0;
+        std::mem::take(&mut self.collector.series)
+            .into_values()
+            .collect()
     }
 
     /// Ends the replay.

@@ -277,9 +277,15 @@ def digest(path):
     for entity in sorted(set(rrd.rows) | set(rrd.static)):
         h.update(entity.encode())
         h.update(json.dumps(rrd.static.get(entity, {}), sort_keys=True, default=str).encode())
-        for row in rrd.rows.get(entity, []):
-            row = {k: v for k, v in row.items() if k != "rerun.controls.RowId"}
-            h.update(json.dumps(row, sort_keys=True, default=str).encode())
+        # As a set of rows: how they were cut into chunks, and so the order
+        # the reader returns them in, is not content.
+        rows = sorted(
+            json.dumps({k: v for k, v in row.items() if k != "rerun.controls.RowId"},
+                       sort_keys=True, default=str)
+            for row in rrd.rows.get(entity, [])
+        )
+        for row in rows:
+            h.update(row.encode())
     return h.hexdigest()
 
 

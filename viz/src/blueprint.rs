@@ -287,7 +287,10 @@ fn layout(input: &DrawInput<'_>, observer: RobotId) -> Node {
                     r.name(j),
                     final_verdict(input, observer, j).as_str()
                 ),
-                format!("/{}/alarm_rate", pair_path(input, observer, j)),
+                format!(
+                    "/{}/alarm_rate",
+                    pair_path(&input.analysis.robots, observer, j)
+                ),
             )
             .property("PlotLegend", &no_legend)
             .property("TimeAxis", &whole_log)
@@ -301,11 +304,12 @@ fn layout(input: &DrawInput<'_>, observer: RobotId) -> Node {
                 format!("{me} → {} · in bounds", names.join(", ")),
                 format!("/detectors/{me}"),
             )
-            .contents(
-                quiet
-                    .iter()
-                    .map(|&j| format!("+ /{}/alarm_rate/**", pair_path(input, observer, j))),
-            )
+            .contents(quiet.iter().map(|&j| {
+                format!(
+                    "+ /{}/alarm_rate/**",
+                    pair_path(&input.analysis.robots, observer, j)
+                )
+            }))
             .property("PlotLegend", &no_legend)
             .property("TimeAxis", &whole_log),
         );
@@ -334,11 +338,12 @@ fn layout(input: &DrawInput<'_>, observer: RobotId) -> Node {
         format!("{me}: its verdict on each robot it {what}"),
         format!("/detectors/{me}"),
     )
-    .contents(
-        laned
-            .iter()
-            .map(|&j| format!("+ /{}/verdict", pair_path(input, observer, j))),
-    );
+    .contents(laned.iter().map(|&j| {
+        format!(
+            "+ /{}/verdict",
+            pair_path(&input.analysis.robots, observer, j)
+        )
+    }));
     let events = view(
         "TextLog",
         format!("Events: {me}'s, and the ground truth"),
@@ -389,7 +394,10 @@ fn layout(input: &DrawInput<'_>, observer: RobotId) -> Node {
             view(
                 "TimeSeries",
                 format!("{me} → {}: S+, S- against τ", r.name(j)),
-                format!("/{}/test_variable", pair_path(input, observer, j)),
+                format!(
+                    "/{}/test_variable",
+                    pair_path(&input.analysis.robots, observer, j)
+                ),
             )
             .property("PlotLegend", &no_legend)
             .property("TimeAxis", &whole_log)
@@ -401,11 +409,12 @@ fn layout(input: &DrawInput<'_>, observer: RobotId) -> Node {
             format!("{me}: sign-switch rate H against Ψ±"),
             format!("/detectors/{me}"),
         )
-        .contents(
-            monitored
-                .iter()
-                .map(|&j| format!("+ /{}/switch_rate/**", pair_path(input, observer, j))),
-        )
+        .contents(monitored.iter().map(|&j| {
+            format!(
+                "+ /{}/switch_rate/**",
+                pair_path(&input.analysis.robots, observer, j)
+            )
+        }))
         .property("TimeAxis", &whole_log),
     );
     let detail = container(ContainerKind::Grid, &format!("{me}: S± and H"), detail, &[]);
@@ -419,7 +428,7 @@ fn layout(input: &DrawInput<'_>, observer: RobotId) -> Node {
     let lanes_of = |leaf: &str| -> Vec<String> {
         pairs
             .iter()
-            .map(|&(i, j)| format!("+ /{}/{leaf}", pair_path(input, i, j)))
+            .map(|&(i, j)| format!("+ /{}/{leaf}", pair_path(&input.analysis.robots, i, j)))
             .collect()
     };
     let all = container(

@@ -3,44 +3,89 @@
 //! variables against `tau`, the residuals, the sign-switch rate against
 //! `[Psi-, Psi+]` (eq:Signature_detect), and two state lanes per pair: its
 //! verdict, and whether every alarm rate is inside its bounds. Everything is
-//! sent in bulk with `send_columns`.
+//! sent in bulk with `send_columns`, a piece of the log at a time
+//! ([`piece`], with what is kept between pieces in a [`PairCarry`]), so a
+//! long log is drawn without holding its series; [`finish`] adds what
+//! needs the whole span.
 
 use meshwatch_analyze::detect::bounds::AlarmBounds;
-use meshwatch_analyze::observer::{RobotId, Verdict, ELEMENTS};
-use meshwatch_analyze::replay::PairSeries;
+use std::collections::BTreeMap;
+
+use meshwatch_analyze::observer::{RobotId, Transition, Verdict, ELEMENTS};
+use meshwatch_analyze::replay::{PairSeries, RobotTable};
 use rerun::{Clear, Scalars, SeriesLines, SeriesPoints, StateChange, StateConfiguration};
 
 use crate::palette;
-use crate::{DrawInput, Out, VizError};
+use crate::{Ctx, Out, VizError};
 
 /// Dots of a bound line, one per this many seconds.
 const BOUND_DOT_S: f64 = 2.0;
 
-pub fn pair_path(input: &DrawInput<'_>, observer: RobotId, subject: RobotId) -> String {
-    let r = &input.analysis.robots;
-    format!("detectors/{}/{}", r.name(observer), r.name(subject))
+pub fn pair_path(robots: &RobotTable, observer: RobotId, subject: RobotId) -> String {
+    format!(
+        "detectors/{}/{}",
+        robots.name(observer),
+        robots.name(subject)
+    )
 }
 
-pub fn draw(out: &mut Out<'_>, input: &DrawInput<'_>, residuals: bool) -> Result<(), VizError> {
-    let a = input.analysis;
-    for s in &a.series {
-        pair(out, input, s, residuals)?;
+/// What the drawing keeps of one pair between the pieces of its series.
+#[derive(Clone, Debug, Default)]
+pub struct PairCarry {
+    /// Stamps of the pair's first and latest samples.
+    span: Option<(f64, f64)>,
+    /// Runs of the sign-switch detector closed so far, and the one open.
+    runs: Vec<(f64, f64)>,
+    open_run: Option<(f64, f64)>,
+    /// Whether every alarm rate was inside its bounds at the latest sample.
+    inside: Option<bool>,
+}
+
+/// Every pair's carry.
+pub type Carry = BTreeMap<(RobotId, RobotId), PairCarry>;
+
+/// Sends a piece of one pair's series: the samples after every piece sent
+/// before for that pair. `carry` is what was kept of those, and becomes what
+/// is kept with this piece.
+pub fn piece(
+    out: &mut Out<'_>,
+    ctx: &Ctx<'_>,
+    carry: &mut PairCarry,
+    s: &PairSeries,
+    residuals: bool,
+) -> Result<(), VizError> {
+    if s.t_s.is_empty() {
+        return Ok(());
     }
-    // Pairs whose verdict changed without a recorded series still get a lane.
-    let mut lanes: Vec<(RobotId, RobotId)> =
-        a.series.iter().map(|s| (s.observer, s.subject)).collect();
-    for t in &a.transitions {
-        lanes.push((t.observer, t.subject));
+    if carry.span.is_none() {
+        styles(out, ctx, s.observer, s.subject, residuals)?;
     }
+    pair(out, ctx, carry, s, residuals)?;
+    let n = s.t_s.len();
+    carry.span = Some((carry.span.map_or(s.t_s[0], |(t0, _)| t0), s.t_s[n - 1]));
+    Ok(())
+}
+
+/// Once every piece is sent: the bounds over each pair's span, and each
+/// pair's verdict lane (also for pairs whose verdict changed without a
+/// recorded series).
+pub fn finish(
+    out: &mut Out<'_>,
+    ctx: &Ctx<'_>,
+    carry: &Carry,
+    transitions: &[Transition],
+) -> Result<(), VizError> {
+    for (&(i, j), c) in carry {
+        let Some(span) = c.span else { continue };
+        pair_bounds(out, ctx, i, j, c, span)?;
+    }
+    let mut lanes: Vec<(RobotId, RobotId)> = carry.keys().copied().collect();
+    lanes.extend(transitions.iter().map(|t| (t.observer, t.subject)));
     lanes.sort_unstable();
     lanes.dedup();
     for (i, j) in lanes {
-        let start = a
-            .series
-            .iter()
-            .find(|s| (s.observer, s.subject) == (i, j))
-            .and_then(|s| s.t_s.first().copied());
-        verdict_lane(out, input, i, j, start)?;
+        let start = carry.get(&(i, j)).and_then(|c| c.span).map(|(t0, _)| t0);
+        verdict_lane(out, ctx, transitions, i, j, start)?;
     }
     Ok(())
 }
@@ -115,50 +160,84 @@ fn bounds_levels(b: &AlarmBounds) -> [f64; 3] {
     [b.lower, b.expected, b.upper]
 }
 
+/// The names, colours and widths of a pair's series (static), sent with
+/// its first piece.
+fn styles(
+    out: &mut Out<'_>,
+    ctx: &Ctx<'_>,
+    observer: RobotId,
+    subject: RobotId,
+    residuals: bool,
+) -> Result<(), VizError> {
+    let base = pair_path(ctx.robots, observer, subject);
+    let element_colors: Vec<rerun::Color> = [true, false]
+        .iter()
+        .flat_map(|&plus| (0..4).map(move |q| palette::element(q, plus)))
+        .collect();
+    for (leaf, signs, width) in [
+        ("alarm_rate", ["A+", "A-"], 1.5),
+        ("test_variable", ["S+", "S-"], 1.0),
+    ] {
+        let names: Vec<String> = signs
+            .iter()
+            .flat_map(|sign| ELEMENTS.iter().map(move |e| format!("{sign} {e}")))
+            .collect();
+        out.fixed(
+            &format!("{base}/{leaf}"),
+            &SeriesLines::new()
+                .with_names(names.iter().map(String::as_str))
+                .with_colors(element_colors.iter().copied())
+                .with_widths(std::iter::repeat_n(width, 8)),
+        )?;
+    }
+    if residuals {
+        out.fixed(
+            &format!("{base}/residual"),
+            &SeriesLines::new()
+                .with_names(ELEMENTS.iter().map(|e| format!("r {e}")))
+                .with_colors((0..4).map(|q| palette::element(q, true)))
+                .with_widths(std::iter::repeat_n(1.0, 4)),
+        )?;
+    }
+    out.fixed(
+        &format!("{base}/consistency"),
+        &state_config(
+            &["inside bounds", "outside bounds"],
+            &[palette::verdict(Verdict::Trusted), palette::BOUND],
+        ),
+    )
+}
+
+/// One piece of the series: alarm rates, test variables, residuals, the
+/// switch rate and the consistency lane.
 fn pair(
     out: &mut Out<'_>,
-    input: &DrawInput<'_>,
+    ctx: &Ctx<'_>,
+    carry: &mut PairCarry,
     s: &PairSeries,
     residuals: bool,
 ) -> Result<(), VizError> {
     let n = s.t_s.len();
-    if n == 0 {
-        return Ok(());
-    }
-    let setup = input.setup;
-    let base = pair_path(input, s.observer, s.subject);
-    let span = [(s.t_s[0], s.t_s[n - 1])];
+    let setup = ctx.setup;
+    let base = pair_path(ctx.robots, s.observer, s.subject);
     // Where the pair's broadcasts stopped for longer than the restart gap,
-    // the lines break instead of bridging the silence.
+    // the lines break instead of bridging the silence (also across pieces).
     let gap = setup
         .mission
         .detector
         .restart_gap
         .max(3.0 * setup.mission.model.dt);
-    let silences: Vec<f64> = s
-        .t_s
-        .windows(2)
-        .filter(|w| w[1] - w[0] > gap)
-        .map(|w| w[0] + setup.mission.model.dt / 4.0)
-        .collect();
+    let mut silences = Vec::new();
+    let mut before = carry.span.map(|(_, t1)| t1);
+    for &t in &s.t_s {
+        if let Some(t0) = before.filter(|&t0| t - t0 > gap) {
+            silences.push(t0 + setup.mission.model.dt / 4.0);
+        }
+        before = Some(t);
+    }
 
     // A_hat+ and A_hat- per element.
-    let rate_names: Vec<String> = ["A+", "A-"]
-        .iter()
-        .flat_map(|sign| ELEMENTS.iter().map(move |e| format!("{sign} {e}")))
-        .collect();
-    let rate_colors: Vec<rerun::Color> = [true, false]
-        .iter()
-        .flat_map(|&plus| (0..4).map(move |q| palette::element(q, plus)))
-        .collect();
     let path = format!("{base}/alarm_rate");
-    out.fixed(
-        &path,
-        &SeriesLines::new()
-            .with_names(rate_names.iter().map(String::as_str))
-            .with_colors(rate_colors.iter().copied())
-            .with_widths(std::iter::repeat_n(1.5, 8)),
-    )?;
     let values = rows::<8>(n, |k, c| {
         if c < 4 {
             s.a_plus[c][k]
@@ -168,15 +247,52 @@ fn pair(
     });
     scalars(out, &path, &s.t_s, 8, values)?;
     breaks(out, &path, &silences)?;
+
+    // S+ and S- per element, against tau.
+    let path = format!("{base}/test_variable");
+    let values = rows::<8>(n, |k, c| {
+        f64::from(if c < 4 {
+            s.s_plus[c][k]
+        } else {
+            s.s_minus[c - 4][k]
+        })
+    });
+    scalars(out, &path, &s.t_s, 8, values)?;
+    breaks(out, &path, &silences)?;
+
+    if residuals {
+        // The residuals r_ij (eq:prediction_residual).
+        let path = format!("{base}/residual");
+        let values = rows::<4>(n, |k, c| s.residual[c][k]);
+        scalars(out, &path, &s.t_s, 4, values)?;
+        breaks(out, &path, &silences)?;
+    }
+
+    switch_rate(out, ctx, &base, carry, s)?;
+    consistency_lane(out, ctx, &base, carry, s)
+}
+
+/// The bound lines over a pair's span, and over its switch-rate runs.
+fn pair_bounds(
+    out: &mut Out<'_>,
+    ctx: &Ctx<'_>,
+    observer: RobotId,
+    subject: RobotId,
+    c: &PairCarry,
+    span: (f64, f64),
+) -> Result<(), VizError> {
+    let setup = ctx.setup;
+    let base = pair_path(ctx.robots, observer, subject);
+    let path = format!("{base}/alarm_rate/bounds");
     let (bp, bm) = (&setup.bounds_plus, &setup.bounds_minus);
     if bp == bm {
         bound_lines(
             out,
-            &format!("{path}/bounds"),
+            &path,
             &["Ω-", "E[A]", "Ω+"],
             &bounds_levels(bp),
             &[palette::BOUND, palette::EXPECTED, palette::BOUND],
-            &span,
+            &[span],
         )?;
     } else {
         let levels: Vec<f64> = bounds_levels(bp)
@@ -185,7 +301,7 @@ fn pair(
             .collect();
         bound_lines(
             out,
-            &format!("{path}/bounds"),
+            &path,
             &["Ω- (A+)", "E[A+]", "Ω+ (A+)", "Ω- (A-)", "E[A-]", "Ω+ (A-)"],
             &levels,
             &[
@@ -196,124 +312,72 @@ fn pair(
                 palette::EXPECTED,
                 palette::BOUND,
             ],
-            &span,
+            &[span],
         )?;
     }
-
-    // S+ and S- per element, against tau.
-    let path = format!("{base}/test_variable");
-    let s_names: Vec<String> = ["S+", "S-"]
-        .iter()
-        .flat_map(|sign| ELEMENTS.iter().map(move |e| format!("{sign} {e}")))
-        .collect();
-    out.fixed(
-        &path,
-        &SeriesLines::new()
-            .with_names(s_names.iter().map(String::as_str))
-            .with_colors(rate_colors.iter().copied())
-            .with_widths(std::iter::repeat_n(1.0, 8)),
-    )?;
-    let values = rows::<8>(n, |k, c| {
-        f64::from(if c < 4 {
-            s.s_plus[c][k]
-        } else {
-            s.s_minus[c - 4][k]
-        })
-    });
-    scalars(out, &path, &s.t_s, 8, values)?;
-    breaks(out, &path, &silences)?;
     let tau = f64::from(setup.mission.detector.tau);
     bound_lines(
         out,
-        &format!("{path}/threshold"),
+        &format!("{base}/test_variable/threshold"),
         &["-τ", "τ"],
         &[-tau, tau],
         &[palette::BOUND, palette::BOUND],
-        &span,
+        &[span],
     )?;
-
-    if residuals {
-        // The residuals r_ij (eq:prediction_residual).
-        let path = format!("{base}/residual");
-        out.fixed(
-            &path,
-            &SeriesLines::new()
-                .with_names(ELEMENTS.iter().map(|e| format!("r {e}")))
-                .with_colors((0..4).map(|q| palette::element(q, true)))
-                .with_widths(std::iter::repeat_n(1.0, 4)),
-        )?;
-        let values = rows::<4>(n, |k, c| s.residual[c][k]);
-        scalars(out, &path, &s.t_s, 4, values)?;
-        breaks(out, &path, &silences)?;
-    }
-
-    switch_rate(out, input, &base, s)?;
-    consistency_lane(out, input, &base, s)
-}
-
-/// `H_hat` while the sign-switch detector runs, with a break (a Clear)
-/// between runs, and `[Psi-, Psi+]` over the runs.
-fn switch_rate(
-    out: &mut Out<'_>,
-    input: &DrawInput<'_>,
-    base: &str,
-    s: &PairSeries,
-) -> Result<(), VizError> {
-    let mut runs: Vec<(usize, usize)> = Vec::new();
-    let mut start = None;
-    for (k, h) in s.switch_rate.iter().enumerate() {
-        match (h.is_finite(), start) {
-            (true, None) => start = Some(k),
-            (false, Some(k0)) => {
-                runs.push((k0, k));
-                start = None;
-            }
-            _ => {}
-        }
-    }
-    if let Some(k0) = start {
-        runs.push((k0, s.switch_rate.len()));
-    }
+    let runs: Vec<(f64, f64)> = c.runs.iter().copied().chain(c.open_run).collect();
     if runs.is_empty() {
         return Ok(());
     }
-    let path = format!("{base}/switch_rate");
-    out.fixed(
-        &path,
-        &SeriesLines::new()
-            .with_names([format!("H {}", input.analysis.robots.name(s.subject))])
-            .with_colors([palette::robot(s.subject)])
-            .with_widths([2.0]),
-    )?;
-    let t_s: Vec<f64> = runs
-        .iter()
-        .flat_map(|&(a, b)| s.t_s[a..b].iter().copied())
-        .collect();
-    let values: Vec<f64> = runs
-        .iter()
-        .flat_map(|&(a, b)| s.switch_rate[a..b].iter().copied())
-        .collect();
-    scalars(out, &path, &t_s, 1, values)?;
-    // Where a run ends, the line breaks.
-    let ends: Vec<f64> = runs
-        .iter()
-        .filter(|&&(_, b)| b < s.t_s.len())
-        .map(|&(_, b)| s.t_s[b])
-        .collect();
-    breaks(out, &path, &ends)?;
-    let spans: Vec<(f64, f64)> = runs
-        .iter()
-        .map(|&(a, b)| (s.t_s[a], s.t_s[b - 1]))
-        .collect();
-    let b = &input.setup.switch_bounds;
     bound_lines(
         out,
-        &format!("{path}/bounds"),
+        &format!("{base}/switch_rate/bounds"),
         &["Ψ-", "E[H]", "Ψ+"],
-        &bounds_levels(b),
+        &bounds_levels(&setup.switch_bounds),
         &[palette::BOUND, palette::EXPECTED, palette::BOUND],
-        &spans,
+        &runs,
     )
+}
+
+/// `H_hat` while the sign-switch detector runs, with a break (a Clear)
+/// where a run ends; the runs are kept for their bounds.
+fn switch_rate(
+    out: &mut Out<'_>,
+    ctx: &Ctx<'_>,
+    base: &str,
+    carry: &mut PairCarry,
+    s: &PairSeries,
+) -> Result<(), VizError> {
+    let path = format!("{base}/switch_rate");
+    let ran_before = carry.open_run.is_some() || !carry.runs.is_empty();
+    if !ran_before && s.switch_rate.iter().any(|h| h.is_finite()) {
+        out.fixed(
+            &path,
+            &SeriesLines::new()
+                .with_names([format!("H {}", ctx.robots.name(s.subject))])
+                .with_colors([palette::robot(s.subject)])
+                .with_widths([2.0]),
+        )?;
+    }
+    let mut t_s = Vec::new();
+    let mut values = Vec::new();
+    let mut ends = Vec::new();
+    for (&t, &h) in s.t_s.iter().zip(&s.switch_rate) {
+        match (h.is_finite(), carry.open_run) {
+            (true, run) => {
+                carry.open_run = Some((run.map_or(t, |(t0, _)| t0), t));
+                t_s.push(t);
+                values.push(h);
+            }
+            (false, Some(run)) => {
+                carry.runs.push(run);
+                carry.open_run = None;
+                ends.push(t);
+            }
+            (false, None) => {}
+        }
+    }
+    scalars(out, &path, &t_s, 1, values)?;
+    breaks(out, &path, &ends)
 }
 
 fn state_config(values: &[&str], colors: &[rerun::Color]) -> StateConfiguration {
@@ -323,41 +387,34 @@ fn state_config(values: &[&str], colors: &[rerun::Color]) -> StateConfiguration 
         .with_colors(colors.iter().copied())
 }
 
-/// Whether every `A_hat+` and `A_hat-` is inside its bounds, as a lane.
+/// Whether every `A_hat+` and `A_hat-` is inside its bounds, as a lane: a
+/// state change wherever that changes.
 fn consistency_lane(
     out: &mut Out<'_>,
-    input: &DrawInput<'_>,
+    ctx: &Ctx<'_>,
     base: &str,
+    carry: &mut PairCarry,
     s: &PairSeries,
 ) -> Result<(), VizError> {
-    let (bp, bm) = (&input.setup.bounds_plus, &input.setup.bounds_minus);
+    let (bp, bm) = (&ctx.setup.bounds_plus, &ctx.setup.bounds_minus);
     let inside =
         |k: usize| (0..4).all(|q| bp.contains(s.a_plus[q][k]) && bm.contains(s.a_minus[q][k]));
     let mut t_s = Vec::new();
     let mut states = Vec::new();
-    let mut last = None;
     for k in 0..s.t_s.len() {
         let now = inside(k);
-        if last != Some(now) {
+        if carry.inside != Some(now) {
             t_s.push(s.t_s[k]);
             states.push(if now {
                 "inside bounds"
             } else {
                 "outside bounds"
             });
-            last = Some(now);
+            carry.inside = Some(now);
         }
     }
-    let path = format!("{base}/consistency");
-    out.fixed(
-        &path,
-        &state_config(
-            &["inside bounds", "outside bounds"],
-            &[palette::verdict(Verdict::Trusted), palette::BOUND],
-        ),
-    )?;
     out.columns(
-        &path,
+        &format!("{base}/consistency"),
         &t_s,
         StateChange::update_fields()
             .with_state(states)
@@ -369,30 +426,29 @@ fn consistency_lane(
 /// each transition.
 fn verdict_lane(
     out: &mut Out<'_>,
-    input: &DrawInput<'_>,
+    ctx: &Ctx<'_>,
+    transitions: &[Transition],
     observer: RobotId,
     subject: RobotId,
     start: Option<f64>,
 ) -> Result<(), VizError> {
     let mut t_s = Vec::new();
     let mut states = Vec::new();
-    let transitions = input
-        .analysis
-        .transitions
-        .iter()
-        .filter(|t| (t.observer, t.subject) == (observer, subject));
     if let Some(t0) = start {
         t_s.push(t0);
         states.push(Verdict::Trusted.as_str());
     }
-    for t in transitions {
+    for t in transitions
+        .iter()
+        .filter(|t| (t.observer, t.subject) == (observer, subject))
+    {
         if start.is_some_and(|t0| t.stamp < t0) {
             continue;
         }
         t_s.push(t.stamp);
         states.push(t.to.as_str());
     }
-    let path = format!("{}/verdict", pair_path(input, observer, subject));
+    let path = format!("{}/verdict", pair_path(ctx.robots, observer, subject));
     let values: Vec<&str> = palette::VERDICTS.iter().map(|v| v.as_str()).collect();
     let colors: Vec<rerun::Color> = palette::VERDICTS
         .iter()

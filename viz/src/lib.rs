@@ -56,8 +56,8 @@
 //! | `map/robots/<r>/estimate` | Points2D | `r`'s own estimate (`/<r>/odom`), when there is no ground truth |
 //! | `map/robots/<r>/offset` | LineStrips2D | from the true position to the broadcast one |
 //! | `map/robots/<r>/velocity` | Arrows2D | broadcast velocity (arrow = 2 s of travel) |
-//! | `map/robots/<r>/trail` | LineStrips2D | the broadcast path so far, coloured by verdict over time |
-//! | `map/robots/<r>/truth_trail` | LineStrips2D | the true path so far (ground truth) |
+//! | `map/robots/<r>/trail/<g>` | LineStrips2D | the broadcast path so far, coloured by verdict over time, in segments of a minute (`g` = 0000, 0001, ...) |
+//! | `map/robots/<r>/truth_trail/<g>` | LineStrips2D | the true path so far (ground truth), likewise |
 //! | `map/springs` | LineStrips2D | control-graph edges (eq:control_edges), coloured by stretch |
 //! | `map/cut` | LineStrips2D | edges an observer cut (subject in its `R_i`) |
 //! | `map/object_estimates/<i>` | Points2D | observer `i`'s object estimate (eq:object_estimate) |
@@ -90,7 +90,7 @@ use std::collections::BTreeSet;
 use std::time::{Duration, Instant};
 
 use meshwatch_analyze::observer::RobotId;
-use meshwatch_analyze::replay::Analysis;
+use meshwatch_analyze::replay::{Analysis, PairSeries, RobotTable};
 use meshwatch_analyze::report::Report;
 use meshwatch_analyze::setup::DetectorSetup;
 use meshwatch_analyze::truth::GroundTruth;
@@ -166,7 +166,8 @@ pub enum VizError {
     Flush { sink: String, message: String },
 }
 
-/// Draws `input` into `sink`.
+/// Draws `input` into `sink` in one go: [`Drawing`] with every series in
+/// the analysis.
 ///
 /// With [`Sink::Rrd`] nothing is displayed and no process is started: the
 /// file is written next to its destination under a temporary name and
@@ -179,32 +180,173 @@ pub fn draw(
     sink: Sink,
     options: &DrawOptions,
 ) -> Result<DrawStats, VizError> {
-    let started = Instant::now();
-    let observer = choose_observer(input.analysis, options.observer.as_deref())?;
-    let clock = clock::Clock::new(input.analysis.start_ns, input.setup.mission.model.dt);
-    let open = sink.open(input)?;
-    blueprint::send(open.rec(), input, observer, &open.id)?;
-    let mut out = Out {
-        rec: open.rec(),
-        clock: &clock,
-        entities: BTreeSet::new(),
-        rows: 0,
-    };
-    let verdicts = verdicts::Verdicts::new(input.analysis, input.setup);
-    map::draw(&mut out, input, &verdicts)?;
-    detectors::draw(&mut out, input, options.residuals)?;
-    events::draw(&mut out, input)?;
-    legend::draw(&mut out, input)?;
-    let (entities, rows) = (out.entities.len(), out.rows);
-    let bytes = open.finish()?;
-    Ok(DrawStats {
-        sink: sink.describe(),
-        observer: input.analysis.robots.name(observer).to_string(),
-        entities,
-        rows,
-        bytes,
-        elapsed: started.elapsed(),
-    })
+    let drawing = Drawing::new(vec![sink], input.name, options.clone());
+    let mut stats = drawing.finish(input)?;
+    Ok(stats.remove(0))
+}
+
+/// What the pieces of a drawing need of the replay.
+pub(crate) struct Ctx<'a> {
+    pub setup: &'a DetectorSetup,
+    pub robots: &'a RobotTable,
+}
+
+/// A drawing in progress, for a log too long to hold its detector series:
+/// the replay hands over each pair's series a piece at a time
+/// ([`Drawing::series`], from `Replay::take_series`) and they are sent at
+/// once; [`Drawing::finish`] draws the rest (map, events, lanes, bounds,
+/// the blueprint) from the finished analysis. The recording is the same as
+/// [`draw`] of the whole analysis would make, in different chunks.
+///
+/// The sinks open with the first piece, when the log's start is known; an
+/// error (or a drop before `finish`) leaves no file behind.
+pub struct Drawing {
+    sinks: Vec<Sink>,
+    name: String,
+    options: DrawOptions,
+    started: Instant,
+    open: Option<Opened>,
+    carry: detectors::Carry,
+}
+
+struct Opened {
+    clock: clock::Clock,
+    streams: Vec<(sink::Open, Counts)>,
+}
+
+/// What went into one recording.
+#[derive(Default)]
+pub(crate) struct Counts {
+    entities: BTreeSet<String>,
+    rows: u64,
+}
+
+impl Drawing {
+    /// A drawing of the log called `name` into every sink of `sinks`.
+    pub fn new(sinks: Vec<Sink>, name: &str, options: DrawOptions) -> Self {
+        Drawing {
+            sinks,
+            name: name.to_string(),
+            options,
+            started: Instant::now(),
+            open: None,
+            carry: detectors::Carry::new(),
+        }
+    }
+
+    /// The recording's name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Where it goes, for a message.
+    pub fn describe(&self) -> String {
+        let sinks: Vec<String> = self.sinks.iter().map(Sink::describe).collect();
+        sinks.join(" and ")
+    }
+
+    /// Refuses an observer that is not among `robots`, before anything is
+    /// replayed or written (`robots` empty: not known yet, nothing checked).
+    pub fn check_observer(&self, robots: &[String]) -> Result<(), VizError> {
+        match &self.options.observer {
+            Some(name) if !robots.is_empty() && !robots.contains(name) => {
+                Err(VizError::UnknownObserver {
+                    name: name.clone(),
+                    known: robots.join(", "),
+                })
+            }
+            _ => Ok(()),
+        }
+    }
+
+    fn opened(&mut self, robots: &RobotTable, start_ns: u64, dt: f64) -> Result<(), VizError> {
+        if self.open.is_some() {
+            return Ok(());
+        }
+        let head = sink::Head {
+            name: &self.name,
+            start_ns,
+            robots: robots.names(),
+        };
+        let mut streams = Vec::with_capacity(self.sinks.len());
+        for s in &self.sinks {
+            streams.push((s.open(&head)?, Counts::default()));
+        }
+        self.open = Some(Opened {
+            clock: clock::Clock::new(start_ns, dt),
+            streams,
+        });
+        Ok(())
+    }
+
+    /// Sends pieces of detector series (each pair's after its pieces sent
+    /// before), for a log whose first message was logged at `start_ns`.
+    pub fn series(
+        &mut self,
+        setup: &DetectorSetup,
+        robots: &RobotTable,
+        start_ns: u64,
+        pieces: &[PairSeries],
+    ) -> Result<(), VizError> {
+        if pieces.is_empty() {
+            return Ok(());
+        }
+        self.opened(robots, start_ns, setup.mission.model.dt)?;
+        let open = self.open.as_mut().expect("opened above");
+        let ctx = Ctx { setup, robots };
+        for s in pieces {
+            let carry = self.carry.entry((s.observer, s.subject)).or_default();
+            let before = carry.clone();
+            for (stream, counts) in &mut open.streams {
+                *carry = before.clone();
+                let mut out = Out {
+                    rec: stream.rec(),
+                    clock: &open.clock,
+                    counts,
+                };
+                detectors::piece(&mut out, &ctx, carry, s, self.options.residuals)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Draws what is left of `input` (its analysis's series not sent yet,
+    /// and everything else), completes every sink and says what each got.
+    pub fn finish(mut self, input: &DrawInput<'_>) -> Result<Vec<DrawStats>, VizError> {
+        let a = input.analysis;
+        let observer = choose_observer(a, self.options.observer.as_deref())?;
+        self.opened(&a.robots, a.start_ns, input.setup.mission.model.dt)?;
+        self.series(input.setup, &a.robots, a.start_ns, &a.series)?;
+        let ctx = Ctx {
+            setup: input.setup,
+            robots: &a.robots,
+        };
+        let verdicts = verdicts::Verdicts::new(a, input.setup);
+        let open = self.open.take().expect("opened above");
+        let mut stats = Vec::with_capacity(open.streams.len());
+        for ((stream, mut counts), sink) in open.streams.into_iter().zip(&self.sinks) {
+            let mut out = Out {
+                rec: stream.rec(),
+                clock: &open.clock,
+                counts: &mut counts,
+            };
+            detectors::finish(&mut out, &ctx, &self.carry, &a.transitions)?;
+            map::draw(&mut out, input, &verdicts)?;
+            events::draw(&mut out, input)?;
+            legend::draw(&mut out, input)?;
+            blueprint::send(stream.rec(), input, observer, &stream.id)?;
+            let bytes = stream.finish()?;
+            stats.push(DrawStats {
+                sink: sink.describe(),
+                observer: a.robots.name(observer).to_string(),
+                entities: counts.entities.len(),
+                rows: counts.rows,
+                bytes,
+                elapsed: self.started.elapsed(),
+            });
+        }
+        Ok(stats)
+    }
 }
 
 /// The observer the first view shows: the one asked for, or the one with
@@ -233,8 +375,7 @@ fn choose_observer(a: &Analysis, asked: Option<&str>) -> Result<RobotId, VizErro
 pub(crate) struct Out<'a> {
     pub rec: &'a rerun::RecordingStream,
     pub clock: &'a clock::Clock,
-    pub entities: BTreeSet<String>,
-    pub rows: u64,
+    counts: &'a mut Counts,
 }
 
 impl Out<'_> {
@@ -251,9 +392,9 @@ impl Out<'_> {
         }
         self.rec
             .send_columns(path, self.clock.columns(t_s), columns)?;
-        self.rows += t_s.len() as u64;
-        if !self.entities.contains(path) {
-            self.entities.insert(path.to_string());
+        self.counts.rows += t_s.len() as u64;
+        if !self.counts.entities.contains(path) {
+            self.counts.entities.insert(path.to_string());
         }
         Ok(())
     }
@@ -261,8 +402,8 @@ impl Out<'_> {
     /// Logs static data (styling, the map).
     pub fn fixed(&mut self, path: &str, what: &impl rerun::AsComponents) -> Result<(), VizError> {
         self.rec.log_static(path, what)?;
-        if !self.entities.contains(path) {
-            self.entities.insert(path.to_string());
+        if !self.counts.entities.contains(path) {
+            self.counts.entities.insert(path.to_string());
         }
         Ok(())
     }

@@ -20,6 +20,9 @@ pub const VELOCITY_SECONDS: f64 = 2.0;
 /// A trail keeps one point per this many seconds.
 const TRAIL_PERIOD_S: f64 = 0.5;
 
+/// Points of a trail's segment: a minute at [`TRAIL_PERIOD_S`].
+const TRAIL_SEGMENT: usize = 120;
+
 pub fn robot_path(name: &str) -> String {
     format!("map/robots/{name}")
 }
@@ -238,6 +241,12 @@ fn offsets(out: &mut Out<'_>, path: &str, b: &Track, truth: &Track) -> Result<()
 /// point (the robot marker covers the last stretch). Each stretch takes the
 /// colour of its end point, so the broadcast trail tells when a robot turned
 /// suspect, hidden or compromised, and where it was then.
+///
+/// A row holding the whole path so far would make the file quadratic in the
+/// log's length (an hour is 7200 points a row). So the path is cut into
+/// segments of [`TRAIL_SEGMENT`] points, one entity each (`PATH/<g>`,
+/// joined end to start): a segment's rows grow only while it is the newest,
+/// and its last row holds from then on.
 fn trail(
     out: &mut Out<'_>,
     path: &str,
@@ -255,39 +264,48 @@ fn trail(
         last = b.t_s[k];
         kept.push(k);
     }
-    let mut t_s = Vec::new();
-    let mut lengths = Vec::new();
-    let mut strips: Vec<Vec<[f32; 2]>> = Vec::new();
-    let mut strip_colors = Vec::new();
-    for n in 2..=kept.len() {
-        t_s.push(b.t_s[kept[n - 1]]);
-        // Runs of one colour; each run starts at the last point of the one before.
-        let mut count = 0;
-        let mut start = 0;
-        for m in 1..n {
-            if m + 1 == n || colors(kept[m + 1]) != colors(kept[m]) {
-                strips.push(kept[start..=m].iter().map(|&k| xy(b, k)).collect());
-                strip_colors.push(colors(kept[m]));
-                count += 1;
-                start = m;
-            }
-        }
-        lengths.push(count);
+    if kept.len() < 2 {
+        return Ok(());
     }
-    out.fixed(
-        path,
-        &LineStrips2D::update_fields()
-            .with_radii([radius])
-            .with_draw_order(draw_order),
-    )?;
-    out.columns(
-        path,
-        &t_s,
-        LineStrips2D::update_fields()
-            .with_strips(strips)
-            .with_colors(strip_colors)
-            .columns(lengths)?,
-    )
+    for (g, first) in (0..kept.len() - 1).step_by(TRAIL_SEGMENT).enumerate() {
+        let end = (first + TRAIL_SEGMENT).min(kept.len() - 1);
+        let segment = &kept[first..=end];
+        let mut t_s = Vec::with_capacity(segment.len() - 1);
+        let mut lengths = Vec::with_capacity(segment.len() - 1);
+        let mut strips: Vec<Vec<[f32; 2]>> = Vec::new();
+        let mut strip_colors = Vec::new();
+        for n in 2..=segment.len() {
+            t_s.push(b.t_s[segment[n - 1]]);
+            // Runs of one colour; each run starts at the last point of the one before.
+            let mut count = 0;
+            let mut start = 0;
+            for m in 1..n {
+                if m + 1 == n || colors(segment[m + 1]) != colors(segment[m]) {
+                    strips.push(segment[start..=m].iter().map(|&k| xy(b, k)).collect());
+                    strip_colors.push(colors(segment[m]));
+                    count += 1;
+                    start = m;
+                }
+            }
+            lengths.push(count);
+        }
+        let p = format!("{path}/{g:04}");
+        out.fixed(
+            &p,
+            &LineStrips2D::update_fields()
+                .with_radii([radius])
+                .with_draw_order(draw_order),
+        )?;
+        out.columns(
+            &p,
+            &t_s,
+            LineStrips2D::update_fields()
+                .with_strips(strips)
+                .with_colors(strip_colors)
+                .columns(lengths)?,
+        )?;
+    }
+    Ok(())
 }
 
 /// Each observer's object estimates (eq:object_estimate), from the time it

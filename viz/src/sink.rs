@@ -6,7 +6,7 @@ use std::time::Duration;
 
 use rerun::{RecordingStream, RecordingStreamBuilder, RecordingStreamError, SpawnError};
 
-use crate::{DrawInput, VizError};
+use crate::VizError;
 
 /// The application id of every meshwatch recording (the viewer keeps one
 /// blueprint per application).
@@ -41,14 +41,14 @@ impl Sink {
         }
     }
 
-    pub(crate) fn open(&self, input: &DrawInput<'_>) -> Result<Open, VizError> {
-        let id = recording_id(input);
+    pub(crate) fn open(&self, head: &Head<'_>) -> Result<Open, VizError> {
+        let id = recording_id(head);
         let builder = RecordingStreamBuilder::new(APPLICATION_ID)
             .recording_id(id.as_str())
             .send_properties(true)
-            .recording_name(input.name)
+            .recording_name(head.name)
             .recording_started(rerun::datatypes::TimeInt(
-                i64::try_from(input.analysis.start_ns).unwrap_or(i64::MAX),
+                i64::try_from(head.start_ns).unwrap_or(i64::MAX),
             ))
             // What was asked for is drawn, whatever the RERUN variable says.
             .enabled(true);
@@ -150,10 +150,18 @@ fn temporary_path(dest: &Path) -> PathBuf {
     dest.with_file_name(format!(".{name}.{}.tmp", std::process::id()))
 }
 
-/// A recording id that is a function of the analysis: the same log gives
-/// the same id, different logs different ones (FNV-1a).
-fn recording_id(input: &DrawInput<'_>) -> String {
-    let a = input.analysis;
+/// What a recording is known by when it opens, before the log is replayed.
+pub(crate) struct Head<'a> {
+    pub name: &'a str,
+    /// Log time of the log's first message, ns since the epoch.
+    pub start_ns: u64,
+    pub robots: &'a [String],
+}
+
+/// A recording id that is a function of the log: the same log gives the
+/// same id, different logs different ones (FNV-1a over its name, its start
+/// and its robots).
+fn recording_id(head: &Head<'_>) -> String {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     let mut eat = |bytes: &[u8]| {
         for b in bytes {
@@ -161,15 +169,11 @@ fn recording_id(input: &DrawInput<'_>) -> String {
             h = h.wrapping_mul(0x0000_0100_0000_01b3);
         }
     };
-    eat(input.name.as_bytes());
-    eat(&a.start_ns.to_le_bytes());
-    eat(&a.end_s.to_le_bytes());
-    for n in a.robots.names() {
+    eat(head.name.as_bytes());
+    eat(&head.start_ns.to_le_bytes());
+    for n in head.robots {
         eat(n.as_bytes());
-    }
-    for t in &a.transitions {
-        eat(&t.stamp.to_le_bytes());
-        eat(&[t.observer as u8, t.subject as u8, t.to as u8]);
+        eat(&[0]);
     }
     format!("meshwatch-{h:016x}")
 }
