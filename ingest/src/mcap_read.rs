@@ -22,7 +22,7 @@
 //! the reader hands out what it holds before loading more, and counts the
 //! messages that come out of log-time order.
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::{BTreeMap, HashMap, HashSet};
 use std::fs::File;
 use std::io::{BufReader, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
@@ -96,6 +96,8 @@ pub struct McapReader {
     skipped: SkipCounter,
     losses: Vec<Loss>,
     warnings: Vec<Warning>,
+    /// The warnings already given, so that a repeated one is given once.
+    warned: HashSet<Warning>,
     /// Overlapping chunks needed more than the held-bytes cap: some were
     /// read before chunks that start earlier.
     over_budget: bool,
@@ -149,6 +151,7 @@ impl McapReader {
             skipped: SkipCounter::new(path),
             losses: Vec::new(),
             warnings: Vec::new(),
+            warned: HashSet::new(),
             over_budget: false,
             last_time: 0,
             out_of_order: 0,
@@ -306,7 +309,7 @@ impl McapReader {
             topic: topic.map(str::to_owned),
             message,
         };
-        if !self.warnings.contains(&w) {
+        if self.warned.insert(w.clone()) {
             self.warnings.push(w);
         }
     }

@@ -165,7 +165,7 @@ pub struct Loss {
 /// all), a malformed record outside the chunks, a `metadata.yaml` that
 /// declares fewer messages than its storage holds, chunks read out of
 /// log-time order.
-#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, Eq, Hash, serde::Serialize)]
 pub struct Warning {
     pub file: PathBuf,
     /// The topic it concerns, when it concerns one.

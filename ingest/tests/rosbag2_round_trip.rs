@@ -130,3 +130,79 @@ fn identical_inputs_write_byte_identical_bags() {
         }
     }
 }
+
+/// Reads to the end, insisting on no error.
+fn count_records(reader: &mut meshwatch_ingest::LogReader) -> u64 {
+    let mut n = 0;
+    for r in reader {
+        r.expect("a damaged file is a loss, not an error");
+        n += 1;
+    }
+    n
+}
+
+/// A bag whose `.db3` is cut at `fraction` of its bytes: the rows before the
+/// cut are read, the rest counted as lost from `metadata.yaml`, and the
+/// accounting balances (issue 8).
+fn cut_db3(name: &str, fraction: f64) {
+    let dir = scratch(name);
+    write_sample_log(&dir, Format::Rosbag2Sqlite3);
+    let db = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.extension().is_some_and(|e| e == "db3"))
+        .expect("the bag has a .db3");
+    let bytes = std::fs::read(&db).unwrap();
+    std::fs::write(&db, &bytes[..(bytes.len() as f64 * fraction) as usize]).unwrap();
+    let mut reader = open(&dir).expect("a bag with a cut .db3 opens");
+    let read = count_records(&mut reader);
+    let a = reader.accounting();
+    assert_eq!(a.declared, Some(4 * STEPS as u64));
+    assert!(read < 4 * STEPS as u64, "{a:?}");
+    assert!(
+        a.balances(),
+        "read + lost is what metadata.yaml declares: {a:?}"
+    );
+    let losses = reader.losses();
+    assert_eq!(losses.len(), 1, "{losses:?}");
+    assert_eq!(losses[0].file, db);
+    assert!(losses[0].reason.contains("cut off"), "{losses:?}");
+
+    // The .db3 alone: the same rows, the loss's count unknown.
+    let mut alone = open(&db).expect("a cut .db3 opens alone");
+    let n = count_records(&mut alone);
+    assert_eq!(n, read);
+    let losses = alone.losses();
+    assert_eq!(losses.len(), 1, "{losses:?}");
+    assert_eq!(losses[0].messages, None, "{losses:?}");
+}
+
+#[test]
+fn a_bag_with_a_cut_db3_reads_up_to_the_cut_and_counts_the_rest() {
+    cut_db3("bag_cut_half", 0.5);
+    cut_db3("bag_cut_most", 0.9);
+}
+
+#[test]
+fn a_metadata_yaml_declaring_fewer_messages_than_stored_is_a_warning() {
+    let dir = scratch("bag_surplus");
+    write_sample_log(&dir, Format::Rosbag2Sqlite3);
+    let yaml = dir.join("metadata.yaml");
+    let text = std::fs::read_to_string(&yaml).unwrap();
+    let held = 4 * STEPS as u64;
+    let declared = format!("  message_count: {held}\n");
+    assert!(text.contains(&declared), "{text}");
+    std::fs::write(&yaml, text.replacen(&declared, "  message_count: 7\n", 1)).unwrap();
+    let mut reader = open(&dir).unwrap();
+    assert_eq!((&mut reader).count() as u64, held);
+    assert!(reader.losses().is_empty(), "{:?}", reader.losses());
+    let warnings = reader.warnings();
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+    assert_eq!(warnings[0].file, yaml);
+    assert!(
+        warnings[0].message.contains(&format!(
+            "declares 7 messages, the storage files hold {held}"
+        )),
+        "{warnings:?}"
+    );
+}

@@ -108,14 +108,11 @@ fn sqlite_channels(
             .map(|(encoding, text)| (encoding.as_str(), text.as_bytes()));
         let chan = ChannelDecoder::new(&t.name, &t.type_name, &t.serialization_format, schema, ctx);
         if let Some(why) = chan.definition_error() {
-            let w = Warning {
+            warnings.push(Warning {
                 file: path.to_owned(),
                 topic: Some(t.name.clone()),
                 message: why.to_owned(),
-            };
-            if !warnings.contains(&w) {
-                warnings.push(w);
-            }
+            });
         }
         topics.push((
             t.name.clone(),
@@ -185,14 +182,17 @@ impl Rosbag2Reader {
         let mut present_count: Option<u64> = Some(0);
         let mut missing_count = 0;
         let mut storage_topics: BTreeMap<String, (String, DefinitionSource)> = BTreeMap::new();
+        // `files` by file name (the first entry of a name stands).
+        let mut listed_counts: HashMap<&std::ffi::OsStr, u64> = HashMap::new();
+        for f in &info.files {
+            if let Some(name) = Path::new(&f.path).file_name() {
+                listed_counts.entry(name).or_insert(f.message_count);
+            }
+        }
         for rel in &info.relative_file_paths {
             let path = dir.join(Path::new(rel).file_name().unwrap_or(rel.as_ref()));
+            let listed = path.file_name().and_then(|n| listed_counts.get(n)).copied();
             if !path.is_file() {
-                let listed = info
-                    .files
-                    .iter()
-                    .find(|f| Path::new(&f.path).file_name() == path.file_name())
-                    .map(|f| f.message_count);
                 missing_count += listed.unwrap_or(0);
                 reader.losses.push(Loss {
                     file: path.clone(),
@@ -203,11 +203,6 @@ impl Rosbag2Reader {
                 });
                 continue;
             }
-            let listed = info
-                .files
-                .iter()
-                .find(|f| Path::new(&f.path).file_name() == path.file_name())
-                .map(|f| f.message_count);
             let mut file_count = Some(0);
             for (topic, ty, count, def) in reader.file_topics(&path)? {
                 file_count = file_count.zip(count).map(|(a, b)| a + b);
