@@ -770,6 +770,61 @@ mod tests {
     }
 
     #[test]
+    fn summary_records_parse_and_claimed_lengths_are_checked_first() {
+        let string = |s: &str| {
+            let mut b = (s.len() as u32).to_le_bytes().to_vec();
+            b.extend_from_slice(s.as_bytes());
+            b
+        };
+        let mut schema = 1u16.to_le_bytes().to_vec();
+        schema.extend(string("pkg/msg/T"));
+        schema.extend(string("ros2msg"));
+        schema.extend(string("int32 x"));
+        let mut channel = 3u16.to_le_bytes().to_vec();
+        channel.extend_from_slice(&1u16.to_le_bytes());
+        channel.extend(string("/robot1/received"));
+        channel.extend(string("cdr"));
+        let mut map = string("k");
+        map.extend(string("v"));
+        channel.extend((map.len() as u32).to_le_bytes());
+        channel.extend(map);
+        let mut stats = 42u64.to_le_bytes().to_vec();
+        stats.extend_from_slice(&[0; 2 + 16 + 16]);
+        stats.extend_from_slice(&10u32.to_le_bytes());
+        stats.extend_from_slice(&3u16.to_le_bytes());
+        stats.extend_from_slice(&42u64.to_le_bytes());
+        let mut section = record(op::SCHEMA, &schema);
+        section.extend(record(op::CHANNEL, &channel));
+        let last = section.len();
+        section.extend(record(op::STATISTICS, &stats));
+        let summary = parse_summary(&section).unwrap();
+        assert_eq!(summary.schemas[&1].name, "pkg/msg/T");
+        assert_eq!(summary.schemas[&1].data, b"int32 x");
+        assert_eq!(summary.channels[&3].topic, "/robot1/received");
+        let stats = summary.stats.unwrap();
+        assert_eq!(stats.message_count, 42);
+        assert_eq!(stats.channel_message_counts[&3], 42);
+        // A topic that claims 4 GiB in a record of a few bytes: an error,
+        // found before anything is allocated.
+        let mut huge = 9u16.to_le_bytes().to_vec();
+        huge.extend_from_slice(&1u16.to_le_bytes());
+        huge.extend_from_slice(&0xFFFF_FFF0u32.to_le_bytes());
+        let mut bad = record(op::SCHEMA, &schema);
+        let at = bad.len();
+        bad.extend(record(op::CHANNEL, &huge));
+        assert_eq!(
+            parse_summary(&bad),
+            Err(SummaryError::Malformed("channel", at))
+        );
+        assert_eq!(parse_channel(&huge), None);
+        // A record cut short is a framing error.
+        assert_eq!(
+            parse_summary(&section[..section.len() - 1]),
+            Err(SummaryError::Framing(last))
+        );
+    }
+
+    #[test]
     fn broken_framing_keeps_what_came_before() {
         let mut recs = records();
         recs.extend_from_slice(&[op::MESSAGE, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0x7f]);
