@@ -10,7 +10,9 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use meshwatch_analyze::replay::{Replay, ReplayOptions, RobotTable};
 use meshwatch_analyze::report::{Report, ReportInput};
-use meshwatch_analyze::tune::{mark_pareto, measure, settings, to_csv, Grid, Row};
+use meshwatch_analyze::tune::{
+    mark_pareto, measure, settings, to_csv, Grid, RateDistribution, Row,
+};
 use rayon::prelude::*;
 
 use crate::analyze::resolve_mission;
@@ -29,6 +31,15 @@ pub struct TuneArgs {
     /// Write the table here: .csv or .json.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Draw the sweep into this .rrd file (Rerun): the trade-off of detection
+    /// delay against false isolations, and the alarm rates of nominal pairs
+    /// against their bounds.
+    #[arg(long, value_name = "FILE")]
+    pub rrd: Option<PathBuf>,
+    /// Write the same plots as PNG files into this directory (made if
+    /// missing): tradeoff.png and alarm_rates.png.
+    #[arg(long, value_name = "DIR")]
+    pub png: Option<PathBuf>,
     /// A mission file over the ones the logs embed.
     #[arg(long)]
     pub mission: Option<PathBuf>,
@@ -46,8 +57,21 @@ pub struct TuneArgs {
     pub quiet: bool,
 }
 
-/// Replays one decoded log under one setting.
-fn replay_one(log: &Loaded, args: &TuneArgs, setting: &[(String, String)]) -> Result<Report> {
+impl TuneArgs {
+    /// Whether the sweep is drawn: then every replay keeps its series, for
+    /// the alarm-rate distributions.
+    fn plots(&self) -> bool {
+        self.rrd.is_some() || self.png.is_some()
+    }
+}
+
+/// Replays one decoded log under one setting; with plots, also the alarm
+/// rates of its nominal pairs.
+fn replay_one(
+    log: &Loaded,
+    args: &TuneArgs,
+    setting: &[(String, String)],
+) -> Result<(Report, Option<RateDistribution>)> {
     let mut sets = args.sets.clone();
     sets.extend(setting.iter().map(|(k, v)| format!("{k}={v}")));
     let setup = Arc::new(resolve_mission(&log.info, args.mission.as_deref(), &sets)?);
@@ -57,13 +81,21 @@ fn replay_one(log: &Loaded, args: &TuneArgs, setting: &[(String, String)]) -> Re
         profile,
         RobotTable::new(&log.info.robots),
         log.start_ns,
-        ReplayOptions::default(),
+        ReplayOptions {
+            series: args.plots(),
+            ..ReplayOptions::default()
+        },
     );
     for e in &log.events {
         e.replay_into(&mut replay);
     }
     let analysis = replay.finish();
-    Ok(Report::build(
+    let rates = args.plots().then(|| {
+        let mut d = RateDistribution::new(setting);
+        d.add(&log.info.path, &analysis, &setup, log.info.truth.as_ref());
+        d
+    });
+    let report = Report::build(
         &analysis,
         &setup,
         ReportInput {
@@ -72,7 +104,8 @@ fn replay_one(log: &Loaded, args: &TuneArgs, setting: &[(String, String)]) -> Re
             unread: &log.unread,
             truth: log.info.truth.as_ref(),
         },
-    ))
+    );
+    Ok((report, rates))
 }
 
 pub fn run(args: &TuneArgs) -> Result<Vec<Row>> {
@@ -119,7 +152,7 @@ pub fn run(args: &TuneArgs) -> Result<Vec<Row>> {
         .num_threads(args.jobs.unwrap_or(0))
         .build()
         .context("starting the worker threads")?;
-    let results: Vec<Result<Row>> = pool.install(|| {
+    let results: Vec<Result<(Row, Option<RateDistribution>)>> = pool.install(|| {
         all.par_iter()
             .map(|setting| {
                 let reports = logs
@@ -136,13 +169,23 @@ pub fn run(args: &TuneArgs) -> Result<Vec<Row>> {
                         }
                         r
                     })
-                    .collect::<Result<Vec<Report>>>()?;
-                Ok(measure(setting, &reports))
+                    .collect::<Result<Vec<_>>>()?;
+                let (reports, parts): (Vec<Report>, Vec<_>) = reports.into_iter().unzip();
+                let rates = parts.into_iter().flatten().reduce(|mut a, b| {
+                    a.merge(b);
+                    a
+                });
+                Ok((measure(setting, &reports), rates))
             })
             .collect()
     });
     bar.finish_and_clear();
-    let mut rows: Vec<Row> = results.into_iter().collect::<Result<_>>()?;
+    let (mut rows, rates): (Vec<Row>, Vec<Option<RateDistribution>>) = results
+        .into_iter()
+        .collect::<Result<Vec<_>>>()?
+        .into_iter()
+        .unzip();
+    let rates: Vec<RateDistribution> = rates.into_iter().flatten().collect();
     mark_pareto(&mut rows);
     rows.sort_by(|a, b| {
         b.pareto
@@ -166,6 +209,35 @@ pub fn run(args: &TuneArgs) -> Result<Vec<Row>> {
         };
         write_atomically(out, &bytes)?;
     }
+    if args.plots() {
+        let defaults = default_settings(&logs[0], args, &all)?;
+        let name = sweep_name(&args.logs, &grids);
+        let sweep = meshwatch_viz::Sweep {
+            rows: &rows,
+            rates: &rates,
+            defaults: &defaults,
+            name: &name,
+        };
+        if let Some(rrd) = &args.rrd {
+            let stats = meshwatch_viz::draw_sweep(&sweep, rrd)?;
+            if !args.quiet {
+                eprintln!(
+                    "wrote {} ({} settings, {} distributions, {} bytes)",
+                    rrd.display(),
+                    stats.settings,
+                    stats.distributions,
+                    stats.bytes
+                );
+            }
+        }
+        if let Some(dir) = &args.png {
+            for path in meshwatch_viz::sweep_pngs(&sweep, dir)? {
+                if !args.quiet {
+                    eprintln!("wrote {}", path.display());
+                }
+            }
+        }
+    }
     if !args.quiet {
         print!("{}", to_csv(&rows).replace(',', "\t"));
         println!(
@@ -177,6 +249,51 @@ pub fn run(args: &TuneArgs) -> Result<Vec<Row>> {
         );
     }
     Ok(rows)
+}
+
+/// The settings of the grid that leave the mission as it is (`--set` and
+/// the mission file applied, the grid not): the defaults the plots mark.
+fn default_settings(
+    log: &Loaded,
+    args: &TuneArgs,
+    all: &[Vec<(String, String)>],
+) -> Result<Vec<std::collections::BTreeMap<String, String>>> {
+    let file = match &args.mission {
+        Some(p) => {
+            Some(std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?)
+        }
+        None => None,
+    };
+    let layered = |sets: &[String]| {
+        meshwatch_analyze::mission::Mission::layered(
+            log.info.embedded_mission.as_deref(),
+            file.as_deref(),
+            sets,
+        )
+    };
+    let base = layered(&args.sets)?;
+    let mut defaults = Vec::new();
+    for s in all {
+        let mut sets = args.sets.clone();
+        sets.extend(s.iter().map(|(k, v)| format!("{k}={v}")));
+        if layered(&sets)? == base {
+            defaults.push(s.iter().cloned().collect());
+        }
+    }
+    Ok(defaults)
+}
+
+/// The recording's name: the logs' file names and the grid's keys.
+fn sweep_name(logs: &[PathBuf], grids: &[Grid]) -> String {
+    let names: Vec<String> = logs
+        .iter()
+        .map(|p| {
+            p.file_name()
+                .map_or_else(|| p.display().to_string(), |n| n.to_string_lossy().into())
+        })
+        .collect();
+    let keys: Vec<&str> = grids.iter().map(|g| g.key.as_str()).collect();
+    format!("tune {} over {}", keys.join(" x "), names.join(", "))
 }
 
 #[derive(clap::Args, Debug, Clone)]

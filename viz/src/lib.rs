@@ -83,7 +83,9 @@ mod events;
 mod legend;
 mod map;
 mod palette;
+mod png;
 mod sink;
+mod tune_plots;
 mod verdicts;
 
 use std::collections::BTreeSet;
@@ -95,7 +97,9 @@ use meshwatch_analyze::report::Report;
 use meshwatch_analyze::setup::DetectorSetup;
 use meshwatch_analyze::truth::GroundTruth;
 
+pub use png::{alarm_rates_size, sweep_pngs, TRADEOFF_SIZE};
 pub use sink::Sink;
+pub use tune_plots::{draw_sweep, Sweep, SweepStats};
 
 /// Everything one drawing shows.
 #[derive(Clone, Copy)]
