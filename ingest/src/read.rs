@@ -78,14 +78,19 @@ impl KnownType {
             (KnownType::Pose, Message::Pose(m)) => m.decode_into(payload),
             (KnownType::Status, Message::Status(m)) => m.decode_into(payload),
             _ => {
-                *msg = match self {
-                    KnownType::Broadcast => Message::Broadcast(Broadcast::default()),
-                    KnownType::Odometry => Message::Odometry(Odometry::default()),
-                    KnownType::Pose => Message::Pose(PoseStamped::default()),
-                    KnownType::Status => Message::Status(Status::default()),
-                };
+                *msg = self.empty();
                 self.decode_into(payload, msg)
             }
+        }
+    }
+
+    /// An empty message of this type.
+    fn empty(self) -> Message {
+        match self {
+            KnownType::Broadcast => Message::Broadcast(Broadcast::default()),
+            KnownType::Odometry => Message::Odometry(Odometry::default()),
+            KnownType::Pose => Message::Pose(PoseStamped::default()),
+            KnownType::Status => Message::Status(Status::default()),
         }
     }
 
@@ -116,6 +121,53 @@ pub struct Record {
     pub topic: Arc<str>,
     pub log_time_ns: u64,
     pub message: Message,
+    /// The messages of the other log-schema types this record held before.
+    spares: Spares,
+}
+
+/// Messages kept for their buffers, at most one per [`KnownType`]: a log
+/// interleaves broadcasts, odometry and status, and reading into one
+/// [`Record`] reuses every type's strings and vectors, not only the last's.
+/// Not part of what a record is: equal whatever it holds.
+#[derive(Clone, Debug, Default)]
+struct Spares(Vec<Message>);
+
+impl PartialEq for Spares {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+fn known_type(m: &Message) -> Option<KnownType> {
+    match m {
+        Message::Broadcast(_) => Some(KnownType::Broadcast),
+        Message::Odometry(_) => Some(KnownType::Odometry),
+        Message::Pose(_) => Some(KnownType::Pose),
+        Message::Status(_) => Some(KnownType::Status),
+        Message::Other { .. } | Message::Value { .. } => None,
+    }
+}
+
+impl Record {
+    /// Makes `message` a `kind`, with a spare's buffers when there is one.
+    fn prepare(&mut self, kind: KnownType) {
+        if known_type(&self.message) == Some(kind) {
+            return;
+        }
+        let spare = self
+            .spares
+            .0
+            .iter()
+            .position(|m| known_type(m) == Some(kind));
+        let fresh = match spare {
+            Some(i) => self.spares.0.swap_remove(i),
+            None => kind.empty(),
+        };
+        let old = std::mem::replace(&mut self.message, fresh);
+        if known_type(&old).is_some() {
+            self.spares.0.push(old);
+        }
+    }
 }
 
 impl Default for Record {
@@ -129,6 +181,7 @@ impl Default for Record {
             message: Message::Other {
                 type_name: empty.clone(),
             },
+            spares: Spares::default(),
         }
     }
 }
@@ -771,7 +824,10 @@ impl ChannelDecoder {
         record: &mut Record,
     ) -> bool {
         let result = match &self.decoder {
-            Decoder::Known(kind) => kind.decode_into(data, &mut record.message),
+            Decoder::Known(kind) => {
+                record.prepare(*kind);
+                kind.decode_into(data, &mut record.message)
+            }
             Decoder::Dynamic(layout) => decode_value(layout, data).map(|value| {
                 record.message = Message::Value {
                     type_name: self.type_name.clone(),
@@ -910,5 +966,36 @@ impl SkipCounter {
 
     pub(crate) fn values(&self) -> impl Iterator<Item = &Skipped> {
         self.entries.values()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_record_keeps_each_types_buffers_across_interleaved_types() {
+        let mut record = Record::default();
+        record.prepare(KnownType::Broadcast);
+        let Message::Broadcast(b) = &mut record.message else {
+            panic!("a broadcast was prepared, got {:?}", record.message);
+        };
+        b.neighbors = Vec::with_capacity(16);
+        b.neighbors.push("robot2".into());
+        let buffer = b.neighbors.as_ptr();
+        for kind in [KnownType::Odometry, KnownType::Status, KnownType::Pose] {
+            record.prepare(kind);
+            assert_eq!(known_type(&record.message), Some(kind));
+        }
+        record.prepare(KnownType::Broadcast);
+        let Message::Broadcast(b) = &record.message else {
+            panic!("a broadcast was prepared, got {:?}", record.message);
+        };
+        assert_eq!(
+            b.neighbors.as_ptr(),
+            buffer,
+            "the broadcast's vector was reallocated"
+        );
+        assert_eq!(record.spares.0.len(), 3, "one spare per other type");
     }
 }
