@@ -462,9 +462,20 @@ pub fn decompress(chunk: &ChunkHeader<'_>, cap: u64, out: &mut Vec<u8>) -> Resul
             out.reserve_exact(size);
             // The output buffer holds exactly the declared size: a frame
             // that decompresses to more fails here instead of growing.
-            zstd::bulk::Decompressor::new()
-                .and_then(|mut d| d.decompress_to_buffer(chunk.records, out))
-                .map_err(|e| ChunkError::BadCompressed(e.to_string()))?;
+            // One decompression context per thread: making one per chunk
+            // showed in profiles.
+            thread_local! {
+                static ZSTD: std::cell::RefCell<Option<zstd::bulk::Decompressor<'static>>> =
+                    const { std::cell::RefCell::new(None) };
+            }
+            ZSTD.with_borrow_mut(|d| {
+                let d = match d {
+                    Some(d) => d,
+                    None => d.insert(zstd::bulk::Decompressor::new()?),
+                };
+                d.decompress_to_buffer(chunk.records, out)
+            })
+            .map_err(|e| ChunkError::BadCompressed(e.to_string()))?;
         }
         "lz4" => {
             let decoder = lz4::Decoder::new(chunk.records)
