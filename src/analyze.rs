@@ -221,6 +221,13 @@ fn replay(
     mut drawing: Option<&mut meshwatch_viz::Drawing>,
 ) -> Result<Replayed> {
     let piece = draw_piece();
+    // A map piece is drawn at least every this many seconds of log, even
+    // when few detector samples come in (the tracks are held until then).
+    const MAP_PIECE_S: f64 = 300.0;
+    // The map is drawn up to this far behind the latest stamp, so that
+    // every broadcast, true pose and transition before the cut is in.
+    let margin = setup.mission.detector.restart_gap.max(2.0);
+    let mut map_cut = 0.0f64;
     let mut replay: Option<Replay> = None;
     let mut unread = MessageUse::default();
     let mut read = 0u64;
@@ -256,10 +263,27 @@ fn replay(
         };
         replay.push(event);
         if let Some(d) = drawing.as_deref_mut() {
-            if replay.buffered_samples() >= piece {
+            let map_due = options.trails && replay.latest_s() - margin - map_cut >= MAP_PIECE_S;
+            if replay.buffered_samples() >= piece || map_due {
                 let pieces = replay.take_series();
                 d.series(&setup, replay.robots(), replay.start_ns(), &pieces)
                     .with_context(|| format!("drawing to {}", d.describe()))?;
+                // The map up to the margin behind, after the series (a pair
+                // counts in the robots' colours from its first sample).
+                let cut = replay.latest_s() - margin;
+                if options.trails && cut > map_cut {
+                    map_cut = cut;
+                    let tracks = replay.take_tracks(cut);
+                    d.map(
+                        &setup,
+                        replay.robots(),
+                        replay.start_ns(),
+                        replay.transitions(),
+                        &tracks,
+                        cut,
+                    )
+                    .with_context(|| format!("drawing to {}", d.describe()))?;
+                }
             }
         }
     }

@@ -98,8 +98,11 @@ fn the_same_log_gives_the_same_rrd_content() {
 #[test]
 fn a_log_drawn_in_pieces_gives_the_same_content_as_in_one_go() {
     // The replay hands the drawing its detector series in pieces of
-    // MESHWATCH_DRAW_PIECE samples; the sample log (about 100 000 samples)
-    // is one piece by default, 98 pieces here.
+    // MESHWATCH_DRAW_PIECE samples, and with each piece the map up to a cut
+    // behind the replay (robots, trails, offsets, springs, cut edges and
+    // ranges, with what carries over between pieces); the sample log (about
+    // 100 000 samples) is one piece by default, 98 series pieces and some
+    // 75 map pieces here.
     let dir = scratch("rrd_pieces");
     let log = sample("paper_sim_n10");
     let (whole, _) = analyze_to_rrd(&dir, "whole", &log);

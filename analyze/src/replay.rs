@@ -806,6 +806,67 @@ impl Replay {
             .collect()
     }
 
+    /// Stamp of the latest message so far, s (what [`Analysis::end_s`]
+    /// will be if nothing later comes).
+    pub fn latest_s(&self) -> f64 {
+        self.end_s
+    }
+
+    /// The verdict transitions so far, in the order they happened (what
+    /// [`Analysis::transitions`] begins with).
+    pub fn transitions(&self) -> &[Transition] {
+        &self.collector.transitions
+    }
+
+    /// Takes every robot's track points ([`ReplayOptions::trails`]) stamped
+    /// before `before_s`, by robot id, so that a caller can draw the map of
+    /// a long log in pieces: the pieces of one track, concatenated, are the
+    /// whole track. What is not taken ends up in [`Analysis::tracks`].
+    ///
+    /// Each track is appended in log order: a sender's broadcasts in the
+    /// received profile only with a stamp after its last one (so in stamp
+    /// order); estimates, true poses and the odometry profile's broadcasts
+    /// in the order of the log, which is their stamps' order unless the log
+    /// has them out of order. So what is taken is each track's longest
+    /// prefix stamped before `before_s`: a point out of order stays, with
+    /// everything after it, for a later piece.
+    pub fn take_tracks(&mut self, before_s: f64) -> Vec<RobotTracks> {
+        fn split(track: &mut Track, n: usize) -> Track {
+            Track {
+                t_s: track.t_s.drain(..n).collect(),
+                x: track.x.drain(..n).collect(),
+                y: track.y.drain(..n).collect(),
+                vx: track.vx.drain(..n).collect(),
+                vy: track.vy.drain(..n).collect(),
+            }
+        }
+        let before = |track: &Track| {
+            track
+                .t_s
+                .iter()
+                .position(|&t| !matches!(t.partial_cmp(&before_s), Some(std::cmp::Ordering::Less)))
+                .unwrap_or(track.len())
+        };
+        self.tracks
+            .iter_mut()
+            .map(|tr| {
+                let n = before(&tr.broadcast);
+                RobotTracks {
+                    neighbors: tr.neighbors.drain(..n).collect(),
+                    broadcast: split(&mut tr.broadcast, n),
+                    estimate: {
+                        let n = before(&tr.estimate);
+                        split(&mut tr.estimate, n)
+                    },
+                    truth: {
+                        let n = before(&tr.truth);
+                        split(&mut tr.truth, n)
+                    },
+                }
+            })
+            .collect()
+    }
+
     /// Ends the replay.
     pub fn finish(self) -> Analysis {
         let mut final_verdicts = BTreeMap::new();

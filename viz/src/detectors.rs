@@ -41,6 +41,13 @@ pub struct PairCarry {
     inside: Option<bool>,
 }
 
+impl PairCarry {
+    /// Stamp of the pair's first sample, once one was sent.
+    pub(crate) fn first_sample(&self) -> Option<f64> {
+        self.span.map(|(t0, _)| t0)
+    }
+}
+
 /// Every pair's carry.
 pub type Carry = BTreeMap<(RobotId, RobotId), PairCarry>;
 

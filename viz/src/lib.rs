@@ -32,9 +32,12 @@
 //! - `step`: the replay step, `round(t_s / model.dt)`.
 //!
 //! Everything temporal is sent with `send_columns`, so the SDK adds no
-//! wall-clock timeline of its own; everything else is static. Series break
-//! (a flat `Clear`) where a pair's broadcasts stopped for longer than
-//! `detector.restart_gap`.
+//! wall-clock timeline of its own; everything else is static. A long log is
+//! drawn in pieces as it is replayed ([`Drawing`]): the detector series,
+//! and the map up to a time the replay has passed, so that memory does not
+//! grow with the log's length; in one piece or many, the rows are the same.
+//! Series break (a flat `Clear`) where a pair's broadcasts stopped for
+//! longer than `detector.restart_gap`.
 //!
 //! # The first view
 //!
@@ -53,7 +56,7 @@
 //! | `map/objects/<name>` | Points2D (static) | an object's true position (ground truth) |
 //! | `map/robots/<r>` | Points2D | `r`'s broadcast position as received, coloured by its overall verdict (the report's majority rule at each instant) |
 //! | `map/robots/<r>/truth` | Points2D | `r`'s true position (ground truth) |
-//! | `map/robots/<r>/estimate` | Points2D | `r`'s own estimate (`/<r>/odom`), when there is no ground truth |
+//! | `map/robots/<r>/estimate` | Points2D | `r`'s own estimate (`/<r>/odom`) before its first true pose (throughout, in a log without ground truth) |
 //! | `map/robots/<r>/offset` | LineStrips2D | from the true position to the broadcast one |
 //! | `map/robots/<r>/velocity` | Arrows2D | broadcast velocity (arrow = 2 s of travel) |
 //! | `map/robots/<r>/trail/<g>` | LineStrips2D | the broadcast path so far, coloured by verdict over time, in segments of a minute (`g` = 0000, 0001, ...) |
@@ -92,7 +95,8 @@ use std::collections::BTreeSet;
 use std::time::{Duration, Instant};
 
 use meshwatch_analyze::observer::RobotId;
-use meshwatch_analyze::replay::{Analysis, PairSeries, RobotTable};
+use meshwatch_analyze::observer::Transition;
+use meshwatch_analyze::replay::{Analysis, PairSeries, RobotTable, RobotTracks};
 use meshwatch_analyze::report::Report;
 use meshwatch_analyze::setup::DetectorSetup;
 use meshwatch_analyze::truth::GroundTruth;
@@ -195,12 +199,15 @@ pub(crate) struct Ctx<'a> {
     pub robots: &'a RobotTable,
 }
 
-/// A drawing in progress, for a log too long to hold its detector series:
-/// the replay hands over each pair's series a piece at a time
-/// ([`Drawing::series`], from `Replay::take_series`) and they are sent at
-/// once; [`Drawing::finish`] draws the rest (map, events, lanes, bounds,
-/// the blueprint) from the finished analysis. The recording is the same as
-/// [`draw`] of the whole analysis would make, in different chunks.
+/// A drawing in progress, for a log too long to hold its detector series
+/// and its robots' tracks: the replay hands over each pair's series a piece
+/// at a time ([`Drawing::series`], from `Replay::take_series`), and the
+/// map's moving parts up to a time it has passed ([`Drawing::map`], from
+/// `Replay::take_tracks`), and they are sent at once; [`Drawing::finish`]
+/// draws the rest (the last piece of the map, the map's statics, events,
+/// lanes, bounds, the blueprint) from the finished analysis. The recording
+/// is the same as [`draw`] of the whole analysis would make, in different
+/// chunks.
 ///
 /// The sinks open with the first piece, when the log's start is known; an
 /// error (or a drop before `finish`) leaves no file behind.
@@ -211,6 +218,9 @@ pub struct Drawing {
     started: Instant,
     open: Option<Opened>,
     carry: detectors::Carry,
+    map: map::Carry,
+    /// Verdicts over time, worked out as far as the map is drawn.
+    verdicts: Option<verdicts::Verdicts>,
 }
 
 struct Opened {
@@ -235,6 +245,8 @@ impl Drawing {
             started: Instant::now(),
             open: None,
             carry: detectors::Carry::new(),
+            map: map::Carry::default(),
+            verdicts: None,
         }
     }
 
@@ -283,6 +295,23 @@ impl Drawing {
         Ok(())
     }
 
+    /// Waits until every sink has taken in what was sent to it, so that
+    /// what waits to be written stays within about a piece: the SDK's file
+    /// sink queues up to 1024 chunks, whatever their size, and its writer
+    /// (compressing) can fall behind the replay.
+    fn catch_up(&self) -> Result<(), VizError> {
+        let Some(open) = &self.open else {
+            return Ok(());
+        };
+        for ((stream, _), sink) in open.streams.iter().zip(&self.sinks) {
+            stream.rec().flush_blocking().map_err(|e| VizError::Flush {
+                sink: sink.describe(),
+                message: e.to_string(),
+            })?;
+        }
+        Ok(())
+    }
+
     /// Sends pieces of detector series (each pair's after its pieces sent
     /// before), for a log whose first message was logged at `start_ns`.
     pub fn series(
@@ -295,6 +324,7 @@ impl Drawing {
         if pieces.is_empty() {
             return Ok(());
         }
+        self.catch_up()?;
         self.opened(robots, start_ns, setup.mission.model.dt)?;
         let open = self.open.as_mut().expect("opened above");
         let ctx = Ctx { setup, robots };
@@ -314,8 +344,60 @@ impl Drawing {
         Ok(())
     }
 
-    /// Draws what is left of `input` (its analysis's series not sent yet,
-    /// and everything else), completes every sink and says what each got.
+    /// Draws the map's moving parts (robots, trails, offsets, springs, cut
+    /// edges, ranges) at every stamp before `up_to_s`: `tracks` holds the
+    /// robots' track points of this piece, by robot id, after those of the
+    /// pieces before (`Replay::take_tracks(up_to_s)`), and `transitions` the
+    /// replay's transitions so far (`Replay::transitions`), which colour
+    /// the map. Send the series up to there first ([`Drawing::series`]):
+    /// a pair counts in a robot's overall verdict from its first sample.
+    ///
+    /// Everything stamped before `up_to_s` must be in: the replay must have
+    /// passed it by a margin (`detector.restart_gap`, a few seconds). Drawn
+    /// in many pieces, the map is the same as in one.
+    pub fn map(
+        &mut self,
+        setup: &DetectorSetup,
+        robots: &RobotTable,
+        start_ns: u64,
+        transitions: &[Transition],
+        tracks: &[RobotTracks],
+        up_to_s: f64,
+    ) -> Result<(), VizError> {
+        self.opened(robots, start_ns, setup.mission.model.dt)?;
+        let verdicts = self
+            .verdicts
+            .get_or_insert_with(|| verdicts::Verdicts::new(setup));
+        verdicts.update(transitions, first_samples(&self.carry));
+        verdicts.settle(robots, up_to_s);
+        let open = self.open.as_mut().expect("opened above");
+        let ctx = Ctx { setup, robots };
+        let before = (open.streams.len() > 1).then(|| self.map.clone());
+        for (n, (stream, counts)) in open.streams.iter_mut().enumerate() {
+            if let (Some(before), true) = (&before, n > 0) {
+                self.map = before.clone();
+            }
+            let mut out = Out {
+                rec: stream.rec(),
+                clock: &open.clock,
+                counts,
+            };
+            map::piece(
+                &mut out,
+                &ctx,
+                &mut self.map,
+                verdicts,
+                tracks,
+                up_to_s,
+                None,
+            )?;
+        }
+        Ok(())
+    }
+
+    /// Draws what is left of `input` (its analysis's series and tracks not
+    /// sent yet, and everything else), completes every sink and says what
+    /// each got.
     pub fn finish(mut self, input: &DrawInput<'_>) -> Result<Vec<DrawStats>, VizError> {
         let a = input.analysis;
         let observer = choose_observer(a, self.options.observer.as_deref())?;
@@ -325,17 +407,37 @@ impl Drawing {
             setup: input.setup,
             robots: &a.robots,
         };
-        let verdicts = verdicts::Verdicts::new(a, input.setup);
+        let mut verdicts = self
+            .verdicts
+            .take()
+            .unwrap_or_else(|| verdicts::Verdicts::new(input.setup));
+        // A pair monitored without a series (none recorded) counts from the start.
+        let unseen: Vec<_> = a
+            .monitored
+            .keys()
+            .filter(|p| self.carry.get(p).and_then(|c| c.first_sample()).is_none())
+            .map(|&p| (p, f64::NEG_INFINITY))
+            .collect();
+        verdicts.update(&a.transitions, first_samples(&self.carry).chain(unseen));
+        verdicts.settle(&a.robots, f64::INFINITY);
         let open = self.open.take().expect("opened above");
         let mut stats = Vec::with_capacity(open.streams.len());
-        for ((stream, mut counts), sink) in open.streams.into_iter().zip(&self.sinks) {
+        let streams = open.streams.len();
+        for (n, ((stream, mut counts), sink)) in
+            open.streams.into_iter().zip(&self.sinks).enumerate()
+        {
             let mut out = Out {
                 rec: stream.rec(),
                 clock: &open.clock,
                 counts: &mut counts,
             };
             detectors::finish(&mut out, &ctx, &self.carry, &a.transitions)?;
-            map::draw(&mut out, input, &verdicts)?;
+            let mut map = if n + 1 < streams {
+                self.map.clone()
+            } else {
+                std::mem::take(&mut self.map)
+            };
+            map::finish(&mut out, &ctx, input, &mut map, &verdicts)?;
             events::draw(&mut out, input)?;
             legend::draw(&mut out, input)?;
             blueprint::send(stream.rec(), input, observer, &stream.id)?;
@@ -351,6 +453,13 @@ impl Drawing {
         }
         Ok(stats)
     }
+}
+
+/// Each pair's first sample sent so far.
+fn first_samples(carry: &detectors::Carry) -> impl Iterator<Item = ((RobotId, RobotId), f64)> + '_ {
+    carry
+        .iter()
+        .filter_map(|(&pair, c)| c.first_sample().map(|t0| (pair, t0)))
 }
 
 /// The observer the first view shows: the one asked for, or the one with

@@ -5,23 +5,42 @@
 //! ([`overall_verdicts`]: a majority of its observers for `compromised` and
 //! `suspect`, any one for `hidden`, leaving out observers that are
 //! themselves found compromised) applied to the pair verdicts at `t`, over
-//! the observers that had monitored it by `t`. At the end of the log it is
+//! the observers that had monitored it by `t` (from the pair's first
+//! sample, or first transition if earlier). At the end of the log it is
 //! therefore the report's `robots.<r>.verdict`.
+//!
+//! The timelines are built as the log is drawn: [`Verdicts::update`] takes
+//! in the transitions and the pairs' first samples so far, and
+//! [`Verdicts::settle`] works out the overall verdicts up to a time behind
+//! which everything is known. Built in one go or in pieces, they are the
+//! same.
 
+use std::collections::btree_map::Entry;
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
-use meshwatch_analyze::observer::{RobotId, Verdict};
-use meshwatch_analyze::replay::{Analysis, Replay, ReplayOptions, RobotTable};
+use meshwatch_analyze::observer::{RobotId, Transition, Verdict};
+use meshwatch_analyze::replay::{Analysis, Profile, Replay, ReplayOptions, RobotTable};
 use meshwatch_analyze::report::overall_verdicts;
 use meshwatch_analyze::setup::DetectorSetup;
 
 /// A verdict from each stamp on; the first entry holds from the beginning.
 type Timeline = Vec<(f64, Verdict)>;
 
+type Pair = (RobotId, RobotId);
+
 pub struct Verdicts {
-    pairs: BTreeMap<(RobotId, RobotId), Timeline>,
+    pairs: BTreeMap<Pair, Timeline>,
     overall: Vec<Timeline>,
+    /// When each pair joins the vote: its first sample (or transition).
+    joins: BTreeMap<Pair, f64>,
+    /// Transitions taken in so far.
+    seen: usize,
+    /// Stamps where an overall verdict may change, not worked out yet.
+    changes: Vec<f64>,
+    /// `overall_verdicts` reads an Analysis; an empty replay makes one
+    /// whatever fields Analysis grows.
+    probe: Analysis,
 }
 
 fn at(timeline: &Timeline, t: f64) -> Verdict {
@@ -34,76 +53,103 @@ fn at(timeline: &Timeline, t: f64) -> Verdict {
 }
 
 impl Verdicts {
-    pub fn new(a: &Analysis, setup: &DetectorSetup) -> Self {
-        let mut pairs: BTreeMap<(RobotId, RobotId), Timeline> = BTreeMap::new();
-        for t in &a.transitions {
-            pairs
-                .entry((t.observer, t.subject))
-                .or_default()
-                .push((t.stamp, t.to));
-        }
-        for timeline in pairs.values_mut() {
-            // Stable: transitions at one stamp keep their order.
-            timeline.sort_by(|x, y| x.0.total_cmp(&y.0));
-        }
-
-        // When each pair joins the vote: its first residual (or transition).
-        let mut joins: BTreeMap<(RobotId, RobotId), f64> = BTreeMap::new();
-        for s in &a.series {
-            if let Some(&t0) = s.t_s.first() {
-                joins.insert((s.observer, s.subject), t0);
-            }
-        }
-        for &pair in a.monitored.keys() {
-            joins.entry(pair).or_insert(f64::NEG_INFINITY);
-        }
-        for t in &a.transitions {
-            let j = joins.entry((t.observer, t.subject)).or_insert(t.stamp);
-            *j = j.min(t.stamp);
-        }
-
-        let mut changes: Vec<f64> = joins
-            .values()
-            .copied()
-            .chain(a.transitions.iter().map(|t| t.stamp))
-            .collect();
-        changes.sort_by(f64::total_cmp);
-        changes.dedup();
-
-        // overall_verdicts reads an Analysis; an empty replay makes one
-        // whatever fields Analysis grows.
-        let mut probe = Replay::new(
+    /// No transitions, nobody monitored yet.
+    pub fn new(setup: &DetectorSetup) -> Self {
+        let probe = Replay::new(
             Arc::new(setup.clone()),
-            a.profile,
+            Profile::Received,
             RobotTable::default(),
-            a.start_ns,
+            0,
             ReplayOptions::default(),
         )
         .finish();
-        probe.robots = a.robots.clone();
-        let mut overall: Vec<Timeline> = vec![Vec::new(); a.robots.len()];
-        for &c in &changes {
-            probe.final_verdicts = joins
+        Verdicts {
+            pairs: BTreeMap::new(),
+            overall: Vec::new(),
+            joins: BTreeMap::new(),
+            seen: 0,
+            changes: Vec::new(),
+            probe,
+        }
+    }
+
+    /// Takes in the transitions so far (`transitions` begins with those
+    /// given before) and pairs' first samples (`(pair, stamp)`, in any
+    /// number of calls).
+    pub fn update(
+        &mut self,
+        transitions: &[Transition],
+        first_samples: impl IntoIterator<Item = (Pair, f64)>,
+    ) {
+        for t in transitions.get(self.seen..).unwrap_or_default() {
+            let pair = (t.observer, t.subject);
+            let timeline = self.pairs.entry(pair).or_default();
+            timeline.push((t.stamp, t.to));
+            if timeline.len() > 1 && timeline[timeline.len() - 2].0 > t.stamp {
+                // Stable: transitions at one stamp keep their order.
+                timeline.sort_by(|x, y| x.0.total_cmp(&y.0));
+            }
+            self.changes.push(t.stamp);
+            self.join(pair, t.stamp);
+        }
+        self.seen = self.seen.max(transitions.len());
+        for (pair, t0) in first_samples {
+            self.join(pair, t0);
+        }
+    }
+
+    fn join(&mut self, pair: Pair, t0: f64) {
+        match self.joins.entry(pair) {
+            Entry::Vacant(e) => {
+                e.insert(t0);
+            }
+            Entry::Occupied(mut e) if t0 < *e.get() => {
+                e.insert(t0);
+            }
+            Entry::Occupied(_) => return,
+        }
+        self.changes.push(t0);
+    }
+
+    /// Works out the robots' overall verdicts at every change before
+    /// `up_to_s` (`f64::INFINITY`: all), once every transition and first
+    /// sample before `up_to_s` has been taken in.
+    pub fn settle(&mut self, robots: &RobotTable, up_to_s: f64) {
+        self.changes.sort_by(f64::total_cmp);
+        self.changes.dedup();
+        let n = self.changes.partition_point(|&c| c < up_to_s);
+        if n == 0 {
+            return;
+        }
+        self.probe.robots = robots.clone();
+        if self.overall.len() < robots.len() {
+            self.overall.resize(robots.len(), Vec::new());
+        }
+        for c in self.changes.drain(..n) {
+            self.probe.final_verdicts = self
+                .joins
                 .iter()
                 .filter(|(_, &t0)| t0 <= c)
                 .map(|(&pair, _)| {
                     (
                         pair,
-                        pairs.get(&pair).map_or(Verdict::Trusted, |tl| at(tl, c)),
+                        self.pairs
+                            .get(&pair)
+                            .map_or(Verdict::Trusted, |tl| at(tl, c)),
                     )
                 })
                 .collect();
-            for (j, v) in overall_verdicts(&probe).into_iter().enumerate() {
-                let tl = &mut overall[j];
-                if tl
-                    .last()
-                    .map_or(v != Verdict::Trusted, |(_, last)| *last != v)
-                {
-                    tl.push((c, v));
+            for (j, v) in overall_verdicts(&self.probe).into_iter().enumerate() {
+                let tl = &mut self.overall[j];
+                match tl.last().copied() {
+                    None if v == Verdict::Trusted => {}
+                    Some((_, last)) if last == v => {}
+                    // A change learned late (after a later one was worked
+                    // out) counts from then: the timeline stays in order.
+                    last => tl.push((last.map_or(c, |(s, _)| s.max(c)), v)),
                 }
             }
         }
-        Verdicts { pairs, overall }
     }
 
     /// What `observer` holds of `subject` at `t` (after any transition at `t`).
@@ -113,12 +159,12 @@ impl Verdicts {
             .map_or(Verdict::Trusted, |tl| at(tl, t))
     }
 
-    /// Pairs whose verdict ever changed.
+    /// Pairs whose verdict ever changed (so far).
     pub fn pairs_with_transitions(&self) -> impl Iterator<Item = (RobotId, RobotId)> + '_ {
         self.pairs.keys().copied()
     }
 
-    /// `robot`'s overall verdict at `t`.
+    /// `robot`'s overall verdict at `t` (settled up to after `t`).
     pub fn overall_at(&self, robot: RobotId, t: f64) -> Verdict {
         self.overall
             .get(robot as usize)
@@ -129,8 +175,7 @@ impl Verdicts {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use meshwatch_analyze::observer::{Evidence, Transition};
-    use meshwatch_analyze::replay::Profile;
+    use meshwatch_analyze::observer::Evidence;
 
     fn transition(stamp: f64, observer: RobotId, subject: RobotId, to: Verdict) -> Transition {
         Transition {
@@ -163,7 +208,12 @@ mod tests {
             transition(6.0, 1, 3, Verdict::Compromised),
             transition(7.0, 2, 3, Verdict::Hidden),
         ];
-        let v = Verdicts::new(&a, &setup);
+        let mut v = Verdicts::new(&setup);
+        v.update(
+            &a.transitions,
+            a.monitored.keys().map(|&p| (p, f64::NEG_INFINITY)),
+        );
+        v.settle(&a.robots, f64::INFINITY);
         assert_eq!(v.overall_at(3, 4.0), Verdict::Trusted);
         // One of three: not a majority, and nobody holds it hidden yet.
         assert_eq!(v.overall_at(3, 5.5), Verdict::Trusted);
@@ -171,5 +221,36 @@ mod tests {
         assert_eq!(v.overall_at(3, 100.0), Verdict::Compromised);
         assert_eq!(v.pair_at(2, 3, 7.0), Verdict::Hidden);
         assert_eq!(v.pair_at(2, 3, 6.9), Verdict::Trusted);
+    }
+
+    #[test]
+    fn verdicts_settled_in_pieces_are_the_verdicts_settled_at_once() {
+        let setup = DetectorSetup::new(&Default::default());
+        let robots = RobotTable::new(&["robot1", "robot2", "robot3", "robot4"]);
+        let transitions = vec![
+            transition(5.0, 0, 3, Verdict::Suspect),
+            transition(6.0, 1, 3, Verdict::Compromised),
+            transition(8.0, 0, 3, Verdict::Compromised),
+            transition(9.0, 2, 1, Verdict::Hidden),
+            transition(12.0, 1, 3, Verdict::Trusted),
+        ];
+        // Pair first samples: (2, 3) joins late, so it is not counted before.
+        let firsts = [((0, 3), 0.5), ((1, 3), 1.0), ((2, 3), 7.0), ((2, 1), 0.2)];
+        let mut whole = Verdicts::new(&setup);
+        whole.update(&transitions, firsts);
+        whole.settle(&robots, f64::INFINITY);
+        let mut pieces = Verdicts::new(&setup);
+        for (cut, known) in [(3.0, 0), (5.5, 1), (7.5, 2), (10.0, 4), (f64::INFINITY, 5)] {
+            let firsts = firsts.iter().copied().filter(|&(_, t0)| t0 < cut);
+            pieces.update(&transitions[..known], firsts);
+            pieces.settle(&robots, cut);
+        }
+        assert_eq!(whole.overall, pieces.overall);
+        // Two observers by then, both holding it isolated, one compromised.
+        assert_eq!(whole.overall_at(3, 6.5), Verdict::Suspect);
+        assert_eq!(whole.overall_at(3, 8.5), Verdict::Compromised);
+        // From 7 s robot3 has three observers; two of them hold it isolated.
+        assert_eq!(whole.overall_at(3, 12.5), Verdict::Trusted);
+        assert_eq!(whole.overall_at(1, 9.0), Verdict::Hidden);
     }
 }
