@@ -98,7 +98,7 @@ fn draw_piece() -> usize {
 pub fn run(
     args: &AnalyzeArgs,
     options: ReplayOptions,
-    mut drawing: Option<&mut meshwatch_viz::Drawing>,
+    drawing: Option<&mut meshwatch_viz::Drawing>,
 ) -> Result<Outcome> {
     let logs = args.resolved_logs()?;
     let (reader, info) = open_log(&logs, &args.msg_paths)?;
@@ -115,7 +115,7 @@ pub fn run(
         RobotTable::new(&info.robots),
         options,
         &progress,
-        drawing.as_deref_mut(),
+        drawing,
     )?;
     progress.finish_and_clear();
     reader_losses(&reader, &mut unread);
@@ -211,8 +211,27 @@ impl Roles {
     }
 }
 
-fn replay(
+/// Calls `f` on every record of `reader`, in order, reading into one
+/// [`Record`](meshwatch_ingest::Record) so that its buffers are reused.
+///
+/// Reading ahead on a second thread (decoding overlapping the replay) was
+/// measured and does not pay on this workload: the consumer's cache misses
+/// on records another core wrote cost more than the overlap saves
+/// (BENCHMARKS.md).
+fn for_each_record(
     mut reader: LogReader,
+    mut f: impl FnMut(&meshwatch_ingest::Record) -> Result<()>,
+) -> Result<LogReader> {
+    let mut record = meshwatch_ingest::Record::default();
+    while let Some(item) = reader.next_into(&mut record) {
+        item?;
+        f(&record)?;
+    }
+    Ok(reader)
+}
+
+fn replay(
+    reader: LogReader,
     setup: Arc<DetectorSetup>,
     profile: Profile,
     robots: RobotTable,
@@ -232,10 +251,7 @@ fn replay(
     let mut unread = MessageUse::default();
     let mut read = 0u64;
     let mut roles = Roles::default();
-    // One record read into over and over: its buffers are reused.
-    let mut record = meshwatch_ingest::Record::default();
-    while let Some(item) = reader.next_into(&mut record) {
-        item?;
+    let reader = for_each_record(reader, |record| {
         read += 1;
         if read.is_multiple_of(4096) {
             progress.set_position(read);
@@ -254,11 +270,11 @@ fn replay(
             Classified::Event(e) => e,
             Classified::Ignored(reason) => {
                 unread.skip(&reason);
-                continue;
+                return Ok(());
             }
             Classified::Unusable(reason) => {
                 replay.skip(&reason);
-                continue;
+                return Ok(());
             }
         };
         replay.push(event);
@@ -286,7 +302,8 @@ fn replay(
                 }
             }
         }
-    }
+        Ok(())
+    })?;
     let replay = replay.unwrap_or_else(|| Replay::new(setup, profile, robots, 0, options));
     Ok((replay.finish(), read, unread, reader))
 }

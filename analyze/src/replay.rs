@@ -14,7 +14,8 @@
 //!
 //! Stamps are seconds from the log's first message.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
+use std::hash::{BuildHasherDefault, Hasher};
 use std::sync::Arc;
 
 use serde::Serialize;
@@ -162,7 +163,35 @@ pub struct WindowStats {
 #[derive(Clone, Debug, Default)]
 pub struct RobotTable {
     names: Vec<String>,
-    index: BTreeMap<String, RobotId>,
+    /// Every broadcast names its sender, receiver and neighbours: this is
+    /// looked up several times per message, so by hash, not by comparing.
+    index: HashMap<Box<str>, RobotId, BuildHasherDefault<NameHasher>>,
+}
+
+/// FNV-1a: robot names are short, and a table holds a few hundred at most,
+/// so a simple hash beats SipHash's set-up (names come from logs, but a
+/// log that collides them on purpose only slows its own replay).
+pub struct NameHasher(u64);
+
+impl Default for NameHasher {
+    fn default() -> Self {
+        NameHasher(0xcbf2_9ce4_8422_2325)
+    }
+}
+
+impl Hasher for NameHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+
+    fn write(&mut self, bytes: &[u8]) {
+        let mut h = self.0;
+        for &b in bytes {
+            h ^= u64::from(b);
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+        self.0 = h;
+    }
 }
 
 impl RobotTable {
@@ -185,7 +214,7 @@ impl RobotTable {
         }
         let id = self.names.len() as RobotId;
         self.names.push(name.to_string());
-        self.index.insert(name.to_string(), id);
+        self.index.insert(name.into(), id);
         id
     }
 
@@ -488,6 +517,8 @@ pub struct Replay {
     /// newest first (a robot's teammates used its previous one when the
     /// current one shares their own stamp).
     latest: Vec<[Option<(f64, Vec2)>; 2]>,
+    /// Each robot's odom origin (mission `[robots.<r>] odom_origin`), by id.
+    odom_origin: Vec<Option<[f64; 3]>>,
     obstacles: Vec<Vec2>,
     packet: Packet,
     messages: MessageUse,
@@ -530,6 +561,7 @@ impl Replay {
             tracks: Vec::new(),
             last_track_stamp: Vec::new(),
             latest: Vec::new(),
+            odom_origin: Vec::new(),
             obstacles,
             packet: Packet::default(),
             messages: MessageUse::default(),
@@ -551,6 +583,14 @@ impl Replay {
             self.tracks.push(RobotTracks::default());
             self.last_track_stamp.push(f64::NEG_INFINITY);
             self.latest.push([None, None]);
+            let name = self.robots.name(self.odom_origin.len() as RobotId);
+            let origin = self
+                .setup
+                .mission
+                .robots
+                .get(name)
+                .and_then(|r| r.odom_origin);
+            self.odom_origin.push(origin);
         }
         id
     }
@@ -638,17 +678,11 @@ impl Replay {
     /// World-frame state of an odometry message: the pose through the
     /// robot's odom origin (mission `[robots.<r>] odom_origin`), the REP 105
     /// body twist rotated by the yaw.
-    fn world_state(&self, robot: &str, msg: &Odometry) -> State {
+    fn world_state(&self, robot: RobotId, msg: &Odometry) -> State {
         let p = msg.pose.position;
         let yaw = msg.pose.yaw();
         let (mut x, mut y, mut heading) = (p[0], p[1], yaw);
-        if let Some([ox, oy, oyaw]) = self
-            .setup
-            .mission
-            .robots
-            .get(robot)
-            .and_then(|r| r.odom_origin)
-        {
+        if let Some([ox, oy, oyaw]) = self.odom_origin[robot as usize] {
             let (s, c) = oyaw.sin_cos();
             x = ox + c * p[0] - s * p[1];
             y = oy + s * p[0] + c * p[1];
@@ -663,7 +697,7 @@ impl Replay {
         let id = self.robot(robot);
         let t = self.seconds(msg.header.stamp);
         self.end_s = self.end_s.max(t);
-        let state = self.world_state(robot, msg);
+        let state = self.world_state(id, msg);
         if !state.iter().all(|v| v.is_finite()) && self.profile == Profile::Received {
             self.messages.skip("odometry with NaN or infinite values");
             return;
