@@ -145,14 +145,21 @@ pub struct ReportInput<'a> {
 
 /// Per robot, the verdict across observers (see [`RobotReport::verdict`]).
 pub fn overall_verdicts(a: &Analysis) -> Vec<Verdict> {
-    let n = a.robots.len();
+    overall_verdicts_of(a.robots.len(), &a.final_verdicts)
+}
+
+/// The same rule over any pair verdicts (observer, subject) of `n` robots,
+/// e.g. those in force at one instant of a log.
+pub fn overall_verdicts_of(
+    n: usize,
+    verdicts: &BTreeMap<(RobotId, RobotId), Verdict>,
+) -> Vec<Verdict> {
     let mut excluded = vec![false; n];
     let mut result = vec![Verdict::Trusted; n];
     for _ in 0..=n {
         let mut next = vec![Verdict::Trusted; n];
         for (j, v) in next.iter_mut().enumerate() {
-            let votes: Vec<Verdict> = a
-                .final_verdicts
+            let votes: Vec<Verdict> = verdicts
                 .iter()
                 .filter(|((i, s), _)| *s as usize == j && !excluded[*i as usize])
                 .map(|(_, v)| *v)

@@ -220,7 +220,7 @@ pub struct Drawing {
     carry: detectors::Carry,
     map: map::Carry,
     /// Verdicts over time, worked out as far as the map is drawn.
-    verdicts: Option<verdicts::Verdicts>,
+    verdicts: verdicts::Verdicts,
 }
 
 struct Opened {
@@ -246,7 +246,7 @@ impl Drawing {
             open: None,
             carry: detectors::Carry::new(),
             map: map::Carry::default(),
-            verdicts: None,
+            verdicts: verdicts::Verdicts::default(),
         }
     }
 
@@ -365,9 +365,7 @@ impl Drawing {
         up_to_s: f64,
     ) -> Result<(), VizError> {
         self.opened(robots, start_ns, setup.mission.model.dt)?;
-        let verdicts = self
-            .verdicts
-            .get_or_insert_with(|| verdicts::Verdicts::new(setup));
+        let verdicts = &mut self.verdicts;
         verdicts.update(transitions, first_samples(&self.carry));
         verdicts.settle(robots, up_to_s);
         let open = self.open.as_mut().expect("opened above");
@@ -407,10 +405,7 @@ impl Drawing {
             setup: input.setup,
             robots: &a.robots,
         };
-        let mut verdicts = self
-            .verdicts
-            .take()
-            .unwrap_or_else(|| verdicts::Verdicts::new(input.setup));
+        let mut verdicts = std::mem::take(&mut self.verdicts);
         // A pair monitored without a series (none recorded) counts from the start.
         let unseen: Vec<_> = a
             .monitored

@@ -17,18 +17,18 @@
 
 use std::collections::btree_map::Entry;
 use std::collections::BTreeMap;
-use std::sync::Arc;
 
 use meshwatch_analyze::observer::{RobotId, Transition, Verdict};
-use meshwatch_analyze::replay::{Analysis, Profile, Replay, ReplayOptions, RobotTable};
-use meshwatch_analyze::report::overall_verdicts;
-use meshwatch_analyze::setup::DetectorSetup;
+use meshwatch_analyze::replay::RobotTable;
+use meshwatch_analyze::report::overall_verdicts_of;
 
 /// A verdict from each stamp on; the first entry holds from the beginning.
 type Timeline = Vec<(f64, Verdict)>;
 
 type Pair = (RobotId, RobotId);
 
+/// Empty: no transitions, nobody monitored yet.
+#[derive(Default)]
 pub struct Verdicts {
     pairs: BTreeMap<Pair, Timeline>,
     overall: Vec<Timeline>,
@@ -38,9 +38,6 @@ pub struct Verdicts {
     seen: usize,
     /// Stamps where an overall verdict may change, not worked out yet.
     changes: Vec<f64>,
-    /// `overall_verdicts` reads an Analysis; an empty replay makes one
-    /// whatever fields Analysis grows.
-    probe: Analysis,
 }
 
 fn at(timeline: &Timeline, t: f64) -> Verdict {
@@ -53,26 +50,6 @@ fn at(timeline: &Timeline, t: f64) -> Verdict {
 }
 
 impl Verdicts {
-    /// No transitions, nobody monitored yet.
-    pub fn new(setup: &DetectorSetup) -> Self {
-        let probe = Replay::new(
-            Arc::new(setup.clone()),
-            Profile::Received,
-            RobotTable::default(),
-            0,
-            ReplayOptions::default(),
-        )
-        .finish();
-        Verdicts {
-            pairs: BTreeMap::new(),
-            overall: Vec::new(),
-            joins: BTreeMap::new(),
-            seen: 0,
-            changes: Vec::new(),
-            probe,
-        }
-    }
-
     /// Takes in the transitions so far (`transitions` begins with those
     /// given before) and pairs' first samples (`(pair, stamp)`, in any
     /// number of calls).
@@ -121,12 +98,11 @@ impl Verdicts {
         if n == 0 {
             return;
         }
-        self.probe.robots = robots.clone();
         if self.overall.len() < robots.len() {
             self.overall.resize(robots.len(), Vec::new());
         }
         for c in self.changes.drain(..n) {
-            self.probe.final_verdicts = self
+            let in_force: BTreeMap<Pair, Verdict> = self
                 .joins
                 .iter()
                 .filter(|(_, &t0)| t0 <= c)
@@ -139,7 +115,10 @@ impl Verdicts {
                     )
                 })
                 .collect();
-            for (j, v) in overall_verdicts(&self.probe).into_iter().enumerate() {
+            for (j, v) in overall_verdicts_of(robots.len(), &in_force)
+                .into_iter()
+                .enumerate()
+            {
                 let tl = &mut self.overall[j];
                 match tl.last().copied() {
                     None if v == Verdict::Trusted => {}
@@ -190,30 +169,17 @@ mod tests {
 
     #[test]
     fn a_robot_turns_red_when_most_of_its_observers_hold_it_compromised() {
-        let setup = DetectorSetup::new(&Default::default());
-        let names = ["robot1", "robot2", "robot3", "robot4"];
-        let mut a = Replay::new(
-            Arc::new(setup.clone()),
-            Profile::Received,
-            RobotTable::new(&names),
-            0,
-            ReplayOptions::default(),
-        )
-        .finish();
-        for i in 0..3 {
-            a.monitored.insert((i, 3), 10);
-        }
-        a.transitions = vec![
+        let robots = RobotTable::new(&["robot1", "robot2", "robot3", "robot4"]);
+        // Robots 1 to 3 monitor robot4 from the start.
+        let monitored = (0..3).map(|i| ((i, 3), f64::NEG_INFINITY));
+        let transitions = vec![
             transition(5.0, 0, 3, Verdict::Compromised),
             transition(6.0, 1, 3, Verdict::Compromised),
             transition(7.0, 2, 3, Verdict::Hidden),
         ];
-        let mut v = Verdicts::new(&setup);
-        v.update(
-            &a.transitions,
-            a.monitored.keys().map(|&p| (p, f64::NEG_INFINITY)),
-        );
-        v.settle(&a.robots, f64::INFINITY);
+        let mut v = Verdicts::default();
+        v.update(&transitions, monitored);
+        v.settle(&robots, f64::INFINITY);
         assert_eq!(v.overall_at(3, 4.0), Verdict::Trusted);
         // One of three: not a majority, and nobody holds it hidden yet.
         assert_eq!(v.overall_at(3, 5.5), Verdict::Trusted);
@@ -225,7 +191,6 @@ mod tests {
 
     #[test]
     fn verdicts_settled_in_pieces_are_the_verdicts_settled_at_once() {
-        let setup = DetectorSetup::new(&Default::default());
         let robots = RobotTable::new(&["robot1", "robot2", "robot3", "robot4"]);
         let transitions = vec![
             transition(5.0, 0, 3, Verdict::Suspect),
@@ -236,10 +201,10 @@ mod tests {
         ];
         // Pair first samples: (2, 3) joins late, so it is not counted before.
         let firsts = [((0, 3), 0.5), ((1, 3), 1.0), ((2, 3), 7.0), ((2, 1), 0.2)];
-        let mut whole = Verdicts::new(&setup);
+        let mut whole = Verdicts::default();
         whole.update(&transitions, firsts);
         whole.settle(&robots, f64::INFINITY);
-        let mut pieces = Verdicts::new(&setup);
+        let mut pieces = Verdicts::default();
         for (cut, known) in [(3.0, 0), (5.5, 1), (7.5, 2), (10.0, 4), (f64::INFINITY, 5)] {
             let firsts = firsts.iter().copied().filter(|&(_, t0)| t0 < cut);
             pieces.update(&transitions[..known], firsts);

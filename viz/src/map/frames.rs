@@ -262,7 +262,7 @@ mod tests {
             robots: &robots,
         };
         let all = tracks(setup.mission.model.dt);
-        let verdicts = Verdicts::new(&setup);
+        let verdicts = Verdicts::default();
         let mut carry = Carry::default();
         let mut got = Vec::new();
         let mut from = f64::NEG_INFINITY;
