@@ -165,7 +165,101 @@ pub struct RobotTable {
     names: Vec<String>,
     /// Every broadcast names its sender, receiver and neighbours: this is
     /// looked up several times per message, so by hash, not by comparing.
+    /// Names of up to 15 bytes (every name a fleet has in practice) are
+    /// found in `short`; longer ones in `index`.
+    short: ShortNames,
     index: HashMap<Box<str>, RobotId, BuildHasherDefault<NameHasher>>,
+}
+
+/// An open-addressing table of names of up to 16 bytes, each read as a
+/// `u128` and its length ([`ShortNames::key`]): a lookup is a few loads, a
+/// multiply and whole-key compares, where a byte-wise hash and `memcmp`
+/// cost about a tenth of `analyze --report` (callgrind, BENCHMARKS.md).
+#[derive(Clone, Debug, Default)]
+struct ShortNames {
+    /// Keys, with `lens`; the length is a power of two, at least twice the
+    /// entries.
+    keys: Vec<u128>,
+    /// Each slot's name length, [`ShortNames::EMPTY`] for an empty slot.
+    lens: Vec<u8>,
+    ids: Vec<RobotId>,
+    len: usize,
+}
+
+impl ShortNames {
+    const EMPTY: u8 = u8::MAX;
+
+    /// The name as two overlapping little-endian words, the first and the
+    /// last bytes of it: with the length, that fixes every byte. `None` past
+    /// 16 bytes.
+    fn key(name: &str) -> Option<(u128, u8)> {
+        let b = name.as_bytes();
+        let n = b.len();
+        let word = |at: usize, w: usize| -> u64 {
+            let mut x = 0u64;
+            for (k, &byte) in b[at..at + w].iter().enumerate() {
+                x |= u64::from(byte) << (8 * k);
+            }
+            x
+        };
+        let (lo, hi) = match n {
+            0..=3 => (word(0, n), 0),
+            4..=7 => {
+                let first = u32::from_le_bytes(b[..4].try_into().expect("4 bytes"));
+                let last = u32::from_le_bytes(b[n - 4..].try_into().expect("4 bytes"));
+                (u64::from(first) | u64::from(last) << 32, 0)
+            }
+            8..=16 => (
+                u64::from_le_bytes(b[..8].try_into().expect("8 bytes")),
+                u64::from_le_bytes(b[n - 8..].try_into().expect("8 bytes")),
+            ),
+            _ => return None,
+        };
+        Some((u128::from(lo) | u128::from(hi) << 64, n as u8))
+    }
+
+    /// The slot of `key`, or of the empty slot where it would go.
+    fn slot(&self, (key, len): (u128, u8)) -> usize {
+        let mask = self.keys.len() - 1;
+        let h = ((key as u64) ^ ((key >> 64) as u64).rotate_left(29) ^ u64::from(len))
+            .wrapping_mul(0x9e37_79b9_7f4a_7c15);
+        // The top bits: a product's low bits see only the key's low bits.
+        let mut i = (h >> (64 - self.keys.len().trailing_zeros())) as usize & mask;
+        while self.lens[i] != Self::EMPTY && (self.keys[i] != key || self.lens[i] != len) {
+            i = (i + 1) & mask;
+        }
+        i
+    }
+
+    fn get(&self, key: (u128, u8)) -> Option<RobotId> {
+        if self.keys.is_empty() {
+            return None;
+        }
+        let i = self.slot(key);
+        (self.lens[i] != Self::EMPTY).then(|| self.ids[i])
+    }
+
+    fn insert(&mut self, key: (u128, u8), id: RobotId) {
+        if 2 * (self.len + 1) > self.keys.len() {
+            let old: Vec<((u128, u8), RobotId)> = (0..self.keys.len())
+                .filter(|&i| self.lens[i] != Self::EMPTY)
+                .map(|i| ((self.keys[i], self.lens[i]), self.ids[i]))
+                .collect();
+            let size = (2 * (self.len + 1)).next_power_of_two().max(16);
+            self.keys = vec![0; size];
+            self.lens = vec![Self::EMPTY; size];
+            self.ids = vec![0; size];
+            for (k, id) in old {
+                let i = self.slot(k);
+                (self.keys[i], self.lens[i], self.ids[i]) = (k.0, k.1, id);
+            }
+        }
+        let i = self.slot(key);
+        if self.lens[i] == Self::EMPTY {
+            self.len += 1;
+        }
+        (self.keys[i], self.lens[i], self.ids[i]) = (key.0, key.1, id);
+    }
 }
 
 /// FNV-1a: robot names are short, and a table holds a few hundred at most,
@@ -209,17 +303,30 @@ impl RobotTable {
 
     /// The id of `name`, adding it when new.
     pub fn id(&mut self, name: &str) -> RobotId {
-        if let Some(&id) = self.index.get(name) {
+        let key = ShortNames::key(name);
+        let known = match key {
+            Some(k) => self.short.get(k),
+            None => self.index.get(name).copied(),
+        };
+        if let Some(id) = known {
             return id;
         }
         let id = self.names.len() as RobotId;
         self.names.push(name.to_string());
-        self.index.insert(name.into(), id);
+        match key {
+            Some(k) => self.short.insert(k, id),
+            None => {
+                self.index.insert(name.into(), id);
+            }
+        }
         id
     }
 
     pub fn get(&self, name: &str) -> Option<RobotId> {
-        self.index.get(name).copied()
+        match ShortNames::key(name) {
+            Some(k) => self.short.get(k),
+            None => self.index.get(name).copied(),
+        }
     }
 
     pub fn name(&self, id: RobotId) -> &str {
@@ -278,6 +385,26 @@ pub struct PairSeries {
     /// `H_hat`, NaN while the sign-switch detector does not run.
     pub switch_rate: Vec<f64>,
     pub verdict: Vec<Verdict>,
+}
+
+impl PairSeries {
+    /// An empty series of `observer` watching `subject`, with room for `n`
+    /// samples in every column.
+    pub fn with_capacity(observer: RobotId, subject: RobotId, n: usize) -> Self {
+        let col = || Vec::with_capacity(n);
+        PairSeries {
+            observer,
+            subject,
+            t_s: col(),
+            a_plus: std::array::from_fn(|_| col()),
+            a_minus: std::array::from_fn(|_| col()),
+            s_plus: std::array::from_fn(|_| Vec::with_capacity(n)),
+            s_minus: std::array::from_fn(|_| Vec::with_capacity(n)),
+            residual: std::array::from_fn(|_| col()),
+            switch_rate: col(),
+            verdict: Vec::with_capacity(n),
+        }
+    }
 }
 
 /// One robot's positions over time, columnar.
@@ -392,25 +519,37 @@ pub struct Analysis {
     pub no_residual: BTreeMap<SkipReason, u64>,
 }
 
+/// One pair's counts of its samples.
+#[derive(Clone, Copy, Default)]
+struct PairCounts {
+    /// Samples monitored.
+    monitored: u64,
+    /// Samples with each alarm rate outside its bounds, indexed
+    /// `2 q + (0 for +, 1 for -)` (counted when bounds are in force).
+    outside: [u64; 8],
+    /// The sign of the last nonzero residual per element, in the window.
+    last_signs: [i8; 4],
+}
+
 /// Everything an observer's detectors emit during a replay.
 #[derive(Default)]
 struct Collector {
     record_series: bool,
     /// The bounds in force for `A_hat+` and `A_hat-`.
     bounds: Option<(AlarmBounds, AlarmBounds)>,
-    /// Per pair, samples with each alarm rate outside its bounds, indexed
-    /// `2 q + (0 for +, 1 for -)`.
-    outside: BTreeMap<(RobotId, RobotId), [u64; 8]>,
+    /// Per pair, what is counted of its samples (one lookup per sample).
+    pairs: BTreeMap<(RobotId, RobotId), PairCounts>,
     window: Option<(f64, f64)>,
     /// Samples before a pair's statistics count.
     settle: u64,
     stats: WindowStats,
-    last_signs: BTreeMap<(RobotId, RobotId), [i8; 4]>,
     transitions: Vec<Transition>,
     series: BTreeMap<(RobotId, RobotId), PairSeries>,
+    /// Per pair, the samples of the piece last taken: the next piece's
+    /// columns are allocated that long at once, not grown sample by sample.
+    piece_len: BTreeMap<(RobotId, RobotId), usize>,
     /// Samples in `series` since it was last taken.
     buffered: usize,
-    monitored: BTreeMap<(RobotId, RobotId), u64>,
     no_residual: BTreeMap<SkipReason, u64>,
 }
 
@@ -420,11 +559,9 @@ impl ObserverSink for Collector {
     }
 
     fn sample(&mut self, s: &PairSample) {
-        let n = {
-            let n = self.monitored.entry((s.observer, s.subject)).or_default();
-            *n += 1;
-            *n
-        };
+        let counts = self.pairs.entry((s.observer, s.subject)).or_default();
+        counts.monitored += 1;
+        let n = counts.monitored;
         if let Some((from, to)) = self.window {
             if s.stamp >= from && s.stamp <= to && n > self.settle {
                 let st = &mut self.stats;
@@ -443,11 +580,7 @@ impl ObserverSink for Collector {
                         st.sum_sq[i] += a * a;
                     }
                 }
-                let last = self
-                    .last_signs
-                    .entry((s.observer, s.subject))
-                    .or_insert([0; 4]);
-                for (q, last) in last.iter_mut().enumerate() {
+                for (q, last) in counts.last_signs.iter_mut().enumerate() {
                     let sign = if s.residual[q] > 0.0 {
                         1
                     } else if s.residual[q] < 0.0 {
@@ -465,7 +598,7 @@ impl ObserverSink for Collector {
             }
         }
         if let Some((plus, minus)) = self.bounds {
-            let out = self.outside.entry((s.observer, s.subject)).or_default();
+            let out = &mut counts.outside;
             for q in 0..4 {
                 out[2 * q] += !plus.contains(s.a_plus[q]) as u64;
                 out[2 * q + 1] += !minus.contains(s.a_minus[q]) as u64;
@@ -477,10 +610,9 @@ impl ObserverSink for Collector {
         let p = self
             .series
             .entry((s.observer, s.subject))
-            .or_insert_with(|| PairSeries {
-                observer: s.observer,
-                subject: s.subject,
-                ..PairSeries::default()
+            .or_insert_with(|| {
+                let n = self.piece_len.get(&(s.observer, s.subject)).copied();
+                PairSeries::with_capacity(s.observer, s.subject, n.unwrap_or(0))
             });
         p.t_s.push(s.stamp);
         self.buffered += 1;
@@ -834,10 +966,12 @@ impl Replay {
     /// of it: the pieces of one pair, concatenated, are its whole series.
     /// What is not taken ends up in [`Analysis::series`].
     pub fn take_series(&mut self) -> Vec<PairSeries> {
-        self.collector.buffered = 0;
-        std::mem::take(&mut self.collector.series)
-            .into_values()
-            .collect()
+        let c = &mut self.collector;
+        c.buffered = 0;
+        for (pair, p) in &c.series {
+            c.piece_len.insert(*pair, p.t_s.len());
+        }
+        std::mem::take(&mut c.series).into_values().collect()
     }
 
     /// Stamp of the latest message so far, s (what [`Analysis::end_s`]
@@ -904,7 +1038,7 @@ impl Replay {
     /// Ends the replay.
     pub fn finish(self) -> Analysis {
         let mut final_verdicts = BTreeMap::new();
-        for &(i, j) in self.collector.monitored.keys() {
+        for &(i, j) in self.collector.pairs.keys() {
             final_verdicts.insert((i, j), self.observers[i as usize].verdict(j));
         }
         for t in &self.collector.transitions {
@@ -913,6 +1047,12 @@ impl Replay {
                 self.observers[t.observer as usize].verdict(t.subject),
             );
         }
+        let pairs = &self.collector.pairs;
+        let monitored = pairs.iter().map(|(&k, c)| (k, c.monitored)).collect();
+        let outside_bounds = match self.collector.bounds {
+            Some(_) => pairs.iter().map(|(&k, c)| (k, c.outside)).collect(),
+            None => BTreeMap::new(),
+        };
         let object_estimates = self
             .collector
             .transitions
@@ -941,8 +1081,8 @@ impl Replay {
             series: self.collector.series.into_values().collect(),
             tracks: self.tracks,
             final_verdicts,
-            monitored: self.collector.monitored,
-            outside_bounds: self.collector.outside,
+            monitored,
+            outside_bounds,
             window_stats: self.collector.window.map(|_| self.collector.stats.clone()),
             status_compared: self.status_compared,
             disagreements: self.disagreements,
@@ -960,5 +1100,51 @@ mod tests {
     fn robot_names_sort_naturally() {
         let t = RobotTable::new(&["robot10", "robot2", "robot1", "tb3_4", "robot2"]);
         assert_eq!(t.names(), ["robot1", "robot2", "robot10", "tb3_4"]);
+    }
+
+    #[test]
+    fn names_short_and_long_keep_their_ids_as_the_table_grows() {
+        let long = "a_robot_name_longer_than_fifteen_bytes";
+        let mut names: Vec<String> = (0..500).map(|i| format!("robot{i}")).collect();
+        names.extend(
+            [
+                "",
+                "x",
+                "abc",
+                "abcd",
+                "abcdefg",
+                "abcdefgh",
+                "fifteen_bytes__",
+                "sixteen_bytes___",
+            ]
+            .map(String::from),
+        );
+        names.extend(["seventeen_bytes__", long].map(String::from));
+        names.push(format!("{long}_2"));
+        let mut t = RobotTable::default();
+        for (i, n) in names.iter().enumerate() {
+            assert_eq!(t.id(n), i as RobotId, "{n:?} is new");
+        }
+        for (i, n) in names.iter().enumerate() {
+            assert_eq!(t.id(n), i as RobotId, "{n:?} again");
+            assert_eq!(t.get(n), Some(i as RobotId));
+            assert_eq!(t.name(i as RobotId), n);
+        }
+        assert_eq!(t.len(), names.len());
+        // A name that differs in its length byte only, or in one byte, is
+        // another name.
+        for absent in [
+            "robot",
+            "robot5000",
+            "robot1\0",
+            "ab",
+            "abce",
+            "abcdefh",
+            "fifteen_bytes_",
+            "sixteen_bytes__",
+            "sixteen_bytes___x",
+        ] {
+            assert_eq!(t.get(absent), None, "{absent:?}");
+        }
     }
 }

@@ -272,8 +272,17 @@ impl<'a> CdrReader<'a> {
     }
 
     fn align(&mut self, n: usize, field: &'static str) -> Result<(), CdrError> {
-        let n = n.min(self.encapsulation.max_align());
-        let pad = (n - self.pos % n) % n;
+        let n = n.clamp(1, self.encapsulation.max_align());
+        // Every CDR alignment is a power of two: a mask, not two divisions
+        // (they were a tenth of decoding an Odometry).
+        let pad = if n.is_power_of_two() {
+            self.pos.wrapping_neg() & (n - 1)
+        } else {
+            (n - self.pos % n) % n
+        };
+        if pad == 0 {
+            return Ok(());
+        }
         self.take(pad, field).map(|_| ())
     }
 
@@ -395,9 +404,30 @@ impl<'a> CdrReader<'a> {
         })
     }
 
+    /// Reads `out.len()` consecutive `float64`s (a fixed array). After the
+    /// first one's alignment every element is aligned, so the array is one
+    /// bounds check and one pass; a payload too short for it is read element
+    /// by element, for the error at the element where it ends.
     pub fn f64s(&mut self, out: &mut [f64], field: &'static str) -> Result<(), CdrError> {
-        for v in out {
-            *v = self.f64(field)?;
+        if out.is_empty() {
+            return Ok(());
+        }
+        self.align(8, field)?;
+        if out.len().saturating_mul(8) > self.remaining() {
+            for v in out {
+                *v = self.f64(field)?;
+            }
+            return Ok(());
+        }
+        let bytes = self.take(out.len() * 8, field)?;
+        let big_endian = self.encapsulation.big_endian();
+        for (v, b) in out.iter_mut().zip(bytes.chunks_exact(8)) {
+            let b: [u8; 8] = b.try_into().expect("chunks of 8 bytes");
+            *v = if big_endian {
+                f64::from_be_bytes(b)
+            } else {
+                f64::from_le_bytes(b)
+            };
         }
         Ok(())
     }
@@ -415,18 +445,25 @@ impl<'a> CdrReader<'a> {
                 remaining: self.remaining(),
             });
         }
-        out.clear();
         if len == 0 {
+            out.clear();
             return Ok(());
         }
         let bytes = self.take(len as usize, field)?;
         let (&nul, text) = bytes.split_last().expect("len >= 1 was checked");
         if nul != 0 {
+            out.clear();
             return Err(CdrError::StringNotTerminated {
                 field: field.into(),
                 offset,
             });
         }
+        // A reused `out` often holds this very string already (a frame id,
+        // a topic's receiver): then it is valid UTF-8 and already in place.
+        if out.as_bytes() == text {
+            return Ok(());
+        }
+        out.clear();
         let text = std::str::from_utf8(text).map_err(|_| CdrError::InvalidUtf8 {
             field: field.into(),
             offset,
@@ -635,6 +672,59 @@ mod tests {
         r.strings_into(&mut v, "v").unwrap();
         assert!(v.is_empty());
         assert!(r.bool("b").unwrap());
+    }
+
+    #[test]
+    fn a_float64_array_reads_in_both_byte_orders_and_cut_names_its_element() {
+        let values = [1.5, -2.0, 1e300, f64::MIN_POSITIVE];
+        for big_endian in [false, true] {
+            // A u32 first, so that the array needs 4 bytes of padding.
+            let mut buf = vec![0x00, if big_endian { 0x00 } else { 0x01 }, 0, 0];
+            buf.extend_from_slice(&[7, 0, 0, 0, 0, 0, 0, 0]);
+            for v in values {
+                let b = if big_endian {
+                    v.to_be_bytes()
+                } else {
+                    v.to_le_bytes()
+                };
+                buf.extend_from_slice(&b);
+            }
+            let mut r = CdrReader::new(&buf).unwrap();
+            r.u32("n").unwrap();
+            let mut out = [0.0; 4];
+            r.f64s(&mut out, "covariance").unwrap();
+            assert_eq!(out, values, "big endian: {big_endian}");
+            assert_eq!(r.remaining(), 0);
+
+            // Cut inside the third element: the error is where it ends.
+            let cut = &buf[..4 + 8 + 8 * 2 + 3];
+            let mut r = CdrReader::new(cut).unwrap();
+            r.u32("n").unwrap();
+            assert_eq!(
+                r.f64s(&mut out, "covariance").unwrap_err(),
+                CdrError::UnexpectedEnd {
+                    field: "covariance".into(),
+                    offset: 4 + 8 + 8 * 2,
+                    needed: 8,
+                    remaining: 3
+                }
+            );
+        }
+    }
+
+    #[test]
+    fn a_reused_string_is_replaced_or_kept_as_the_payload_says() {
+        let mut buf = Vec::new();
+        let mut w = CdrWriter::new(&mut buf);
+        for s in ["robot1", "robot1", "robot10", "robot1", "ünï"] {
+            w.string(s);
+        }
+        let mut r = CdrReader::new(&buf).unwrap();
+        let mut s = String::new();
+        for want in ["robot1", "robot1", "robot10", "robot1", "ünï"] {
+            r.string_into(&mut s, "s").unwrap();
+            assert_eq!(s, want);
+        }
     }
 
     #[test]
