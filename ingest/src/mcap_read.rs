@@ -30,8 +30,8 @@ use std::sync::Arc;
 
 use crate::mcap_records::{
     self as rec, count_messages, decompress, decompress_partial, index_chunk, op, parse_channel,
-    parse_chunk, parse_footer, parse_message, parse_metadata, parse_schema, parse_summary,
-    ChunkError, MessageRef, Summary, FOOTER_AND_MAGIC,
+    parse_chunk, parse_footer, parse_message, parse_metadata, parse_schema, ChunkError, MessageRef,
+    Summary, FOOTER_AND_MAGIC,
 };
 use crate::read::{
     ChannelDecoder, DecodeContext, Loss, ReadError, Record, SkipCounter, Skipped, TopicInfo,
@@ -241,7 +241,7 @@ impl McapReader {
                 offset: c.chunk_start_offset,
                 length: c.chunk_length,
                 uncompressed_size: c.uncompressed_size,
-                index_offset: c.message_index_offsets.values().min().copied(),
+                index_offset: c.message_index_start,
                 index_length: c.message_index_length,
             })
             .collect();
@@ -827,19 +827,40 @@ fn read_summary(
     if start < 8 || start > footer_at || footer_at - start > cap {
         return Ok(None);
     }
-    let mut section = vec![0u8; (footer_at - start) as usize];
+    // Record by record, never the whole section: the summary of an
+    // hour-long log is 1.6 MB (its chunk indexes), which made the peak
+    // memory grow with the log.
     file.seek(SeekFrom::Start(start))?;
-    file.read_exact(&mut section)?;
+    // The CRC covers the summary and the footer up to the CRC itself.
+    let mut crc = crc32fast::Hasher::new();
+    let mut summary = Summary::default();
+    let mut malformed = false;
+    let mut body = Vec::new();
+    let mut pos = start;
+    while pos < footer_at {
+        let mut head = [0u8; 9];
+        if footer_at - pos < 9 {
+            return Ok(None);
+        }
+        file.read_exact(&mut head)?;
+        let len = u64::from_le_bytes(head[1..].try_into().expect("8 bytes"));
+        let Some(end) = record_end(pos, len).filter(|&e| e <= footer_at) else {
+            return Ok(None);
+        };
+        body.resize(len as usize, 0);
+        file.read_exact(&mut body)?;
+        crc.update(&head);
+        crc.update(&body);
+        malformed |= summary.add(head[0], &body, pos - start).is_err();
+        pos = end;
+    }
     if footer.summary_crc != 0 {
-        // The CRC covers the summary and the footer up to the CRC itself.
-        let mut h = crc32fast::Hasher::new();
-        h.update(&section);
-        h.update(&tail[..9 + 16]);
-        if h.finalize() != footer.summary_crc {
+        crc.update(&tail[..9 + 16]);
+        if crc.finalize() != footer.summary_crc {
             return Ok(None);
         }
     }
-    Ok(parse_summary(&section).ok())
+    Ok((!malformed).then_some(summary))
 }
 
 /// Where the record at `pos` with body length `len` ends; `None` when that

@@ -174,6 +174,21 @@ impl<'a> Cursor<'a> {
         Some(map)
     }
 
+    /// The least value of a `map<u16, u64>`, every entry checked; `Some(None)`
+    /// for an empty map. A chunk index's map of message index offsets is
+    /// only ever asked for its start, and holding the maps of every chunk of
+    /// an hour-long log made the reader's memory grow with the log.
+    pub fn u16_u64_map_min(&mut self) -> Option<Option<u64>> {
+        let mut inner = Cursor::new(self.bytes()?);
+        let mut least: Option<u64> = None;
+        while inner.remaining() > 0 {
+            let _channel = inner.u16()?;
+            let v = inner.u64()?;
+            least = Some(least.map_or(v, |l| l.min(v)));
+        }
+        Some(least)
+    }
+
     /// A `map<u16, u64>` (`u32` byte length, 10-byte entries).
     pub fn u16_u64_map(&mut self) -> Option<BTreeMap<u16, u64>> {
         let mut inner = Cursor::new(self.bytes()?);
@@ -233,8 +248,9 @@ pub struct ChunkIndexRecord {
     pub message_end_time: u64,
     pub chunk_start_offset: u64,
     pub chunk_length: u64,
-    /// Offsets of the chunk's message index records, by channel.
-    pub message_index_offsets: BTreeMap<u16, u64>,
+    /// Offset of the chunk's first message index record (the least of the
+    /// record's map of them by channel); `None` when it has none.
+    pub message_index_start: Option<u64>,
     pub message_index_length: u64,
     pub uncompressed_size: u64,
 }
@@ -324,7 +340,18 @@ pub fn parse_summary(section: &[u8]) -> Result<Summary, SummaryError> {
     let mut pos = 0;
     while pos < section.len() {
         let (opcode, start, end) = frame(section, pos).ok_or(SummaryError::Framing(pos))?;
-        let body = &section[start..end];
+        summary.add(opcode, &section[start..end], pos as u64)?;
+        pos = end;
+    }
+    Ok(summary)
+}
+
+impl Summary {
+    /// Adds one record of a summary section, found at `pos` in it (for the
+    /// error), so that a section can be parsed as it is read.
+    pub fn add(&mut self, opcode: u8, body: &[u8], pos: u64) -> Result<(), SummaryError> {
+        let summary = self;
+        let pos = usize::try_from(pos).unwrap_or(usize::MAX);
         let bad = |what| SummaryError::Malformed(what, pos);
         match opcode {
             op::SCHEMA => {
@@ -350,7 +377,7 @@ pub fn parse_summary(section: &[u8]) -> Result<Summary, SummaryError> {
                     let message_end_time = c.u64()?;
                     let chunk_start_offset = c.u64()?;
                     let chunk_length = c.u64()?;
-                    let message_index_offsets = c.u16_u64_map()?;
+                    let message_index_start = c.u16_u64_map_min()?;
                     let message_index_length = c.u64()?;
                     let _compression = c.str()?;
                     let _compressed_size = c.u64()?;
@@ -360,7 +387,7 @@ pub fn parse_summary(section: &[u8]) -> Result<Summary, SummaryError> {
                         message_end_time,
                         chunk_start_offset,
                         chunk_length,
-                        message_index_offsets,
+                        message_index_start,
                         message_index_length,
                         uncompressed_size,
                     })
@@ -397,9 +424,8 @@ pub fn parse_summary(section: &[u8]) -> Result<Summary, SummaryError> {
             }
             _ => {}
         }
-        pos = end;
+        Ok(())
     }
-    Ok(summary)
 }
 
 /// A chunk record's header and (possibly cut-off) compressed records.
