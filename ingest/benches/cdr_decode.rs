@@ -59,8 +59,38 @@ fn decode<M: RosMessage + Default>(c: &mut Criterion, name: &str, msg: &M) {
     group.finish();
 }
 
+/// Two broadcasts in turn, as one robot's `/<r>/received` has them: the
+/// same frame id and receiver, another sender and other neighbours. (Decoding
+/// the same bytes again finds every string already in place in the target.)
+fn decode_alternating(c: &mut Criterion) {
+    let first = broadcast();
+    let second = Broadcast {
+        sender: "robot5".into(),
+        neighbors: vec!["robot2".into(), "robot6".into(), "robot9".into()],
+        ..broadcast()
+    };
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    first.encode(&mut a);
+    second.encode(&mut b);
+    let mut target = Broadcast::default();
+    let mut group = c.benchmark_group("cdr_decode");
+    group.throughput(Throughput::Bytes((a.len() + b.len()) as u64));
+    group.bench_function("broadcast_two_senders_in_turn", |bench| {
+        bench.iter(|| {
+            for bytes in [&a, &b] {
+                target
+                    .decode_into(black_box(bytes))
+                    .expect("a freshly encoded message decodes");
+            }
+            black_box(&target);
+        })
+    });
+    group.finish();
+}
+
 fn benches(c: &mut Criterion) {
     decode(c, "broadcast", &broadcast());
+    decode_alternating(c);
     decode(c, "odometry", &odometry());
 }
 
