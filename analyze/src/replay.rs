@@ -1131,8 +1131,8 @@ mod tests {
             assert_eq!(t.name(i as RobotId), n);
         }
         assert_eq!(t.len(), names.len());
-        // A name that differs in its length byte only, or in one byte, is
-        // another name.
+        // A name that differs only in its length (a trailing NUL), or in
+        // one byte, is another name.
         for absent in [
             "robot",
             "robot5000",
