@@ -834,7 +834,6 @@ fn read_summary(
     // The CRC covers the summary and the footer up to the CRC itself.
     let mut crc = crc32fast::Hasher::new();
     let mut summary = Summary::default();
-    let mut malformed = false;
     let mut body = Vec::new();
     let mut pos = start;
     while pos < footer_at {
@@ -851,7 +850,9 @@ fn read_summary(
         file.read_exact(&mut body)?;
         crc.update(&head);
         crc.update(&body);
-        malformed |= summary.add(head[0], &body, pos - start).is_err();
+        if summary.add(head[0], &body, pos - start).is_err() {
+            return Ok(None); // malformed: the file is read linearly instead
+        }
         pos = end;
     }
     if footer.summary_crc != 0 {
@@ -860,7 +861,7 @@ fn read_summary(
             return Ok(None);
         }
     }
-    Ok((!malformed).then_some(summary))
+    Ok(Some(summary))
 }
 
 /// Where the record at `pos` with body length `len` ends; `None` when that

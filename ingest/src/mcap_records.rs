@@ -350,13 +350,12 @@ impl Summary {
     /// Adds one record of a summary section, found at `pos` in it (for the
     /// error), so that a section can be parsed as it is read.
     pub fn add(&mut self, opcode: u8, body: &[u8], pos: u64) -> Result<(), SummaryError> {
-        let summary = self;
         let pos = usize::try_from(pos).unwrap_or(usize::MAX);
         let bad = |what| SummaryError::Malformed(what, pos);
         match opcode {
             op::SCHEMA => {
                 let s = parse_schema(body).ok_or(bad("schema"))?;
-                summary.schemas.entry(s.id).or_insert(SummarySchema {
+                self.schemas.entry(s.id).or_insert(SummarySchema {
                     name: s.name.to_owned(),
                     encoding: s.encoding.to_owned(),
                     data: s.data.to_vec(),
@@ -364,7 +363,7 @@ impl Summary {
             }
             op::CHANNEL => {
                 let c = parse_channel(body).ok_or(bad("channel"))?;
-                summary.channels.entry(c.id).or_insert(SummaryChannel {
+                self.channels.entry(c.id).or_insert(SummaryChannel {
                     schema_id: c.schema_id,
                     topic: c.topic.to_owned(),
                     message_encoding: c.message_encoding.to_owned(),
@@ -393,7 +392,7 @@ impl Summary {
                     })
                 })()
                 .ok_or(bad("chunk index"))?;
-                summary.chunk_indexes.push(index);
+                self.chunk_indexes.push(index);
             }
             op::METADATA_INDEX => {
                 let mut c = Cursor::new(body);
@@ -405,7 +404,7 @@ impl Summary {
                     })
                 })()
                 .ok_or(bad("metadata index"))?;
-                summary.metadata_indexes.push(index);
+                self.metadata_indexes.push(index);
             }
             op::STATISTICS => {
                 let mut c = Cursor::new(body);
@@ -420,7 +419,7 @@ impl Summary {
                     })
                 })()
                 .ok_or(bad("statistics"))?;
-                summary.stats = Some(stats);
+                self.stats = Some(stats);
             }
             _ => {}
         }
