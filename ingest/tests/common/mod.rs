@@ -223,7 +223,80 @@ pub fn run_python_json(python: &Path, script: &str, args: &[&std::ffi::OsStr]) -
         out.status,
         String::from_utf8_lossy(&out.stderr)
     );
-    serde_json::from_slice(&out.stdout).expect("the peer prints JSON")
+    parse_json_exact(&String::from_utf8_lossy(&out.stdout))
+}
+
+/// Parses JSON with every float read exactly (`str::parse::<f64>`, which
+/// rounds correctly), where `serde_json` without its `float_roundtrip`
+/// feature may be an ulp off. The peers print the shortest text that
+/// round-trips; a test that compares it with the values meshwatch decoded
+/// needs the same `f64` back. (Enabling `float_roundtrip` for the tests
+/// alone would build `serde_json`, and the Rerun crates above it, a second
+/// time: issue 14.)
+pub fn parse_json_exact(text: &str) -> serde_json::Value {
+    const FLOAT: &str = "~exact-f64~";
+    let mut marked = String::with_capacity(text.len() + text.len() / 4);
+    let mut chars = text.char_indices().peekable();
+    let mut in_string = false;
+    while let Some((i, c)) = chars.next() {
+        if in_string {
+            marked.push(c);
+            match c {
+                '\\' => {
+                    if let Some((_, e)) = chars.next() {
+                        marked.push(e);
+                    }
+                }
+                '"' => in_string = false,
+                _ => {}
+            }
+            continue;
+        }
+        if c == '"' {
+            in_string = true;
+            marked.push(c);
+            continue;
+        }
+        if c == '-' || c.is_ascii_digit() {
+            let mut end = i + c.len_utf8();
+            while let Some(&(j, d)) = chars.peek() {
+                if d.is_ascii_digit() || matches!(d, '.' | 'e' | 'E' | '+' | '-') {
+                    end = j + d.len_utf8();
+                    chars.next();
+                } else {
+                    break;
+                }
+            }
+            let number = &text[i..end];
+            if number.contains(['.', 'e', 'E']) {
+                marked.push('"');
+                marked.push_str(FLOAT);
+                marked.push_str(number);
+                marked.push('"');
+            } else {
+                marked.push_str(number);
+            }
+            continue;
+        }
+        marked.push(c);
+    }
+    fn restore(v: &mut serde_json::Value) {
+        match v {
+            serde_json::Value::String(s) => {
+                if let Some(number) = s.strip_prefix(FLOAT) {
+                    let x: f64 = number.parse().expect("a JSON number parses as f64");
+                    *v = serde_json::Number::from_f64(x)
+                        .map_or(serde_json::Value::Null, serde_json::Value::Number);
+                }
+            }
+            serde_json::Value::Array(a) => a.iter_mut().for_each(restore),
+            serde_json::Value::Object(o) => o.values_mut().for_each(restore),
+            _ => {}
+        }
+    }
+    let mut value = serde_json::from_str(&marked).expect("the peer prints JSON");
+    restore(&mut value);
+    value
 }
 
 /// A decoded message as the peers print it; `None` for types outside the schema.
