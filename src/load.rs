@@ -5,13 +5,13 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use anyhow::{Context, Result};
-use meshwatch_analyze::replay::{LogEvent, MessageUse, OwnedEvent, Profile};
-use meshwatch_analyze::schema::TopicRole;
-use meshwatch_analyze::truth::GroundTruth;
+use meshwatch_analyze::GroundTruth;
+use meshwatch_analyze::TopicRole;
+use meshwatch_analyze::{LogEvent, MessageUse, OwnedEvent, Profile};
 use meshwatch_ingest::{LogReader, Message, OpenOptions};
 
 /// What a recording says about itself before its messages are read.
-pub struct LogInfo {
+pub(crate) struct LogInfo {
     pub path: String,
     /// The mission the log embeds (metadata `meshwatch/mission`).
     pub embedded_mission: Option<String>,
@@ -26,7 +26,7 @@ pub struct LogInfo {
 
 impl LogInfo {
     /// The profile to replay: as asked, or received when the log allows.
-    pub fn profile(&self, asked: Option<&str>) -> Result<Profile> {
+    pub(crate) fn profile(&self, asked: Option<&str>) -> Result<Profile> {
         Ok(match asked {
             Some("received") => Profile::Received,
             Some("odometry") => Profile::Odometry,
@@ -39,7 +39,7 @@ impl LogInfo {
 
 /// Opens recordings (merged by log time when several) and reads what they
 /// say about themselves.
-pub fn open_log(paths: &[PathBuf], msg_paths: &[PathBuf]) -> Result<(LogReader, LogInfo)> {
+pub(crate) fn open_log(paths: &[PathBuf], msg_paths: &[PathBuf]) -> Result<(LogReader, LogInfo)> {
     let options = OpenOptions {
         msg_paths: msg_paths.to_vec(),
         ..OpenOptions::default()
@@ -95,7 +95,7 @@ pub fn open_log(paths: &[PathBuf], msg_paths: &[PathBuf]) -> Result<(LogReader, 
 }
 
 /// What one record is to the replay.
-pub enum Classified<'a> {
+pub(crate) enum Classified<'a> {
     Event(LogEvent<'a>),
     /// Outside the log schema (e.g. `/tf`): counted, not a problem.
     Ignored(String),
@@ -105,7 +105,7 @@ pub enum Classified<'a> {
 
 /// Maps a record of `topic` (whose role is `role`) to a replay event; the
 /// reasons for what is not one name the type and the topic.
-pub fn classify<'a>(
+pub(crate) fn classify<'a>(
     role: &'a Option<TopicRole>,
     topic: &str,
     message: &'a Message,
@@ -166,7 +166,7 @@ fn log_time(ns: u64) -> String {
 /// bag piece), by reason; and the reader's warnings, with a count of 0 (they
 /// lost nothing, but make the run incomplete unless they concern only
 /// topics outside the log schema: then they start with `ignored`).
-pub fn reader_losses(reader: &LogReader, into: &mut MessageUse) {
+pub(crate) fn reader_losses(reader: &LogReader, into: &mut MessageUse) {
     for s in reader.skipped() {
         let what = if s.type_name.is_empty() {
             format!("undecodable message on {}", s.topic)
@@ -210,7 +210,7 @@ pub fn reader_losses(reader: &LogReader, into: &mut MessageUse) {
 }
 
 /// A recording decoded once, kept in memory.
-pub struct Loaded {
+pub(crate) struct Loaded {
     pub info: LogInfo,
     pub start_ns: u64,
     pub events: Vec<OwnedEvent>,
@@ -220,7 +220,7 @@ pub struct Loaded {
 }
 
 /// Decodes a whole recording into memory.
-pub fn load(path: &Path) -> Result<Loaded> {
+pub(crate) fn load(path: &Path) -> Result<Loaded> {
     let (mut reader, info) = open_log(&[path.to_path_buf()], &[])?;
     let mut events = Vec::new();
     let mut unread = MessageUse::default();

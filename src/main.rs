@@ -3,14 +3,18 @@
 //! The binary only parses arguments, wires the crates together, shows
 //! progress and maps errors to exit codes; the work is in
 //! `meshwatch-ingest`, `meshwatch-analyze`, `meshwatch-viz` and
-//! `meshwatch-sim`.
+//! `meshwatch-sim`. `cli` holds the command line, `cmd` one module per
+//! subcommand, `load` the opening of recordings and their records as replay
+//! events, `mission_args` and `viz_args` the flags several commands share, `exit` the
+//! exit codes.
 
-mod analyze;
 mod cli;
+mod cmd;
+mod exit;
 mod load;
+mod mission_args;
 mod output;
-mod tune;
-mod view;
+mod viz_args;
 
 use std::process::ExitCode;
 
@@ -22,7 +26,7 @@ fn main() -> ExitCode {
         Ok(code) => code,
         Err(e) => {
             eprintln!("meshwatch: error: {e:#}");
-            ExitCode::from(cli::EXIT_FAILURE)
+            ExitCode::from(exit::FAILURE)
         }
     }
 }

@@ -6,12 +6,12 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 /// The `meshwatch` binary under test.
-pub fn meshwatch() -> Command {
+pub(crate) fn meshwatch() -> Command {
     Command::new(env!("CARGO_BIN_EXE_meshwatch"))
 }
 
 /// A fresh scratch directory for one test.
-pub fn scratch(name: &str) -> PathBuf {
+pub(crate) fn scratch(name: &str) -> PathBuf {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).expect("the target dir is writable");
@@ -19,7 +19,7 @@ pub fn scratch(name: &str) -> PathBuf {
 }
 
 /// Runs a command and insists that it succeeded.
-pub fn run_ok(cmd: &mut Command) -> Output {
+pub(crate) fn run_ok(cmd: &mut Command) -> Output {
     let out = cmd.output().expect("the command starts");
     assert!(
         out.status.success(),
@@ -35,7 +35,7 @@ pub fn run_ok(cmd: &mut Command) -> Output {
 /// The Python of the virtual environment `scripts/pyenv.sh` makes, or None
 /// when `MESHWATCH_SKIP_PYTHON=1` asks to skip the cross-checks. A missing
 /// environment is a failure, not a skip: CI makes it first.
-pub fn venv_python() -> Option<PathBuf> {
+pub(crate) fn venv_python() -> Option<PathBuf> {
     if std::env::var("MESHWATCH_SKIP_PYTHON").as_deref() == Ok("1") {
         return None;
     }

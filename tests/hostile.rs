@@ -24,7 +24,7 @@ mod mcap;
 use std::ffi::OsString;
 use std::path::Path;
 
-use meshwatch_analyze::schema::Broadcast;
+use meshwatch_analyze::Broadcast;
 use meshwatch_ingest::{open, Format, Message, RosMessage};
 use serde_json::Value;
 
@@ -78,7 +78,7 @@ fn mcap_unclosed_chunk() {
     let dir = common::scratch("mcap_unclosed_chunk");
     let records = good_records(T0, 20);
     let chunk = mcap::plain_chunk((T0, T0 + 2_000_000_000), &records);
-    let text = meshwatch_ingest::msgdef::schema_text(Broadcast::TYPE_NAME).expect("bundled");
+    let text = meshwatch_ingest::schema_text(Broadcast::TYPE_NAME).expect("bundled");
     let mut f = mcap::start();
     f.extend(mcap::schema(
         1,
@@ -196,7 +196,7 @@ fn mcap_overlapping_chunks_that_expand_beyond_the_budget() {
     let dir = common::scratch(case);
     let size: u64 = 40 << 20;
     let mut f = mcap::start();
-    let text = meshwatch_ingest::msgdef::schema_text(Broadcast::TYPE_NAME).expect("bundled");
+    let text = meshwatch_ingest::schema_text(Broadcast::TYPE_NAME).expect("bundled");
     f.extend(mcap::schema(
         1,
         Broadcast::TYPE_NAME,
@@ -457,7 +457,7 @@ fn unknown_message_type_on_a_schema_topic() {
 #[test]
 fn embedded_definition_differs_from_the_log_schema() {
     let dir = common::scratch("embedded_definition_differs_from_the_log_schema");
-    let mut text = meshwatch_ingest::msgdef::schema_text(Broadcast::TYPE_NAME).expect("bundled");
+    let mut text = meshwatch_ingest::schema_text(Broadcast::TYPE_NAME).expect("bundled");
     text = text.replacen("string receiver", "string receiver\nfloat64 battery", 1);
     let built = handmade_typed(
         &dir,
@@ -485,7 +485,7 @@ fn self_referential_definition() {
 #[test]
 fn self_referential_definition_of_a_schema_type() {
     let dir = common::scratch("self_referential_definition_of_a_schema_type");
-    let text = meshwatch_ingest::msgdef::schema_text(Broadcast::TYPE_NAME)
+    let text = meshwatch_ingest::schema_text(Broadcast::TYPE_NAME)
         .expect("bundled")
         .replacen(
             "string receiver",

@@ -6,7 +6,7 @@ mod common;
 use std::collections::{BTreeMap, BTreeSet};
 
 use common::{meshwatch, run_ok, scratch};
-use meshwatch_analyze::truth::GroundTruth;
+use meshwatch_analyze::GroundTruth;
 use meshwatch_ingest::Message;
 
 /// (t_s, robot, mode, compromised, object estimate) of one status message.

@@ -8,11 +8,11 @@
 use std::sync::Arc;
 
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion};
-use meshwatch_analyze::mission::Mission;
-use meshwatch_analyze::model::gabriel::gabriel_neighbors;
-use meshwatch_analyze::model::{State, Vec2};
-use meshwatch_analyze::observer::{Observer, Packet, RobotId};
-use meshwatch_analyze::setup::DetectorSetup;
+use meshwatch_analyze::gabriel_neighbors;
+use meshwatch_analyze::DetectorSetup;
+use meshwatch_analyze::Mission;
+use meshwatch_analyze::{Observer, Packet, RobotId};
+use meshwatch_analyze::{State, Vec2};
 
 const SIDE: usize = 3;
 
@@ -48,7 +48,7 @@ fn replay_step(c: &mut Criterion) {
     let setup = Arc::new(DetectorSetup::new(&mission));
     let mut observer = Observer::new(0, setup);
     let mut packets = vec![Packet::default(); SIDE * SIDE];
-    let mut sink: Vec<meshwatch_analyze::observer::Transition> = Vec::new();
+    let mut sink: Vec<meshwatch_analyze::Transition> = Vec::new();
     // Warm up past the first broadcasts so every pair has a prediction.
     let mut k = 0u64;
     for _ in 0..50 {

@@ -14,21 +14,58 @@
 //! deterministic.
 //!
 //! ```
-//! use meshwatch_analyze::{mission::Mission, setup::DetectorSetup};
+//! use meshwatch_analyze::{DetectorSetup, Mission};
 //! let setup = DetectorSetup::new(&Mission::default());
 //! // Lemma 1 at tau = 3: E[A+] = 1 / (tau (tau + 1)).
 //! assert!((setup.expected_plus - 1.0 / 12.0).abs() < 1e-12);
 //! ```
 
-pub mod calibrate;
-pub mod detect;
-pub mod mission;
-pub mod model;
-pub mod observer;
-pub mod onboard;
-pub mod replay;
-pub mod report;
-pub mod schema;
-pub mod setup;
-pub mod truth;
-pub mod tune;
+#![warn(missing_docs)]
+
+mod calibrate;
+mod detect;
+mod mission;
+mod model;
+mod observer;
+mod onboard;
+mod replay;
+mod report;
+mod schema;
+mod setup;
+mod sweep;
+mod switch_rate;
+mod truth;
+
+pub use calibrate::{Calibration, EmpiricalRate};
+pub use detect::bounds::AlarmBounds;
+pub use detect::mre_distribution::{ExitRateBounds, MreDistribution};
+pub use mission::{
+    Computed, DetectorParams, HiddenParams, MapParams, Mission, MissionError, ModelParams,
+    NoiseParams, RobotParams, SignatureParams,
+};
+pub use model::dynamics::DoubleIntegrator;
+pub use model::gabriel::gabriel_neighbors;
+pub use model::hidden::HiddenProfile;
+pub use model::kalman::SteadyKalman;
+pub use model::springs::{hidden_control, primary_control};
+pub use model::{State, Vec2};
+pub use observer::{
+    Evidence, Observer, ObserverSink, Packet, PairSample, RobotId, SkipReason, Transition, Verdict,
+    ELEMENTS,
+};
+pub use onboard::{Autonomy, Mode, ModeChange};
+pub use replay::{
+    Analysis, Disagreement, LogEvent, MessageUse, ObjectEstimate, OwnedEvent, PairSeries, Profile,
+    Replay, ReplayOptions, RobotTable, RobotTracks, Track, WindowStats,
+};
+pub use report::{
+    overall_verdicts, overall_verdicts_of, DisagreementReport, EventReport, Fidelity,
+    MessageReport, ObjectReport, Parameters, Report, ReportInput, RobotReport, Score,
+};
+pub use schema::{Broadcast, Header, Odometry, Pose, PoseStamped, Status, Time, TopicRole};
+pub use setup::{DetectorSetup, SetupSummary};
+pub use sweep::{
+    mark_pareto, measure, settings, to_csv, Grid, RateBounds, RateDistribution, Row, RATE_BINS,
+};
+pub use switch_rate::SwitchCalibration;
+pub use truth::{AttackWindow, Discovery, GroundTruth, ObjectTruth};

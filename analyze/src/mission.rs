@@ -6,7 +6,7 @@
 //! override it, in that order ([`Mission::layered`]).
 //!
 //! ```
-//! use meshwatch_analyze::mission::Mission;
+//! use meshwatch_analyze::Mission;
 //! let mut m = Mission::from_toml_str("[detector]\ntau = 4\n").unwrap();
 //! m.set("detector.ell=80").unwrap();
 //! assert_eq!((m.detector.tau, m.detector.ell), (4, 80.0));

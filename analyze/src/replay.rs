@@ -265,7 +265,7 @@ impl ShortNames {
 /// FNV-1a: robot names are short, and a table holds a few hundred at most,
 /// so a simple hash beats SipHash's set-up (names come from logs, but a
 /// log that collides them on purpose only slows its own replay).
-pub struct NameHasher(u64);
+pub(crate) struct NameHasher(u64);
 
 impl Default for NameHasher {
     fn default() -> Self {
@@ -347,7 +347,7 @@ impl RobotTable {
 }
 
 /// Compares names with their digit runs as numbers: `robot2 < robot10`.
-pub fn natural_cmp(a: &str, b: &str) -> std::cmp::Ordering {
+pub(crate) fn natural_cmp(a: &str, b: &str) -> std::cmp::Ordering {
     let key = |s: &str| -> Vec<(String, u64)> {
         let mut out = Vec::new();
         let mut text = String::new();
@@ -481,10 +481,6 @@ pub struct MessageUse {
 impl MessageUse {
     pub fn skip(&mut self, reason: &str) {
         *self.skipped.entry(reason.to_string()).or_default() += 1;
-    }
-
-    pub fn skipped_total(&self) -> u64 {
-        self.skipped.values().sum()
     }
 }
 

@@ -5,14 +5,15 @@
 
 use serde::Serialize;
 
-use crate::calibrate::{calibrate_switch_rate, SwitchCalibration};
 use crate::detect::bounds::{corollary2_bounds, switch_bounds, AlarmBounds};
-use crate::detect::chain::{self, MreDistribution};
+use crate::detect::chain;
+use crate::detect::mre_distribution::MreDistribution;
 use crate::detect::sign_switch::{paper_switch_rate, paper_switch_variance};
 use crate::mission::{Computed, Mission};
 use crate::model::dynamics::DoubleIntegrator;
 use crate::model::hidden::HiddenProfile;
 use crate::model::kalman::SteadyKalman;
+use crate::switch_rate::{calibrate_switch_rate, SwitchCalibration};
 
 /// Everything the detectors need, computed from a [`Mission`].
 #[derive(Clone, Debug)]

@@ -50,9 +50,4 @@ impl GroundTruth {
     pub fn from_json(text: &str) -> Result<Self, serde_json::Error> {
         serde_json::from_str(text)
     }
-
-    /// The attack windows on `robot`.
-    pub fn attacks_on<'a>(&'a self, robot: &'a str) -> impl Iterator<Item = &'a AttackWindow> + 'a {
-        self.attacks.iter().filter(move |a| a.robot == robot)
-    }
 }

@@ -18,7 +18,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use libfuzzer_sys::fuzz_target;
-use meshwatch_ingest::dynamic::{decode_value, decoded_budget};
+use meshwatch_ingest::{decode_value, decoded_budget};
 use meshwatch_ingest::MsgRegistry;
 
 /// Counts live and peak heap bytes.

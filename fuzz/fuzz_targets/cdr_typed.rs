@@ -10,8 +10,8 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use meshwatch_analyze::schema::{Broadcast, Odometry, PoseStamped, Status};
-use meshwatch_ingest::dynamic::decode_value;
+use meshwatch_analyze::{Broadcast, Odometry, PoseStamped, Status};
+use meshwatch_ingest::decode_value;
 use meshwatch_ingest::{MsgRegistry, RosMessage};
 
 fn check<M>(payload: &[u8], warm: M)

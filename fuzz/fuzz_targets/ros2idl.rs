@@ -3,7 +3,7 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use meshwatch_ingest::definition::parse_idl;
+use meshwatch_ingest::parse_idl;
 use meshwatch_ingest::MsgRegistry;
 
 fuzz_target!(|data: &[u8]| {
@@ -18,7 +18,7 @@ fuzz_target!(|data: &[u8]| {
         if let Ok((layout, _)) = registry.resolve_schema(&spec.name, "ros2idl", data) {
             let mut payload = vec![0, 1, 0, 0];
             payload.resize(4 + layout.min_size.min(1 << 16), 0);
-            let _ = meshwatch_ingest::dynamic::decode_value(&layout, &payload);
+            let _ = meshwatch_ingest::decode_value(&layout, &payload);
         }
     }
 });

@@ -7,7 +7,7 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use meshwatch_ingest::definition::{parse_msg, parse_msg_schema, ArrayKind, FieldType, MsgSpec};
+use meshwatch_ingest::{parse_msg, parse_msg_schema, ArrayKind, FieldType, MsgSpec};
 use meshwatch_ingest::MsgRegistry;
 
 /// A spec as ros2msg text (fields, then constants).
@@ -54,6 +54,6 @@ fuzz_target!(|data: &[u8]| {
         // A payload of zeros as long as the least the layout takes.
         let mut payload = vec![0, 1, 0, 0];
         payload.resize(4 + layout.min_size.min(1 << 16), 0);
-        let _ = meshwatch_ingest::dynamic::decode_value(&layout, &payload);
+        let _ = meshwatch_ingest::decode_value(&layout, &payload);
     }
 });

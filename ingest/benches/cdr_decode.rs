@@ -2,7 +2,7 @@
 //! (`decode_into` reuses the target's strings and vectors, as the reader does).
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};
-use meshwatch_analyze::schema::{Broadcast, Header, Odometry, Time};
+use meshwatch_analyze::{Broadcast, Header, Odometry, Time};
 use meshwatch_ingest::RosMessage;
 
 fn header() -> Header {

@@ -8,7 +8,7 @@
 
 use std::time::Instant;
 
-use meshwatch_analyze::schema::{Broadcast, Header, Time};
+use meshwatch_analyze::{Broadcast, Header, Time};
 use meshwatch_ingest::{open, Format, LogWriter, Message, Record};
 
 fn broadcast(k: u32) -> Broadcast {

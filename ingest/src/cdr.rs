@@ -16,11 +16,11 @@ use std::borrow::Cow;
 use std::fmt;
 
 /// Encapsulation header of the payloads the encoder writes.
-pub const CDR_LE_HEADER: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
+pub(crate) const CDR_LE_HEADER: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
 
 /// The encapsulation kinds the decoder reads.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Encapsulation {
+pub(crate) enum Encapsulation {
     /// XCDR1 big-endian (`00 00`).
     CdrBe,
     /// XCDR1 little-endian (`00 01`).
@@ -160,7 +160,7 @@ impl CdrError {
 
 /// Writes little-endian XCDR1. Create it on the output buffer, write the
 /// fields in definition order.
-pub struct CdrWriter<'a> {
+pub(crate) struct CdrWriter<'a> {
     out: &'a mut Vec<u8>,
     /// Index in `out` of the first byte after the encapsulation header.
     origin: usize,
@@ -168,7 +168,7 @@ pub struct CdrWriter<'a> {
 
 impl<'a> CdrWriter<'a> {
     /// Appends the encapsulation header to `out`; alignment counts from there.
-    pub fn new(out: &'a mut Vec<u8>) -> Self {
+    pub(crate) fn new(out: &'a mut Vec<u8>) -> Self {
         out.extend_from_slice(&CDR_LE_HEADER);
         let origin = out.len();
         CdrWriter { out, origin }
@@ -180,35 +180,34 @@ impl<'a> CdrWriter<'a> {
         self.out.resize(self.out.len() + pad, 0);
     }
 
-    pub fn u8(&mut self, v: u8) {
+    // One-byte fields: no schema type meshwatch writes has one; the tests
+    // write them to check the decoders.
+    #[cfg(test)]
+    pub(crate) fn u8(&mut self, v: u8) {
         self.out.push(v);
     }
 
-    pub fn bool(&mut self, v: bool) {
+    #[cfg(test)]
+    pub(crate) fn bool(&mut self, v: bool) {
         self.out.push(v as u8);
     }
 
-    pub fn i32(&mut self, v: i32) {
+    pub(crate) fn i32(&mut self, v: i32) {
         self.align(4);
         self.out.extend_from_slice(&v.to_le_bytes());
     }
 
-    pub fn u32(&mut self, v: u32) {
+    pub(crate) fn u32(&mut self, v: u32) {
         self.align(4);
         self.out.extend_from_slice(&v.to_le_bytes());
     }
 
-    pub fn i64(&mut self, v: i64) {
+    pub(crate) fn f64(&mut self, v: f64) {
         self.align(8);
         self.out.extend_from_slice(&v.to_le_bytes());
     }
 
-    pub fn f64(&mut self, v: f64) {
-        self.align(8);
-        self.out.extend_from_slice(&v.to_le_bytes());
-    }
-
-    pub fn f64s(&mut self, vs: &[f64]) {
+    pub(crate) fn f64s(&mut self, vs: &[f64]) {
         for &v in vs {
             self.f64(v);
         }
@@ -218,7 +217,7 @@ impl<'a> CdrWriter<'a> {
     ///
     /// # Panics
     /// If `s` is longer than `u32::MAX - 1` bytes (no ROS string is).
-    pub fn string(&mut self, s: &str) {
+    pub(crate) fn string(&mut self, s: &str) {
         let len = u32::try_from(s.len() + 1).expect("a CDR string is shorter than 4 GiB");
         self.u32(len);
         self.out.extend_from_slice(s.as_bytes());
@@ -229,14 +228,14 @@ impl<'a> CdrWriter<'a> {
     ///
     /// # Panics
     /// If `n` exceeds `u32::MAX` (no ROS sequence does).
-    pub fn seq_len(&mut self, n: usize) {
+    pub(crate) fn seq_len(&mut self, n: usize) {
         self.u32(u32::try_from(n).expect("a CDR sequence has fewer than 2^32 elements"));
     }
 }
 
 /// Reads one payload. Fields are read in definition order; each read names
 /// its field for the error.
-pub struct CdrReader<'a> {
+pub(crate) struct CdrReader<'a> {
     /// The bytes after the encapsulation header.
     body: &'a [u8],
     pos: usize,
@@ -245,7 +244,7 @@ pub struct CdrReader<'a> {
 
 impl<'a> CdrReader<'a> {
     /// Checks the encapsulation header and starts after it.
-    pub fn new(payload: &'a [u8]) -> Result<Self, CdrError> {
+    pub(crate) fn new(payload: &'a [u8]) -> Result<Self, CdrError> {
         let Some((header, body)) = payload.split_first_chunk::<4>() else {
             return Err(CdrError::NoHeader { len: payload.len() });
         };
@@ -258,16 +257,18 @@ impl<'a> CdrReader<'a> {
         })
     }
 
-    pub fn encapsulation(&self) -> Encapsulation {
+    /// The encapsulation the header declared (the tests check it).
+    #[cfg(test)]
+    pub(crate) fn encapsulation(&self) -> Encapsulation {
         self.encapsulation
     }
 
     /// Offset in the whole payload, for error messages.
-    pub fn offset(&self) -> usize {
+    pub(crate) fn offset(&self) -> usize {
         self.pos + 4
     }
 
-    pub fn remaining(&self) -> usize {
+    pub(crate) fn remaining(&self) -> usize {
         self.body.len() - self.pos
     }
 
@@ -308,19 +309,19 @@ impl<'a> CdrReader<'a> {
         Ok(out)
     }
 
-    pub fn u8(&mut self, field: &'static str) -> Result<u8, CdrError> {
+    pub(crate) fn u8(&mut self, field: &'static str) -> Result<u8, CdrError> {
         Ok(self.take(1, field)?[0])
     }
 
-    pub fn bool(&mut self, field: &'static str) -> Result<bool, CdrError> {
+    pub(crate) fn bool(&mut self, field: &'static str) -> Result<bool, CdrError> {
         Ok(self.u8(field)? != 0)
     }
 
-    pub fn i8(&mut self, field: &'static str) -> Result<i8, CdrError> {
+    pub(crate) fn i8(&mut self, field: &'static str) -> Result<i8, CdrError> {
         Ok(self.u8(field)? as i8)
     }
 
-    pub fn u16(&mut self, field: &'static str) -> Result<u16, CdrError> {
+    pub(crate) fn u16(&mut self, field: &'static str) -> Result<u16, CdrError> {
         let b = self.array::<2>(field)?;
         Ok(if self.encapsulation.big_endian() {
             u16::from_be_bytes(b)
@@ -329,11 +330,11 @@ impl<'a> CdrReader<'a> {
         })
     }
 
-    pub fn i16(&mut self, field: &'static str) -> Result<i16, CdrError> {
+    pub(crate) fn i16(&mut self, field: &'static str) -> Result<i16, CdrError> {
         Ok(self.u16(field)? as i16)
     }
 
-    pub fn u64(&mut self, field: &'static str) -> Result<u64, CdrError> {
+    pub(crate) fn u64(&mut self, field: &'static str) -> Result<u64, CdrError> {
         let b = self.array::<8>(field)?;
         Ok(if self.encapsulation.big_endian() {
             u64::from_be_bytes(b)
@@ -342,18 +343,18 @@ impl<'a> CdrReader<'a> {
         })
     }
 
-    pub fn f32(&mut self, field: &'static str) -> Result<f32, CdrError> {
+    pub(crate) fn f32(&mut self, field: &'static str) -> Result<f32, CdrError> {
         Ok(f32::from_bits(self.u32(field)?))
     }
 
     /// `n` raw bytes (a `uint8[]`, `byte[N]`, ...).
-    pub fn bytes(&mut self, n: usize, field: &'static str) -> Result<&'a [u8], CdrError> {
+    pub(crate) fn bytes(&mut self, n: usize, field: &'static str) -> Result<&'a [u8], CdrError> {
         self.take(n, field)
     }
 
     /// Checks that at most 3 bytes of padding follow the message, as
     /// rosbags does: more means the definition does not match the payload.
-    pub fn finish(&self) -> Result<(), CdrError> {
+    pub(crate) fn finish(&self) -> Result<(), CdrError> {
         if self.remaining() > 3 {
             return Err(CdrError::TrailingBytes {
                 offset: self.offset(),
@@ -363,12 +364,7 @@ impl<'a> CdrReader<'a> {
         Ok(())
     }
 
-    /// Aligns to `n` (capped by the encapsulation) without reading.
-    pub fn align_to(&mut self, n: usize, field: &'static str) -> Result<(), CdrError> {
-        self.align(n, field)
-    }
-
-    pub fn u32(&mut self, field: &'static str) -> Result<u32, CdrError> {
+    pub(crate) fn u32(&mut self, field: &'static str) -> Result<u32, CdrError> {
         let b = self.array::<4>(field)?;
         Ok(if self.encapsulation.big_endian() {
             u32::from_be_bytes(b)
@@ -377,7 +373,7 @@ impl<'a> CdrReader<'a> {
         })
     }
 
-    pub fn i32(&mut self, field: &'static str) -> Result<i32, CdrError> {
+    pub(crate) fn i32(&mut self, field: &'static str) -> Result<i32, CdrError> {
         let b = self.array::<4>(field)?;
         Ok(if self.encapsulation.big_endian() {
             i32::from_be_bytes(b)
@@ -386,7 +382,7 @@ impl<'a> CdrReader<'a> {
         })
     }
 
-    pub fn i64(&mut self, field: &'static str) -> Result<i64, CdrError> {
+    pub(crate) fn i64(&mut self, field: &'static str) -> Result<i64, CdrError> {
         let b = self.array::<8>(field)?;
         Ok(if self.encapsulation.big_endian() {
             i64::from_be_bytes(b)
@@ -395,7 +391,7 @@ impl<'a> CdrReader<'a> {
         })
     }
 
-    pub fn f64(&mut self, field: &'static str) -> Result<f64, CdrError> {
+    pub(crate) fn f64(&mut self, field: &'static str) -> Result<f64, CdrError> {
         let b = self.array::<8>(field)?;
         Ok(if self.encapsulation.big_endian() {
             f64::from_be_bytes(b)
@@ -408,7 +404,7 @@ impl<'a> CdrReader<'a> {
     /// first one's alignment every element is aligned, so the array is one
     /// bounds check and one pass; a payload too short for it is read element
     /// by element, for the error at the element where it ends.
-    pub fn f64s(&mut self, out: &mut [f64], field: &'static str) -> Result<(), CdrError> {
+    pub(crate) fn f64s(&mut self, out: &mut [f64], field: &'static str) -> Result<(), CdrError> {
         if out.is_empty() {
             return Ok(());
         }
@@ -434,7 +430,11 @@ impl<'a> CdrReader<'a> {
 
     /// Reads a string into `out`, reusing its capacity. A length of 0 (no
     /// NUL) is accepted as the empty string, as some writers emit it.
-    pub fn string_into(&mut self, out: &mut String, field: &'static str) -> Result<(), CdrError> {
+    pub(crate) fn string_into(
+        &mut self,
+        out: &mut String,
+        field: &'static str,
+    ) -> Result<(), CdrError> {
         let len = self.u32(field)?;
         let offset = self.offset();
         if len as u64 > self.remaining() as u64 {
@@ -474,7 +474,7 @@ impl<'a> CdrReader<'a> {
 
     /// Reads a sequence's element count and checks that `count` elements of
     /// at least `min_element_size` bytes each fit in what remains.
-    pub fn seq_len(
+    pub(crate) fn seq_len(
         &mut self,
         min_element_size: usize,
         field: &'static str,
@@ -493,7 +493,7 @@ impl<'a> CdrReader<'a> {
     }
 
     /// Reads a sequence of strings into `out`, reusing its strings.
-    pub fn strings_into(
+    pub(crate) fn strings_into(
         &mut self,
         out: &mut Vec<String>,
         field: &'static str,

@@ -61,23 +61,7 @@ impl Value {
         path.split('.').try_fold(self, |v, name| v.field(name))
     }
 
-    /// A number as `f64` (integers converted).
-    pub fn as_f64(&self) -> Option<f64> {
-        Some(match *self {
-            Value::I8(v) => v.into(),
-            Value::U8(v) => v.into(),
-            Value::I16(v) => v.into(),
-            Value::U16(v) => v.into(),
-            Value::I32(v) => v.into(),
-            Value::U32(v) => v.into(),
-            Value::I64(v) => v as f64,
-            Value::U64(v) => v as f64,
-            Value::F32(v) => v.into(),
-            Value::F64(v) => v,
-            _ => return None,
-        })
-    }
-
+    /// The text of a string.
     pub fn as_str(&self) -> Option<&str> {
         match self {
             Value::String(s) => Some(s),
@@ -129,7 +113,7 @@ impl serde::Serialize for Value {
 }
 
 /// How many times its payload's size a decoded tree may take.
-pub const AMPLIFICATION: usize = 128;
+pub(crate) const AMPLIFICATION: usize = 128;
 
 /// The most heap bytes the [`Value`] tree of a payload of `len` bytes may
 /// take: [`AMPLIFICATION`] times `len`, and 64 KiB more for small payloads.
@@ -317,7 +301,7 @@ mod tests {
         .unwrap();
         assert_eq!(v.path("header.stamp.sec"), Some(&Value::I32(12)));
         assert_eq!(v.path("sender").and_then(Value::as_str), Some("robot4"));
-        assert_eq!(v.path("position.y").and_then(Value::as_f64), Some(-2.25));
+        assert_eq!(v.path("position.y"), Some(&Value::F64(-2.25)));
         let Some(Value::Array(obstacles)) = v.field("obstacles") else {
             panic!("obstacles is an array")
         };

@@ -12,10 +12,14 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
-use meshwatch_analyze::schema::TopicRole;
+use meshwatch_analyze::TopicRole;
 use serde::Serialize;
 
-use crate::read::{open_many, Accounting, KnownType, Loss, OpenOptions, ReadError, Record};
+use crate::accounting::{Accounting, Loss};
+use crate::error::ReadError;
+use crate::options::OpenOptions;
+use crate::read::open_many;
+use crate::record::{KnownType, Record};
 use crate::registry::DefinitionSource;
 
 /// A recording (or several, merged), described.

@@ -2,12 +2,12 @@
 //! writers the simulator and the tests record logs with.
 //!
 //! It knows the formats (MCAP, rosbag2, CDR, ros2msg/ros2idl) and the log
-//! schema of DESIGN.md (`meshwatch_analyze::schema`); it knows nothing of
-//! detectors or Rerun. The format cores are sans-io: [`cdr`] encodes into a
-//! `Vec<u8>` and decodes from `&[u8]`, [`definition`] parses definition text,
-//! [`dynamic`] decodes any message from its definition, [`mcap_records`]
-//! parses and decompresses MCAP records; the file readers and writers wrap
-//! them.
+//! schema (`meshwatch_analyze::Broadcast` and the other schema types); it
+//! knows nothing of detectors or Rerun. The format cores are sans-io: the CDR
+//! codec encodes into a `Vec<u8>` and decodes from `&[u8]` ([`RosMessage`]),
+//! the definition parsers take text ([`parse_schema`]), [`decode_value`]
+//! decodes any message from its definition, the MCAP framing parses and
+//! decompresses records; the file readers and writers wrap them.
 //!
 //! Main types:
 //! - [`LogWriter`] writes a recording in a [`Format`] (MCAP, rosbag2 with
@@ -21,7 +21,7 @@
 //!   all in [`LogReader::losses`]; [`LogReader::accounting`] adds them up
 //!   against what the file declares.
 //! - [`OpenOptions`]: a user's `.msg` directories (`--msg-path`), dynamic
-//!   decoding of types outside the log schema into [`dynamic::Value`]s, the
+//!   decoding of types outside the log schema into [`Value`]s, the
 //!   decompressed chunk cap.
 //! - [`RosMessage`] is CDR encode / `decode_into` for `Broadcast`,
 //!   `Odometry`, `PoseStamped` and `Status`: the typed fast path.
@@ -30,16 +30,22 @@
 //! - [`describe`] summarises recordings for `meshwatch info` ([`Info`],
 //!   [`render`]).
 //!
-//! Module map: [`msgdef`] (bundled ros2msg texts, schema text),
-//! [`definition`] (ros2msg and ros2idl parsers), [`registry`] (resolution of
-//! nested types), [`cdr`] (wire format), [`message`] (the schema types on the
-//! wire), [`dynamic`] (value trees), [`mcap_write`] / [`mcap_records`] /
-//! [`mcap_read`] (MCAP), [`rosbag2`] (bag directories, sqlite3 and MCAP
-//! storage), [`mod@write`] / [`mod@read`] (the fronts), [`info`].
+//! Module map (private; the API is re-exported here): `bundled` (the
+//! definition texts of the schema types, [`schema_text`]), `definition` (what a
+//! definition parses into; `ros2msg` and `ros2idl`, the two parsers),
+//! `registry` (resolution of nested types), `cdr` (the wire format),
+//! `message` (the schema types on the wire), `dynamic` (value trees),
+//! `mcap_records` (sans-io MCAP framing) with `mcap_read` and `mcap_write`,
+//! `rosbag2` (bag directories, sqlite3 and MCAP storage); the reading front
+//! `read` over `record` (what it yields), `decoder` (one channel's
+//! payloads), `accounting` (what it counts), `merge` (several recordings as
+//! one) and `options`; the writing front `write` with `written`; `format`
+//! and `error`, which both fronts share; `info`.
+//!
 //! Everything written is a pure function of the calls made: no clock is read.
 //!
 //! ```no_run
-//! use meshwatch_analyze::schema::Broadcast;
+//! use meshwatch_analyze::Broadcast;
 //! use meshwatch_ingest::{open, Format, LogWriter, Message};
 //!
 //! # fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -59,26 +65,45 @@
 //! # Ok(()) }
 //! ```
 
-pub mod cdr;
-pub mod definition;
-pub mod dynamic;
-pub mod info;
-pub mod mcap_read;
-pub mod mcap_records;
-pub mod mcap_write;
-pub mod message;
-pub mod msgdef;
-pub mod read;
-pub mod registry;
-pub mod rosbag2;
-pub mod write;
+#![warn(missing_docs)]
 
-pub use info::{describe, describe_with, render, Info};
-pub use message::RosMessage;
-pub use read::{
-    open, open_many, open_with, Accounting, KnownType, LogReader, Loss, Message, OpenOptions,
-    ReadError, Record, Skipped, TopicInfo, Warning, DEFAULT_MAX_CHUNK_BYTES,
-    DEFAULT_MAX_HELD_CHUNK_BYTES,
+mod accounting;
+mod bundled;
+mod cdr;
+mod decoder;
+mod definition;
+mod dynamic;
+mod error;
+mod format;
+mod info;
+mod mcap_read;
+mod mcap_records;
+mod mcap_write;
+mod merge;
+mod message;
+mod options;
+mod read;
+mod record;
+mod registry;
+mod rosbag2;
+mod write;
+mod written;
+
+pub use accounting::{Accounting, Loss, Skipped, TopicInfo, Warning};
+pub use bundled::{schema_text, SchemaTextError};
+pub use cdr::CdrError;
+pub use definition::{
+    parse_idl, parse_msg, parse_msg_schema, parse_schema, ArrayKind, BaseType, Constant, DefError,
+    Field, FieldType, MsgSpec, Primitive,
 };
-pub use registry::{DefinitionSource, MsgRegistry};
-pub use write::{Format, LogWriter, TopicCount, WriteError, WriteSummary};
+pub use dynamic::{decode_value, decoded_budget, Value};
+pub use error::{McapFailure, ReadError, WriteError};
+pub use format::Format;
+pub use info::{describe, describe_with, render, FileInfo, Info, TopicSummary};
+pub use message::RosMessage;
+pub use options::{OpenOptions, DEFAULT_MAX_CHUNK_BYTES, DEFAULT_MAX_HELD_CHUNK_BYTES};
+pub use read::{open, open_many, open_with, LogReader};
+pub use record::{KnownType, Message, Record};
+pub use registry::{DefinitionSource, FieldKind, LayoutField, MsgLayout, MsgRegistry};
+pub use write::LogWriter;
+pub use written::{TopicCount, WriteSummary};

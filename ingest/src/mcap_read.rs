@@ -28,15 +28,16 @@ use std::io::{BufReader, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+use crate::accounting::{Loss, SkipCounter, Skipped, TopicInfo, Warning};
+use crate::decoder::ChannelDecoder;
+use crate::error::ReadError;
 use crate::mcap_records::{
     self as rec, count_messages, decompress, decompress_partial, index_chunk, op, parse_channel,
     parse_chunk, parse_footer, parse_message, parse_metadata, parse_schema, ChunkError, MessageRef,
     Summary, FOOTER_AND_MAGIC,
 };
-use crate::read::{
-    ChannelDecoder, DecodeContext, Loss, ReadError, Record, SkipCounter, Skipped, TopicInfo,
-    Warning,
-};
+use crate::options::DecodeContext;
+use crate::record::Record;
 
 /// A chunk as the summary indexes it.
 #[derive(Clone, Debug)]
@@ -82,7 +83,7 @@ struct SchemaInfo {
 }
 
 /// An open MCAP file; iterate it for records.
-pub struct McapReader {
+pub(crate) struct McapReader {
     path: PathBuf,
     file: BufReader<File>,
     file_size: u64,
@@ -131,7 +132,7 @@ impl McapReader {
         // A summary that cannot be read is the same as none: read linearly.
         let cap = ctx
             .max_chunk_bytes
-            .max(crate::read::DEFAULT_MAX_CHUNK_BYTES);
+            .max(crate::options::DEFAULT_MAX_CHUNK_BYTES);
         let summary = read_summary(&mut file, file_size, cap).unwrap_or(None);
         let mut reader = McapReader {
             path: path.to_owned(),
@@ -368,25 +369,25 @@ impl McapReader {
         Ok(body)
     }
 
-    pub fn metadata(&self) -> &BTreeMap<String, BTreeMap<String, String>> {
+    pub(crate) fn metadata(&self) -> &BTreeMap<String, BTreeMap<String, String>> {
         &self.metadata
     }
 
-    pub fn topics(&self) -> &[TopicInfo] {
+    pub(crate) fn topics(&self) -> &[TopicInfo] {
         &self.topics
     }
 
-    pub fn skipped(&self) -> impl Iterator<Item = &Skipped> {
+    pub(crate) fn skipped(&self) -> impl Iterator<Item = &Skipped> {
         self.skipped.values()
     }
 
-    pub fn losses(&self) -> &[Loss] {
+    pub(crate) fn losses(&self) -> &[Loss] {
         &self.losses
     }
 
     /// What was read but is not right: a malformed record outside a chunk,
     /// a channel whose definition is broken, chunks read out of order.
-    pub fn warnings(&self) -> Vec<Warning> {
+    pub(crate) fn warnings(&self) -> Vec<Warning> {
         let mut all = self.warnings.clone();
         if self.over_budget {
             all.push(Warning {
@@ -404,13 +405,13 @@ impl McapReader {
     }
 
     /// The statistics' message count, when the file has a summary.
-    pub fn declared_message_count(&self) -> Option<u64> {
+    pub(crate) fn declared_message_count(&self) -> Option<u64> {
         self.declared
     }
 
     /// Read through the summary's chunk index, in log-time order (false
     /// once overlapping chunks went over the held-bytes cap).
-    pub fn is_indexed(&self) -> bool {
+    pub(crate) fn is_indexed(&self) -> bool {
         matches!(self.mode, Mode::Indexed { .. }) && !self.over_budget
     }
 

@@ -9,25 +9,25 @@
 use std::collections::BTreeMap;
 use std::io::Read;
 
-pub const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+pub(crate) const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
 
-pub mod op {
-    pub const HEADER: u8 = 0x01;
-    pub const FOOTER: u8 = 0x02;
-    pub const SCHEMA: u8 = 0x03;
-    pub const CHANNEL: u8 = 0x04;
-    pub const MESSAGE: u8 = 0x05;
-    pub const CHUNK: u8 = 0x06;
-    pub const MESSAGE_INDEX: u8 = 0x07;
-    pub const CHUNK_INDEX: u8 = 0x08;
-    pub const STATISTICS: u8 = 0x0B;
-    pub const METADATA: u8 = 0x0C;
-    pub const METADATA_INDEX: u8 = 0x0D;
-    pub const DATA_END: u8 = 0x0F;
+pub(crate) mod op {
+    pub(crate) const HEADER: u8 = 0x01;
+    pub(crate) const FOOTER: u8 = 0x02;
+    pub(crate) const SCHEMA: u8 = 0x03;
+    pub(crate) const CHANNEL: u8 = 0x04;
+    pub(crate) const MESSAGE: u8 = 0x05;
+    pub(crate) const CHUNK: u8 = 0x06;
+    pub(crate) const MESSAGE_INDEX: u8 = 0x07;
+    pub(crate) const CHUNK_INDEX: u8 = 0x08;
+    pub(crate) const STATISTICS: u8 = 0x0B;
+    pub(crate) const METADATA: u8 = 0x0C;
+    pub(crate) const METADATA_INDEX: u8 = 0x0D;
+    pub(crate) const DATA_END: u8 = 0x0F;
 }
 
 /// A record's name, for messages.
-pub fn opcode_name(opcode: u8) -> &'static str {
+pub(crate) fn opcode_name(opcode: u8) -> &'static str {
     match opcode {
         op::HEADER => "header",
         op::FOOTER => "footer",
@@ -50,7 +50,7 @@ pub fn opcode_name(opcode: u8) -> &'static str {
 
 /// Why a chunk could not be used.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
-pub enum ChunkError {
+pub(crate) enum ChunkError {
     #[error("chunk record is malformed: {0}")]
     Malformed(&'static str),
     #[error("chunk compression {0:?} is not supported (zstd, lz4 and none are)")]
@@ -65,36 +65,22 @@ pub enum ChunkError {
     BadCrc { declared: u32, actual: u32 },
 }
 
-impl ChunkError {
-    /// Without the numbers, so that equal failures group.
-    pub fn reason(&self) -> String {
-        match self {
-            ChunkError::Malformed(w) => format!("chunk malformed: {w}"),
-            ChunkError::UnknownCompression(c) => format!("chunk compression {c:?} unsupported"),
-            ChunkError::TooLarge { .. } => "chunk larger than the decompression cap".into(),
-            ChunkError::BadCompressed(_) => "chunk data does not decompress".into(),
-            ChunkError::SizeMismatch { .. } => "chunk size differs from the declared size".into(),
-            ChunkError::BadCrc { .. } => "chunk CRC mismatch".into(),
-        }
-    }
-}
-
 /// Little-endian reads over a record body.
-pub struct Cursor<'a> {
+pub(crate) struct Cursor<'a> {
     buf: &'a [u8],
     pos: usize,
 }
 
 impl<'a> Cursor<'a> {
-    pub fn new(buf: &'a [u8]) -> Self {
+    pub(crate) fn new(buf: &'a [u8]) -> Self {
         Cursor { buf, pos: 0 }
     }
 
-    pub fn remaining(&self) -> usize {
+    pub(crate) fn remaining(&self) -> usize {
         self.buf.len() - self.pos
     }
 
-    pub fn take(&mut self, n: usize) -> Option<&'a [u8]> {
+    pub(crate) fn take(&mut self, n: usize) -> Option<&'a [u8]> {
         if n > self.remaining() {
             return None;
         }
@@ -103,24 +89,24 @@ impl<'a> Cursor<'a> {
         Some(s)
     }
 
-    pub fn u16(&mut self) -> Option<u16> {
+    pub(crate) fn u16(&mut self) -> Option<u16> {
         Some(u16::from_le_bytes(self.take(2)?.try_into().ok()?))
     }
 
-    pub fn u32(&mut self) -> Option<u32> {
+    pub(crate) fn u32(&mut self) -> Option<u32> {
         Some(u32::from_le_bytes(self.take(4)?.try_into().ok()?))
     }
 
-    pub fn u64(&mut self) -> Option<u64> {
+    pub(crate) fn u64(&mut self) -> Option<u64> {
         Some(u64::from_le_bytes(self.take(8)?.try_into().ok()?))
     }
 
-    pub fn str(&mut self) -> Option<&'a str> {
+    pub(crate) fn str(&mut self) -> Option<&'a str> {
         let n = self.u32()? as usize;
         std::str::from_utf8(self.take(n)?).ok()
     }
 
-    pub fn rest(&mut self) -> &'a [u8] {
+    pub(crate) fn rest(&mut self) -> &'a [u8] {
         let s = &self.buf[self.pos..];
         self.pos = self.buf.len();
         s
@@ -129,7 +115,7 @@ impl<'a> Cursor<'a> {
 
 /// A schema record: `id u16, name string, encoding string, data bytes`.
 #[derive(Clone, Debug, PartialEq, Eq)]
-pub struct SchemaRecord<'a> {
+pub(crate) struct SchemaRecord<'a> {
     pub id: u16,
     pub name: &'a str,
     pub encoding: &'a str,
@@ -139,7 +125,7 @@ pub struct SchemaRecord<'a> {
 /// A channel record: `id u16, schema_id u16, topic string, message_encoding
 /// string, metadata map<string, string>` (the metadata is checked, not kept).
 #[derive(Clone, Debug, PartialEq, Eq)]
-pub struct ChannelRecord<'a> {
+pub(crate) struct ChannelRecord<'a> {
     pub id: u16,
     pub schema_id: u16,
     pub topic: &'a str,
@@ -148,14 +134,14 @@ pub struct ChannelRecord<'a> {
 
 /// A metadata record: `name string, metadata map<string, string>`.
 #[derive(Clone, Debug, PartialEq, Eq)]
-pub struct MetadataRecord {
+pub(crate) struct MetadataRecord {
     pub name: String,
     pub metadata: BTreeMap<String, String>,
 }
 
 impl<'a> Cursor<'a> {
     /// `u32` byte length, then that many bytes.
-    pub fn bytes(&mut self) -> Option<&'a [u8]> {
+    pub(crate) fn bytes(&mut self) -> Option<&'a [u8]> {
         let n = usize::try_from(self.u32()?).ok()?;
         self.take(n)
     }
@@ -163,7 +149,7 @@ impl<'a> Cursor<'a> {
     /// A `map<string, string>`: a `u32` byte length, then key/value pairs
     /// filling exactly that many bytes. Every length is checked against the
     /// bytes there are before anything is allocated.
-    pub fn string_map(&mut self) -> Option<BTreeMap<String, String>> {
+    pub(crate) fn string_map(&mut self) -> Option<BTreeMap<String, String>> {
         let mut inner = Cursor::new(self.bytes()?);
         let mut map = BTreeMap::new();
         while inner.remaining() > 0 {
@@ -178,7 +164,7 @@ impl<'a> Cursor<'a> {
     /// for an empty map. A chunk index's map of message index offsets is
     /// only ever asked for its start, and holding the maps of every chunk of
     /// an hour-long log made the reader's memory grow with the log.
-    pub fn u16_u64_map_min(&mut self) -> Option<Option<u64>> {
+    pub(crate) fn u16_u64_map_min(&mut self) -> Option<Option<u64>> {
         let mut inner = Cursor::new(self.bytes()?);
         let mut least: Option<u64> = None;
         while inner.remaining() > 0 {
@@ -190,7 +176,7 @@ impl<'a> Cursor<'a> {
     }
 
     /// A `map<u16, u64>` (`u32` byte length, 10-byte entries).
-    pub fn u16_u64_map(&mut self) -> Option<BTreeMap<u16, u64>> {
+    pub(crate) fn u16_u64_map(&mut self) -> Option<BTreeMap<u16, u64>> {
         let mut inner = Cursor::new(self.bytes()?);
         let mut map = BTreeMap::new();
         while inner.remaining() > 0 {
@@ -202,7 +188,7 @@ impl<'a> Cursor<'a> {
 }
 
 /// Parses a schema record body; `None` when it is malformed.
-pub fn parse_schema(body: &[u8]) -> Option<SchemaRecord<'_>> {
+pub(crate) fn parse_schema(body: &[u8]) -> Option<SchemaRecord<'_>> {
     let mut c = Cursor::new(body);
     Some(SchemaRecord {
         id: c.u16()?,
@@ -213,7 +199,7 @@ pub fn parse_schema(body: &[u8]) -> Option<SchemaRecord<'_>> {
 }
 
 /// Parses a channel record body; `None` when it is malformed.
-pub fn parse_channel(body: &[u8]) -> Option<ChannelRecord<'_>> {
+pub(crate) fn parse_channel(body: &[u8]) -> Option<ChannelRecord<'_>> {
     let mut c = Cursor::new(body);
     let record = ChannelRecord {
         id: c.u16()?,
@@ -232,7 +218,7 @@ pub fn parse_channel(body: &[u8]) -> Option<ChannelRecord<'_>> {
 }
 
 /// Parses a metadata record body; `None` when it is malformed.
-pub fn parse_metadata(body: &[u8]) -> Option<MetadataRecord> {
+pub(crate) fn parse_metadata(body: &[u8]) -> Option<MetadataRecord> {
     let mut c = Cursor::new(body);
     let name = c.str()?.to_owned();
     Some(MetadataRecord {
@@ -243,7 +229,7 @@ pub fn parse_metadata(body: &[u8]) -> Option<MetadataRecord> {
 
 /// A chunk index record of the summary.
 #[derive(Clone, Debug, PartialEq, Eq)]
-pub struct ChunkIndexRecord {
+pub(crate) struct ChunkIndexRecord {
     pub message_start_time: u64,
     pub message_end_time: u64,
     pub chunk_start_offset: u64,
@@ -257,7 +243,7 @@ pub struct ChunkIndexRecord {
 
 /// A metadata index record of the summary: where a metadata record is.
 #[derive(Clone, Debug, PartialEq, Eq)]
-pub struct MetadataIndexRecord {
+pub(crate) struct MetadataIndexRecord {
     pub offset: u64,
     pub length: u64,
     pub name: String,
@@ -265,14 +251,14 @@ pub struct MetadataIndexRecord {
 
 /// The statistics record of the summary (the counts meshwatch uses).
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
-pub struct StatisticsRecord {
+pub(crate) struct StatisticsRecord {
     pub message_count: u64,
     pub channel_message_counts: BTreeMap<u16, u64>,
 }
 
 /// An owned schema of the summary.
 #[derive(Clone, Debug, PartialEq, Eq)]
-pub struct SummarySchema {
+pub(crate) struct SummarySchema {
     pub name: String,
     pub encoding: String,
     pub data: Vec<u8>,
@@ -280,7 +266,7 @@ pub struct SummarySchema {
 
 /// An owned channel of the summary.
 #[derive(Clone, Debug, PartialEq, Eq)]
-pub struct SummaryChannel {
+pub(crate) struct SummaryChannel {
     pub schema_id: u16,
     pub topic: String,
     pub message_encoding: String,
@@ -289,7 +275,7 @@ pub struct SummaryChannel {
 /// The summary section of an MCAP file, parsed by meshwatch: the records a
 /// reader needs, every length checked against the section's bytes.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
-pub struct Summary {
+pub(crate) struct Summary {
     pub schemas: BTreeMap<u16, SummarySchema>,
     pub channels: BTreeMap<u16, SummaryChannel>,
     pub chunk_indexes: Vec<ChunkIndexRecord>,
@@ -299,27 +285,25 @@ pub struct Summary {
 
 /// Why a summary section cannot be used.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
-pub enum SummaryError {
+pub(crate) enum SummaryError {
     #[error("summary record {0} at byte {1} of the summary is malformed")]
     Malformed(&'static str, usize),
-    #[error("summary records break off at byte {0} of the summary")]
-    Framing(usize),
 }
 
 /// The footer record (the last record before the closing magic):
 /// `summary_start u64, summary_offset_start u64, summary_crc u32`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Footer {
+pub(crate) struct Footer {
     pub summary_start: u64,
     pub summary_offset_start: u64,
     pub summary_crc: u32,
 }
 
 /// Bytes of the footer record with the closing magic.
-pub const FOOTER_AND_MAGIC: u64 = 9 + 20 + 8;
+pub(crate) const FOOTER_AND_MAGIC: u64 = 9 + 20 + 8;
 
 /// Parses the last [`FOOTER_AND_MAGIC`] bytes of a file.
-pub fn parse_footer(tail: &[u8]) -> Option<Footer> {
+pub(crate) fn parse_footer(tail: &[u8]) -> Option<Footer> {
     let mut c = Cursor::new(tail);
     if c.take(1)? != [op::FOOTER] || c.u64()? != 20 {
         return None;
@@ -332,24 +316,10 @@ pub fn parse_footer(tail: &[u8]) -> Option<Footer> {
     (c.take(8)? == MAGIC).then_some(footer)
 }
 
-/// Parses the records of a summary section (from `summary_start` up to the
-/// footer). Records it does not need are skipped; a malformed one is an
-/// error, so that the file is read linearly instead.
-pub fn parse_summary(section: &[u8]) -> Result<Summary, SummaryError> {
-    let mut summary = Summary::default();
-    let mut pos = 0;
-    while pos < section.len() {
-        let (opcode, start, end) = frame(section, pos).ok_or(SummaryError::Framing(pos))?;
-        summary.add(opcode, &section[start..end], pos as u64)?;
-        pos = end;
-    }
-    Ok(summary)
-}
-
 impl Summary {
     /// Adds one record of a summary section, found at `pos` in it (for the
     /// error), so that a section can be parsed as it is read.
-    pub fn add(&mut self, opcode: u8, body: &[u8], pos: u64) -> Result<(), SummaryError> {
+    pub(crate) fn add(&mut self, opcode: u8, body: &[u8], pos: u64) -> Result<(), SummaryError> {
         let pos = usize::try_from(pos).unwrap_or(usize::MAX);
         let bad = |what| SummaryError::Malformed(what, pos);
         match opcode {
@@ -429,24 +399,23 @@ impl Summary {
 
 /// A chunk record's header and (possibly cut-off) compressed records.
 #[derive(Debug)]
-pub struct ChunkHeader<'a> {
-    pub message_start_time: u64,
-    pub message_end_time: u64,
+pub(crate) struct ChunkHeader<'a> {
     pub uncompressed_size: u64,
     pub uncompressed_crc: u32,
     pub compression: &'a str,
-    /// The compressed records; shorter than declared when `partial`.
+    /// The compressed records; shorter than declared when the chunk was
+    /// cut off and `allow_partial` was given.
     pub records: &'a [u8],
-    pub partial: bool,
 }
 
 /// Parses a chunk body. With `allow_partial`, a body cut inside its records
 /// yields what there is (`partial`).
-pub fn parse_chunk(body: &[u8], allow_partial: bool) -> Result<ChunkHeader<'_>, ChunkError> {
+pub(crate) fn parse_chunk(body: &[u8], allow_partial: bool) -> Result<ChunkHeader<'_>, ChunkError> {
     let mut c = Cursor::new(body);
     let short = ChunkError::Malformed("header cut short");
-    let message_start_time = c.u64().ok_or(short.clone())?;
-    let message_end_time = c.u64().ok_or(short.clone())?;
+    // The message start and end times: the summary's chunk index has them.
+    c.u64().ok_or(short.clone())?;
+    c.u64().ok_or(short.clone())?;
     let uncompressed_size = c.u64().ok_or(short.clone())?;
     let uncompressed_crc = c.u32().ok_or(short.clone())?;
     let compression = c
@@ -454,27 +423,28 @@ pub fn parse_chunk(body: &[u8], allow_partial: bool) -> Result<ChunkHeader<'_>, 
         .ok_or(ChunkError::Malformed("bad compression name"))?;
     let declared = c.u64().ok_or(short)?;
     let rest = c.rest();
-    let (records, partial) = if declared <= rest.len() as u64 {
-        (&rest[..declared as usize], false)
+    let records = if declared <= rest.len() as u64 {
+        &rest[..declared as usize]
     } else if allow_partial {
-        (rest, true)
+        rest
     } else {
         return Err(ChunkError::Malformed("records longer than the chunk"));
     };
     Ok(ChunkHeader {
-        message_start_time,
-        message_end_time,
         uncompressed_size,
         uncompressed_crc,
         compression,
         records,
-        partial,
     })
 }
 
 /// Decompresses a whole chunk into `out` (cleared first), checking the size
 /// against the declaration and `cap`, and the CRC when one is given.
-pub fn decompress(chunk: &ChunkHeader<'_>, cap: u64, out: &mut Vec<u8>) -> Result<(), ChunkError> {
+pub(crate) fn decompress(
+    chunk: &ChunkHeader<'_>,
+    cap: u64,
+    out: &mut Vec<u8>,
+) -> Result<(), ChunkError> {
     out.clear();
     let declared = chunk.uncompressed_size;
     if declared > cap {
@@ -532,7 +502,7 @@ pub fn decompress(chunk: &ChunkHeader<'_>, cap: u64, out: &mut Vec<u8>) -> Resul
 }
 
 /// Decompresses as much of a cut-off chunk as its bytes allow (at most `cap`).
-pub fn decompress_partial(chunk: &ChunkHeader<'_>, cap: u64) -> Vec<u8> {
+pub(crate) fn decompress_partial(chunk: &ChunkHeader<'_>, cap: u64) -> Vec<u8> {
     let mut out = Vec::new();
     let limit = cap.min(chunk.uncompressed_size);
     let _ = match chunk.compression {
@@ -568,7 +538,7 @@ fn read_until_error(mut r: impl Read, out: &mut Vec<u8>) -> std::io::Result<usiz
 
 /// A message inside a decompressed chunk.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct MessageRef {
+pub(crate) struct MessageRef {
     pub log_time: u64,
     pub channel_id: u16,
     /// Byte range of the payload in the chunk's records.
@@ -580,7 +550,7 @@ pub struct MessageRef {
 const MESSAGE_HEADER: usize = 2 + 4 + 8 + 8;
 
 /// Parses a message record body: channel, log time, payload.
-pub fn parse_message(body: &[u8]) -> Option<(u16, u64, &[u8])> {
+pub(crate) fn parse_message(body: &[u8]) -> Option<(u16, u64, &[u8])> {
     let mut c = Cursor::new(body);
     let channel_id = c.u16()?;
     let _sequence = c.u32()?;
@@ -592,7 +562,7 @@ pub fn parse_message(body: &[u8]) -> Option<(u16, u64, &[u8])> {
 /// Walks the records of a decompressed chunk: messages go to `messages`
 /// (then sorted by log time, stably), other records to `other`. Returns
 /// `Err` with the offset where the framing broke; what came before is kept.
-pub fn index_chunk(
+pub(crate) fn index_chunk(
     records: &[u8],
     messages: &mut Vec<MessageRef>,
     mut other: impl FnMut(u8, &[u8]),
@@ -638,7 +608,7 @@ fn frame(buf: &[u8], pos: usize) -> Option<(u8, usize, usize)> {
 }
 
 /// How many whole message records `records` starts with.
-pub fn count_messages(records: &[u8]) -> u64 {
+pub(crate) fn count_messages(records: &[u8]) -> u64 {
     let mut pos = 0;
     let mut n = 0;
     while let Some((opcode, _, end)) = frame(records, pos) {
@@ -652,24 +622,11 @@ pub fn count_messages(records: &[u8]) -> u64 {
 
 /// Entries of a message index record body (`channel u16`, then a byte
 /// array of 16-byte `(log_time, offset)` entries).
-pub fn message_index_len(body: &[u8]) -> Option<u64> {
+pub(crate) fn message_index_len(body: &[u8]) -> Option<u64> {
     let mut c = Cursor::new(body);
     let _channel = c.u16()?;
     let n = c.u32()?;
     Some(u64::from(n) / 16)
-}
-
-/// How many messages the message index records in `buf` list.
-pub fn count_indexed_messages(buf: &[u8]) -> u64 {
-    let mut pos = 0;
-    let mut n = 0;
-    while let Some((opcode, start, end)) = frame(buf, pos) {
-        if opcode == op::MESSAGE_INDEX {
-            n += message_index_len(&buf[start..end]).unwrap_or(0);
-        }
-        pos = end;
-    }
-    n
 }
 
 #[cfg(test)]
@@ -796,7 +753,7 @@ mod tests {
         assert!(body.len() > 4000);
         for cut in [50, body.len() / 3, body.len() / 2, body.len() - 1] {
             let h = parse_chunk(&body[..cut], true).unwrap();
-            assert!(h.partial);
+            assert!(h.records.len() < recs.len(), "cut at {cut}");
             let part = decompress_partial(&h, 1 << 20);
             assert!(count_messages(&part) < 6000, "cut at {cut}");
         }
@@ -829,11 +786,17 @@ mod tests {
         stats.extend_from_slice(&10u32.to_le_bytes());
         stats.extend_from_slice(&3u16.to_le_bytes());
         stats.extend_from_slice(&42u64.to_le_bytes());
-        let mut section = record(op::SCHEMA, &schema);
-        section.extend(record(op::CHANNEL, &channel));
-        let last = section.len();
-        section.extend(record(op::STATISTICS, &stats));
-        let summary = parse_summary(&section).unwrap();
+        // Record by record, as the reader adds them while it reads the section.
+        let mut summary = Summary::default();
+        let mut pos = 0;
+        for (opcode, body) in [
+            (op::SCHEMA, &schema),
+            (op::CHANNEL, &channel),
+            (op::STATISTICS, &stats),
+        ] {
+            summary.add(opcode, body, pos).unwrap();
+            pos += record(opcode, body).len() as u64;
+        }
         assert_eq!(summary.schemas[&1].name, "pkg/msg/T");
         assert_eq!(summary.schemas[&1].data, b"int32 x");
         assert_eq!(summary.channels[&3].topic, "/robot1/received");
@@ -845,19 +808,12 @@ mod tests {
         let mut huge = 9u16.to_le_bytes().to_vec();
         huge.extend_from_slice(&1u16.to_le_bytes());
         huge.extend_from_slice(&0xFFFF_FFF0u32.to_le_bytes());
-        let mut bad = record(op::SCHEMA, &schema);
-        let at = bad.len();
-        bad.extend(record(op::CHANNEL, &huge));
+        let at = record(op::SCHEMA, &schema).len() as u64;
         assert_eq!(
-            parse_summary(&bad),
-            Err(SummaryError::Malformed("channel", at))
+            Summary::default().add(op::CHANNEL, &huge, at),
+            Err(SummaryError::Malformed("channel", at as usize))
         );
         assert_eq!(parse_channel(&huge), None);
-        // A record cut short is a framing error.
-        assert_eq!(
-            parse_summary(&section[..section.len() - 1]),
-            Err(SummaryError::Framing(last))
-        );
     }
 
     #[test]

@@ -12,12 +12,13 @@ use std::io::{Seek, Write};
 use ::mcap::records::{MessageHeader, Metadata};
 use ::mcap::{Compression, WriteOptions};
 
+use crate::bundled;
+use crate::error::WriteError;
 use crate::message::RosMessage;
-use crate::msgdef;
-use crate::write::{TopicCount, WriteError, WriteSummary};
+use crate::written::{TopicCount, WriteSummary};
 
 /// What the writer puts in the MCAP header's `library` field.
-pub const LIBRARY: &str = concat!("meshwatch-ingest ", env!("CARGO_PKG_VERSION"));
+pub(crate) const LIBRARY: &str = concat!("meshwatch-ingest ", env!("CARGO_PKG_VERSION"));
 
 /// Chunk size before compression; small enough that a cut file loses little.
 const CHUNK_SIZE: u64 = 512 * 1024;
@@ -30,7 +31,7 @@ struct Topic {
 }
 
 /// An MCAP writer for the log schema, over any seekable sink.
-pub struct McapLogWriter<W: Write + Seek> {
+pub(crate) struct McapLogWriter<W: Write + Seek> {
     writer: ::mcap::Writer<W>,
     topics: HashMap<String, Topic>,
     schemas: HashMap<&'static str, u16>,
@@ -42,12 +43,12 @@ pub struct McapLogWriter<W: Write + Seek> {
 
 impl<W: Write + Seek> McapLogWriter<W> {
     /// Starts an MCAP with profile `ros2` on `sink`.
-    pub fn new(sink: W) -> Result<Self, WriteError> {
+    pub(crate) fn new(sink: W) -> Result<Self, WriteError> {
         Self::with_channel_metadata(sink, BTreeMap::new())
     }
 
     /// As [`Self::new`], every channel carrying `channel_metadata`.
-    pub fn with_channel_metadata(
+    pub(crate) fn with_channel_metadata(
         sink: W,
         channel_metadata: BTreeMap<String, String>,
     ) -> Result<Self, WriteError> {
@@ -58,7 +59,7 @@ impl<W: Write + Seek> McapLogWriter<W> {
             .compression_threads(0)
             .chunk_size(Some(CHUNK_SIZE));
         Ok(McapLogWriter {
-            writer: options.create(sink)?,
+            writer: options.create(sink).map_err(WriteError::mcap)?,
             topics: HashMap::new(),
             schemas: HashMap::new(),
             channel_metadata,
@@ -71,17 +72,19 @@ impl<W: Write + Seek> McapLogWriter<W> {
             let schema_id = match self.schemas.get(type_name) {
                 Some(&id) => id,
                 None => {
-                    let text = msgdef::schema_text(type_name)?;
+                    let text = bundled::schema_text(type_name)?;
                     let id = self
                         .writer
-                        .add_schema(type_name, "ros2msg", text.as_bytes())?;
+                        .add_schema(type_name, "ros2msg", text.as_bytes())
+                        .map_err(WriteError::mcap)?;
                     self.schemas.insert(type_name, id);
                     id
                 }
             };
-            let channel_id =
-                self.writer
-                    .add_channel(schema_id, topic, "cdr", &self.channel_metadata)?;
+            let channel_id = self
+                .writer
+                .add_channel(schema_id, topic, "cdr", &self.channel_metadata)
+                .map_err(WriteError::mcap)?;
             self.topics.insert(
                 topic.to_owned(),
                 Topic {
@@ -105,7 +108,7 @@ impl<W: Write + Seek> McapLogWriter<W> {
 
     /// Writes `msg` on `topic`, registering its schema and channel on first
     /// use. `log_time_ns` is also the publish time.
-    pub fn write<M: RosMessage>(
+    pub(crate) fn write<M: RosMessage>(
         &mut self,
         topic: &str,
         log_time_ns: u64,
@@ -120,7 +123,7 @@ impl<W: Write + Seek> McapLogWriter<W> {
     }
 
     /// Writes an already encoded CDR payload of a bundled type.
-    pub fn write_payload(
+    pub(crate) fn write_payload(
         &mut self,
         topic: &str,
         type_name: &'static str,
@@ -136,26 +139,30 @@ impl<W: Write + Seek> McapLogWriter<W> {
             log_time: log_time_ns,
             publish_time: log_time_ns,
         };
-        self.writer.write_to_known_channel(&header, payload)?;
+        self.writer
+            .write_to_known_channel(&header, payload)
+            .map_err(WriteError::mcap)?;
         Ok(())
     }
 
     /// Writes a metadata record `name` holding `map`.
-    pub fn write_metadata(
+    pub(crate) fn write_metadata(
         &mut self,
         name: &str,
         map: &BTreeMap<String, String>,
     ) -> Result<(), WriteError> {
-        self.writer.write_metadata(&Metadata {
-            name: name.to_owned(),
-            metadata: map.clone(),
-        })?;
+        self.writer
+            .write_metadata(&Metadata {
+                name: name.to_owned(),
+                metadata: map.clone(),
+            })
+            .map_err(WriteError::mcap)?;
         Ok(())
     }
 
     /// Writes the summary section and returns what was written and the sink.
-    pub fn finish(mut self) -> Result<(WriteSummary, W), WriteError> {
-        self.writer.finish()?;
+    pub(crate) fn finish(mut self) -> Result<(WriteSummary, W), WriteError> {
+        self.writer.finish().map_err(WriteError::mcap)?;
         let mut topics: Vec<TopicCount> = self
             .topics
             .iter()

@@ -1,11 +1,11 @@
 //! The log schema's messages on the wire: [`RosMessage`], CDR encode and
 //! decode for `Broadcast`, `Odometry`, `PoseStamped` and `Status`.
 //!
-//! Field order and layout follow the definitions in [`crate::msgdef`].
+//! Field order and layout follow the definitions in [`crate::bundled`].
 //! `decode_into` reuses the strings and vectors already in the target, so a
 //! warm decode loop does not allocate per field.
 
-use meshwatch_analyze::schema::{Broadcast, Header, Odometry, Pose, PoseStamped, Status, Time};
+use meshwatch_analyze::{Broadcast, Header, Odometry, Pose, PoseStamped, Status, Time};
 
 use crate::cdr::{CdrError, CdrReader, CdrWriter};
 

@@ -1,7 +1,7 @@
 //! [`MsgRegistry`]: message definitions by name, and their resolution into
 //! [`MsgLayout`]s, the trees the dynamic CDR decoder walks.
 //!
-//! A registry starts from the bundled definitions ([`crate::msgdef`]), takes
+//! A registry starts from the bundled definitions ([`crate::bundled`]), takes
 //! a user's `.msg` files ([`MsgRegistry::add_dir`]), and for each channel of
 //! a recording lays the definition the recording embeds over them
 //! ([`MsgRegistry::resolve_schema`]): the embedded text wins, then the user's
@@ -14,14 +14,11 @@ use std::collections::HashMap;
 use std::path::Path;
 use std::sync::{Arc, OnceLock};
 
+use crate::bundled::BUNDLED;
 use crate::definition::{
     full_type_name, parse_msg, parse_schema, ArrayKind, BaseType, DefError, Field, FieldType,
-    MsgSpec, Primitive,
+    MsgSpec, Primitive, MAX_DEPTH,
 };
-use crate::msgdef::BUNDLED;
-
-/// How deeply messages may nest (Odometry is 4 levels deep).
-pub const MAX_DEPTH: usize = 32;
 
 /// Where a definition came from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize)]
@@ -120,7 +117,7 @@ impl MsgRegistry {
                 let mut r = MsgRegistry::empty();
                 for def in BUNDLED {
                     let spec = parse_msg(def.name, def.text)
-                        .expect("bundled definitions parse (tested in msgdef)");
+                        .expect("bundled definitions parse (tested in bundled)");
                     r.insert(spec, DefinitionSource::Bundled);
                 }
                 r

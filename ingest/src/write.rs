@@ -8,105 +8,12 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
+use crate::error::WriteError;
+use crate::format::Format;
 use crate::mcap_write::McapLogWriter;
 use crate::message::RosMessage;
-use crate::msgdef::MsgDefError;
 use crate::rosbag2::Rosbag2Writer;
-
-/// The forms a recording is written in.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum Format {
-    /// A single `.mcap` file, zstd chunks.
-    Mcap,
-    /// A rosbag2 directory: `metadata.yaml` and one `.db3` (sqlite3 storage).
-    Rosbag2Sqlite3,
-    /// A rosbag2 directory: `metadata.yaml` and one `.mcap` (MCAP storage).
-    Rosbag2Mcap,
-}
-
-impl Format {
-    /// The names the CLI uses: `mcap`, `rosbag2-sqlite3`, `rosbag2-mcap`.
-    pub fn name(self) -> &'static str {
-        match self {
-            Format::Mcap => "mcap",
-            Format::Rosbag2Sqlite3 => "rosbag2-sqlite3",
-            Format::Rosbag2Mcap => "rosbag2-mcap",
-        }
-    }
-}
-
-impl std::str::FromStr for Format {
-    type Err = String;
-
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "mcap" => Ok(Format::Mcap),
-            "rosbag2-sqlite3" => Ok(Format::Rosbag2Sqlite3),
-            "rosbag2-mcap" => Ok(Format::Rosbag2Mcap),
-            _ => Err(format!(
-                "unknown format {s:?} (expected mcap, rosbag2-sqlite3 or rosbag2-mcap)"
-            )),
-        }
-    }
-}
-
-/// Why writing a log failed.
-#[derive(Debug, thiserror::Error)]
-pub enum WriteError {
-    #[error("{path}: {source}")]
-    Io {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
-    #[error("MCAP: {0}")]
-    Mcap(#[from] ::mcap::McapError),
-    #[error("sqlite3: {0}")]
-    Sqlite(#[from] rusqlite::Error),
-    #[error("metadata.yaml: {0}")]
-    Yaml(#[from] serde_yaml::Error),
-    #[error(transparent)]
-    Schema(#[from] MsgDefError),
-    #[error("topic {topic} was first written as {first}, now as {now}")]
-    TopicTypeConflict {
-        topic: String,
-        first: &'static str,
-        now: &'static str,
-    },
-    #[error("log time {log_time_ns} ns does not fit rosbag2's signed 64-bit timestamps")]
-    TimeOutOfRange { log_time_ns: u64 },
-    #[error("{path} already exists")]
-    Exists { path: PathBuf },
-}
-
-impl WriteError {
-    pub(crate) fn io(path: &Path, source: std::io::Error) -> Self {
-        WriteError::Io {
-            path: path.to_owned(),
-            source,
-        }
-    }
-}
-
-/// How many messages one topic received.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct TopicCount {
-    pub topic: String,
-    pub type_name: String,
-    pub count: u64,
-}
-
-/// What a finished writer wrote, topics sorted by name.
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
-pub struct WriteSummary {
-    pub topics: Vec<TopicCount>,
-}
-
-impl WriteSummary {
-    pub fn message_count(&self) -> u64 {
-        self.topics.iter().map(|t| t.count).sum()
-    }
-}
+use crate::written::WriteSummary;
 
 enum Backend {
     Mcap(Box<McapLogWriter<BufWriter<File>>>),
@@ -117,7 +24,7 @@ enum Backend {
 ///
 /// ```no_run
 /// use meshwatch_ingest::{Format, LogWriter};
-/// use meshwatch_analyze::schema::Broadcast;
+/// use meshwatch_analyze::Broadcast;
 /// # fn main() -> Result<(), meshwatch_ingest::WriteError> {
 /// let mut log = LogWriter::create("run.mcap", Format::Mcap)?;
 /// log.write("/robot7/received", 1_000_000_000, &Broadcast::default())?;

@@ -7,8 +7,8 @@
 mod common;
 
 use common::*;
-use meshwatch_ingest::dynamic::decode_value;
-use meshwatch_ingest::registry::{DefinitionSource, MsgRegistry};
+use meshwatch_ingest::decode_value;
+use meshwatch_ingest::{DefinitionSource, MsgRegistry};
 
 fn hex(s: &str) -> Vec<u8> {
     (0..s.len())

@@ -199,7 +199,10 @@ fn a_user_msg_path_supplies_definitions_a_recording_lacks() {
     let Message::Value { value, .. } = reader.next().unwrap().unwrap().message else {
         panic!("a value")
     };
-    assert_eq!(value.field("volts").and_then(|v| v.as_f64()), Some(1.0));
+    assert_eq!(
+        value.field("volts"),
+        Some(&meshwatch_ingest::Value::F64(1.0))
+    );
     // Without the path there is no definition: skipped, with the reason.
     let mut reader = open_with(
         &path,

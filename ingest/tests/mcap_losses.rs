@@ -34,8 +34,7 @@ fn write_chunks(path: &std::path::Path, n: u32, log_time: impl Fn(u32) -> u64) -
         .chunk_size(Some(4096))
         .create(file)
         .unwrap();
-    let schema_text =
-        meshwatch_ingest::msgdef::schema_text("meshwatch_msgs/msg/Broadcast").unwrap();
+    let schema_text = meshwatch_ingest::schema_text("meshwatch_msgs/msg/Broadcast").unwrap();
     let schema = w
         .add_schema(
             "meshwatch_msgs/msg/Broadcast",

@@ -95,7 +95,7 @@ fn write_db3(path: &Path, ddl: &str, ks: std::ops::Range<u32>) {
         )
         .unwrap();
         if !cols("message_definitions").is_empty() {
-            let text = meshwatch_ingest::msgdef::schema_text(ty).unwrap();
+            let text = meshwatch_ingest::schema_text(ty).unwrap();
             conn.execute(
                 "INSERT INTO message_definitions(topic_type, encoding, \
                  encoded_message_definition, type_description_hash) VALUES (?1, 'ros2msg', ?2, '')",

@@ -17,12 +17,12 @@ use crate::common;
 use crate::inputs::base_mcap;
 
 /// How long one run may take.
-pub const TIME_LIMIT: Duration = Duration::from_secs(10);
+pub(crate) const TIME_LIMIT: Duration = Duration::from_secs(10);
 /// How much address space one run may take beyond the baseline.
-pub const MEMORY_BEYOND_BASELINE: u64 = 256 << 20;
+pub(crate) const MEMORY_BEYOND_BASELINE: u64 = 256 << 20;
 
 /// `tests/hostile/manifest.json`, read once.
-pub fn manifest() -> &'static Value {
+pub(crate) fn manifest() -> &'static Value {
     static MANIFEST: OnceLock<Value> = OnceLock::new();
     MANIFEST.get_or_init(|| {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/hostile/manifest.json");
@@ -31,7 +31,7 @@ pub fn manifest() -> &'static Value {
     })
 }
 
-pub fn spec(case: &str) -> &'static Value {
+pub(crate) fn spec(case: &str) -> &'static Value {
     manifest()["cases"]
         .get(case)
         .unwrap_or_else(|| panic!("case {case} is not in tests/hostile/manifest.json"))
@@ -40,7 +40,7 @@ pub fn spec(case: &str) -> &'static Value {
 // ------------------------------------------------------------------ running
 
 /// What one run of the binary did.
-pub struct Outcome {
+pub(crate) struct Outcome {
     pub code: Option<i32>,
     pub signal: Option<i32>,
     pub timed_out: bool,
@@ -53,7 +53,7 @@ pub struct Outcome {
 
 impl Outcome {
     /// Everything the run said, for the `mentions` checks.
-    pub fn text(&self) -> String {
+    pub(crate) fn text(&self) -> String {
         let report = self
             .report
             .as_ref()
@@ -62,7 +62,7 @@ impl Outcome {
         format!("{}\n{}\n{}", self.stdout, self.stderr, report)
     }
 
-    pub fn messages(&self) -> &Value {
+    pub(crate) fn messages(&self) -> &Value {
         &self.report.as_ref().expect("a report was written")["messages"]
     }
 }
@@ -70,7 +70,7 @@ impl Outcome {
 /// Runs `meshwatch ARGS` with its address space capped at `limit_kib` KiB
 /// (through `sh -c 'ulimit -v'`, so that nothing else is needed), stdout and
 /// stderr to files of `dir`, killed after [`TIME_LIMIT`].
-pub fn run_with_limit(dir: &Path, args: &[OsString], limit_kib: u64) -> Outcome {
+pub(crate) fn run_with_limit(dir: &Path, args: &[OsString], limit_kib: u64) -> Outcome {
     let out = dir.join("stdout.txt");
     let err = dir.join("stderr.txt");
     let mut cmd = Command::new("sh");
@@ -113,7 +113,7 @@ pub fn run_with_limit(dir: &Path, args: &[OsString], limit_kib: u64) -> Outcome 
 
 /// The least address space (KiB, to 4 MiB) in which the binary analyses the
 /// small base log: the baseline the limit of every case adds to.
-pub fn baseline_kib() -> u64 {
+pub(crate) fn baseline_kib() -> u64 {
     static BASELINE: OnceLock<u64> = OnceLock::new();
     *BASELINE.get_or_init(|| {
         let dir = common::scratch("hostile-baseline");
@@ -145,7 +145,7 @@ pub fn baseline_kib() -> u64 {
 
 /// A built input: the arguments after `analyze`, and the values the
 /// manifest's `{placeholders}` stand for.
-pub struct Built {
+pub(crate) struct Built {
     pub dir: PathBuf,
     pub input: PathBuf,
     pub extra_args: Vec<OsString>,
@@ -153,7 +153,7 @@ pub struct Built {
 }
 
 impl Built {
-    pub fn new(dir: &Path, input: PathBuf) -> Self {
+    pub(crate) fn new(dir: &Path, input: PathBuf) -> Self {
         Built {
             dir: dir.to_owned(),
             input,
@@ -162,14 +162,14 @@ impl Built {
         }
     }
 
-    pub fn var(mut self, name: &'static str, value: impl ToString) -> Self {
+    pub(crate) fn var(mut self, name: &'static str, value: impl ToString) -> Self {
         self.vars.insert(name, value.to_string());
         self
     }
 }
 
 /// The ways a text may name what `{placeholder}` stands for.
-pub fn expansions(mention: &str, built: &Built) -> Vec<String> {
+pub(crate) fn expansions(mention: &str, built: &Built) -> Vec<String> {
     let mut out = vec![mention.replace("{input}", &built.input.display().to_string())];
     if let Some(name) = built.input.file_name() {
         out = out
@@ -200,7 +200,7 @@ pub fn expansions(mention: &str, built: &Built) -> Vec<String> {
 
 /// Runs the case under its limits and checks the manifest's expectations;
 /// returns the outcome for checks of its own.
-pub fn check(case: &str, built: &Built) -> Outcome {
+pub(crate) fn check(case: &str, built: &Built) -> Outcome {
     let spec = spec(case);
     let report = built.dir.join("report.json");
     let _ = std::fs::remove_file(&report);
@@ -273,7 +273,7 @@ pub fn check(case: &str, built: &Built) -> Outcome {
 }
 
 /// The last lines of a long output.
-pub fn tail(s: &str) -> String {
+pub(crate) fn tail(s: &str) -> String {
     let lines: Vec<&str> = s.lines().collect();
     lines[lines.len().saturating_sub(40)..].join("\n")
 }

@@ -5,8 +5,8 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use meshwatch_analyze::schema::{Broadcast, Header, Time};
-use meshwatch_ingest::cdr::CdrError;
+use meshwatch_analyze::{Broadcast, Header, Time};
+use meshwatch_ingest::CdrError;
 use meshwatch_ingest::{open, Format, LogWriter, Message, RosMessage};
 
 use crate::common;
@@ -15,7 +15,7 @@ use crate::mcap;
 
 // ------------------------------------------------------------------ base logs
 
-pub fn simulate(out: &Path, format: &str) {
+pub(crate) fn simulate(out: &Path, format: &str) {
     common::run_ok(
         common::meshwatch()
             .args([
@@ -35,7 +35,7 @@ pub fn simulate(out: &Path, format: &str) {
 }
 
 /// A small simulated log: five TurtleBots, 10 s (made once per run).
-pub fn base_mcap() -> &'static Path {
+pub(crate) fn base_mcap() -> &'static Path {
     static PATH: OnceLock<PathBuf> = OnceLock::new();
     PATH.get_or_init(|| {
         let path = common::scratch("hostile-base-mcap").join("base.mcap");
@@ -45,7 +45,7 @@ pub fn base_mcap() -> &'static Path {
 }
 
 /// The same run as a rosbag2 directory with sqlite3 storage.
-pub fn base_bag() -> &'static Path {
+pub(crate) fn base_bag() -> &'static Path {
     static PATH: OnceLock<PathBuf> = OnceLock::new();
     PATH.get_or_init(|| {
         let path = common::scratch("hostile-base-bag").join("bag");
@@ -54,17 +54,17 @@ pub fn base_bag() -> &'static Path {
     })
 }
 
-pub fn sample() -> PathBuf {
+pub(crate) fn sample() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("sample_logs/turtlebot_exp_n5.mcap")
 }
 
 /// The records and metadata of a good log.
-pub struct Log {
+pub(crate) struct Log {
     pub records: Vec<(String, u64, Message)>,
     pub metadata: BTreeMap<String, BTreeMap<String, String>>,
 }
 
-pub fn base_log() -> &'static Log {
+pub(crate) fn base_log() -> &'static Log {
     static LOG: OnceLock<Log> = OnceLock::new();
     LOG.get_or_init(|| {
         let mut reader = open(base_mcap()).expect("the base log opens");
@@ -80,13 +80,13 @@ pub fn base_log() -> &'static Log {
 }
 
 impl Log {
-    pub fn start(&self) -> u64 {
+    pub(crate) fn start(&self) -> u64 {
         self.records[0].1
     }
 }
 
 /// A payload written as-is under the schema of `M` (the bundled one).
-pub struct Raw<M>(Vec<u8>, std::marker::PhantomData<M>);
+pub(crate) struct Raw<M>(Vec<u8>, std::marker::PhantomData<M>);
 
 impl<M: RosMessage> RosMessage for Raw<M> {
     const TYPE_NAME: &'static str = M::TYPE_NAME;
@@ -101,20 +101,20 @@ impl<M: RosMessage> RosMessage for Raw<M> {
     }
 }
 
-pub fn raw<M: RosMessage>(bytes: Vec<u8>) -> Raw<M> {
+pub(crate) fn raw<M: RosMessage>(bytes: Vec<u8>) -> Raw<M> {
     Raw(bytes, std::marker::PhantomData)
 }
 
 /// One record to write: a log-schema message, or a raw payload.
 // Odometry makes `Message` large; the records of these small logs are few.
 #[allow(clippy::large_enum_variant)]
-pub enum Out {
+pub(crate) enum Out {
     Msg(Message),
     RawBroadcast(Vec<u8>),
 }
 
 /// Writes `records` (and the base log's metadata) with [`LogWriter`].
-pub fn write_log(
+pub(crate) fn write_log(
     path: &Path,
     format: Format,
     records: impl IntoIterator<Item = (String, u64, Out)>,
@@ -122,7 +122,7 @@ pub fn write_log(
     write_log_with(path, format, &base_log().metadata, records);
 }
 
-pub fn write_log_with(
+pub(crate) fn write_log_with(
     path: &Path,
     format: Format,
     metadata: &BTreeMap<String, BTreeMap<String, String>>,
@@ -147,7 +147,7 @@ pub fn write_log_with(
 }
 
 /// The base log's records, transformed (`None` drops one).
-pub fn rewritten(f: impl Fn(&str, u64, &Message) -> Option<(u64, Message)>) -> Records {
+pub(crate) fn rewritten(f: impl Fn(&str, u64, &Message) -> Option<(u64, Message)>) -> Records {
     base_log()
         .records
         .iter()
@@ -155,13 +155,13 @@ pub fn rewritten(f: impl Fn(&str, u64, &Message) -> Option<(u64, Message)>) -> R
         .collect()
 }
 
-pub fn encode<M: RosMessage>(m: &M) -> Vec<u8> {
+pub(crate) fn encode<M: RosMessage>(m: &M) -> Vec<u8> {
     let mut out = Vec::new();
     m.encode(&mut out);
     out
 }
 
-pub fn broadcast(sec: i32, sender: &str, receiver: &str) -> Broadcast {
+pub(crate) fn broadcast(sec: i32, sender: &str, receiver: &str) -> Broadcast {
     Broadcast {
         header: Header {
             stamp: Time { sec, nanosec: 0 },
@@ -177,7 +177,7 @@ pub fn broadcast(sec: i32, sender: &str, receiver: &str) -> Broadcast {
 }
 
 /// The base log with one raw payload on `/robot1/received` 2 s in.
-pub fn with_bad_broadcast(dir: &Path, payload: Vec<u8>) -> Built {
+pub(crate) fn with_bad_broadcast(dir: &Path, payload: Vec<u8>) -> Built {
     let log = base_log();
     let t = log.start() + 2_000_000_000 + 1;
     let mut records = rewritten(|_, t, m| Some((t, m.clone())));
@@ -192,19 +192,19 @@ pub fn with_bad_broadcast(dir: &Path, payload: Vec<u8>) -> Built {
 
 // ------------------------------------------------------------------ MCAP bytes
 
-pub fn sample_bytes() -> Vec<u8> {
+pub(crate) fn sample_bytes() -> Vec<u8> {
     std::fs::read(sample()).expect("the sample log is there")
 }
 
 /// `bytes` written to `dir/name`.
-pub fn file(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {
+pub(crate) fn file(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {
     let path = dir.join(name);
     std::fs::write(&path, bytes).expect("scratch is writable");
     path
 }
 
 /// The sample log cut to `fraction` of its bytes.
-pub fn cut_sample(case: &str, fraction: f64) -> Built {
+pub(crate) fn cut_sample(case: &str, fraction: f64) -> Built {
     let dir = common::scratch(case);
     let bytes = sample_bytes();
     let n = (bytes.len() as f64 * fraction) as usize;
@@ -213,7 +213,7 @@ pub fn cut_sample(case: &str, fraction: f64) -> Built {
 }
 
 /// The sample log with the body of its third chunk changed by `f`.
-pub fn patch_third_chunk(case: &str, f: impl FnOnce(&mut [u8])) -> Built {
+pub(crate) fn patch_third_chunk(case: &str, f: impl FnOnce(&mut [u8])) -> Built {
     let dir = common::scratch(case);
     let mut bytes = sample_bytes();
     let chunk = mcap::chunks(&bytes)[2];
@@ -224,7 +224,7 @@ pub fn patch_third_chunk(case: &str, f: impl FnOnce(&mut [u8])) -> Built {
 
 /// Good broadcasts on `/robot1/received` and `/robot2/received` as message
 /// records of channels 1 and 2 (schema 1, the bundled Broadcast).
-pub fn good_records(start: u64, n: u32) -> Vec<u8> {
+pub(crate) fn good_records(start: u64, n: u32) -> Vec<u8> {
     let mut out = Vec::new();
     for k in 0..n {
         let t = start + u64::from(k) * 100_000_000;
@@ -245,12 +245,12 @@ pub fn good_records(start: u64, n: u32) -> Vec<u8> {
     out
 }
 
-pub const T0: u64 = 1_000_000_000_000_000_000;
+pub(crate) const T0: u64 = 1_000_000_000_000_000_000;
 
 /// A file of its own: the bundled Broadcast schema and channels 1 and 2,
 /// then `body` (records of the data section), unchunked, no summary.
-pub fn handmade(body: &[u8]) -> Vec<u8> {
-    let text = meshwatch_ingest::msgdef::schema_text(Broadcast::TYPE_NAME).expect("bundled");
+pub(crate) fn handmade(body: &[u8]) -> Vec<u8> {
+    let text = meshwatch_ingest::schema_text(Broadcast::TYPE_NAME).expect("bundled");
     let mut f = mcap::start();
     f.extend(mcap::schema(
         1,
@@ -267,7 +267,7 @@ pub fn handmade(body: &[u8]) -> Vec<u8> {
 /// A handmade file with a channel `topic` of type `type_name`, embedding
 /// `schema` (`encoding` ros2msg or ros2idl), one message on it 1 s in, and
 /// good broadcasts around it.
-pub fn handmade_typed(
+pub(crate) fn handmade_typed(
     dir: &Path,
     topic: &str,
     type_name: &str,
@@ -299,7 +299,7 @@ pub fn handmade_typed(
 }
 
 /// A schema of `depth` ros2msg sections, each type holding the next.
-pub fn nested_msg_schema(depth: usize) -> String {
+pub(crate) fn nested_msg_schema(depth: usize) -> String {
     let mut s = String::from("deep_pkg/T1 next\n");
     for i in 1..depth {
         s.push_str(&format!(
@@ -318,7 +318,7 @@ pub fn nested_msg_schema(depth: usize) -> String {
 // ------------------------------------------------------------------ rosbag2
 
 /// A copy of the base bag in `dir/bag`.
-pub fn copy_bag(dir: &Path) -> PathBuf {
+pub(crate) fn copy_bag(dir: &Path) -> PathBuf {
     let bag = dir.join("bag");
     std::fs::create_dir_all(&bag).expect("scratch is writable");
     for entry in std::fs::read_dir(base_bag()).expect("the base bag is there") {
@@ -330,7 +330,7 @@ pub fn copy_bag(dir: &Path) -> PathBuf {
 
 /// `metadata.yaml` with the bag-wide `message_count` (the one indented by
 /// two spaces) replaced by `f` of it.
-pub fn edit_declared_count(bag: &Path, f: impl Fn(u64) -> u64) -> u64 {
+pub(crate) fn edit_declared_count(bag: &Path, f: impl Fn(u64) -> u64) -> u64 {
     let path = bag.join("metadata.yaml");
     let text = std::fs::read_to_string(&path).expect("metadata.yaml is there");
     let mut new = None;
@@ -350,10 +350,10 @@ pub fn edit_declared_count(bag: &Path, f: impl Fn(u64) -> u64) -> u64 {
 }
 
 /// Records to write: topic, log time, what.
-pub type Records = Vec<(String, u64, Out)>;
+pub(crate) type Records = Vec<(String, u64, Out)>;
 
 /// A `metadata.yaml` for sqlite3 files `files` (name, records).
-pub fn bag_yaml(files: &[(&str, &Records)]) -> String {
+pub(crate) fn bag_yaml(files: &[(&str, &Records)]) -> String {
     let mut topics: BTreeMap<&str, (&'static str, u64)> = BTreeMap::new();
     let mut all = 0u64;
     for (_, records) in files {
@@ -403,7 +403,7 @@ pub fn bag_yaml(files: &[(&str, &Records)]) -> String {
 
 /// A bag split in two storage files at 5 s, as `ros2 bag record
 /// --max-bag-duration` leaves it.
-pub fn split_bag(dir: &Path) -> PathBuf {
+pub(crate) fn split_bag(dir: &Path) -> PathBuf {
     let log = base_log();
     let half = log.start() + 5_000_000_000;
     let first = rewritten(|_, t, m| (t < half).then(|| (t, m.clone())));
@@ -436,7 +436,7 @@ pub fn split_bag(dir: &Path) -> PathBuf {
 }
 
 /// An embedded mission: the base log with its `meshwatch/mission` replaced.
-pub fn with_mission(case: &str, mission: &str) -> Built {
+pub(crate) fn with_mission(case: &str, mission: &str) -> Built {
     let dir = common::scratch(case);
     let mut metadata = base_log().metadata.clone();
     metadata

@@ -6,17 +6,17 @@
 
 use std::collections::BTreeMap;
 
-pub const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+pub(crate) const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
 
-pub mod op {
-    pub const HEADER: u8 = 0x01;
-    pub const FOOTER: u8 = 0x02;
-    pub const SCHEMA: u8 = 0x03;
-    pub const CHANNEL: u8 = 0x04;
-    pub const MESSAGE: u8 = 0x05;
-    pub const CHUNK: u8 = 0x06;
-    pub const CHUNK_INDEX: u8 = 0x08;
-    pub const DATA_END: u8 = 0x0F;
+pub(crate) mod op {
+    pub(crate) const HEADER: u8 = 0x01;
+    pub(crate) const FOOTER: u8 = 0x02;
+    pub(crate) const SCHEMA: u8 = 0x03;
+    pub(crate) const CHANNEL: u8 = 0x04;
+    pub(crate) const MESSAGE: u8 = 0x05;
+    pub(crate) const CHUNK: u8 = 0x06;
+    pub(crate) const CHUNK_INDEX: u8 = 0x08;
+    pub(crate) const DATA_END: u8 = 0x0F;
 }
 
 fn str_field(out: &mut Vec<u8>, s: &str) {
@@ -35,21 +35,21 @@ fn map_field(out: &mut Vec<u8>, map: &BTreeMap<String, String>) {
 }
 
 /// One record: opcode, u64 length, body.
-pub fn record(opcode: u8, body: &[u8]) -> Vec<u8> {
+pub(crate) fn record(opcode: u8, body: &[u8]) -> Vec<u8> {
     let mut out = vec![opcode];
     out.extend_from_slice(&(body.len() as u64).to_le_bytes());
     out.extend_from_slice(body);
     out
 }
 
-pub fn header() -> Vec<u8> {
+pub(crate) fn header() -> Vec<u8> {
     let mut b = Vec::new();
     str_field(&mut b, "ros2");
     str_field(&mut b, "meshwatch hostile tests");
     record(op::HEADER, &b)
 }
 
-pub fn schema(id: u16, name: &str, encoding: &str, text: &[u8]) -> Vec<u8> {
+pub(crate) fn schema(id: u16, name: &str, encoding: &str, text: &[u8]) -> Vec<u8> {
     let mut b = id.to_le_bytes().to_vec();
     str_field(&mut b, name);
     str_field(&mut b, encoding);
@@ -58,7 +58,7 @@ pub fn schema(id: u16, name: &str, encoding: &str, text: &[u8]) -> Vec<u8> {
     record(op::SCHEMA, &b)
 }
 
-pub fn channel(id: u16, schema_id: u16, topic: &str) -> Vec<u8> {
+pub(crate) fn channel(id: u16, schema_id: u16, topic: &str) -> Vec<u8> {
     let mut b = id.to_le_bytes().to_vec();
     b.extend_from_slice(&schema_id.to_le_bytes());
     str_field(&mut b, topic);
@@ -68,7 +68,7 @@ pub fn channel(id: u16, schema_id: u16, topic: &str) -> Vec<u8> {
 }
 
 /// The body of a message record before its payload.
-pub fn message_head(channel_id: u16, sequence: u32, log_time: u64) -> Vec<u8> {
+pub(crate) fn message_head(channel_id: u16, sequence: u32, log_time: u64) -> Vec<u8> {
     let mut b = channel_id.to_le_bytes().to_vec();
     b.extend_from_slice(&sequence.to_le_bytes());
     b.extend_from_slice(&log_time.to_le_bytes());
@@ -76,7 +76,7 @@ pub fn message_head(channel_id: u16, sequence: u32, log_time: u64) -> Vec<u8> {
     b
 }
 
-pub fn message(channel_id: u16, sequence: u32, log_time: u64, payload: &[u8]) -> Vec<u8> {
+pub(crate) fn message(channel_id: u16, sequence: u32, log_time: u64, payload: &[u8]) -> Vec<u8> {
     let mut b = message_head(channel_id, sequence, log_time);
     b.extend_from_slice(payload);
     record(op::MESSAGE, &b)
@@ -84,7 +84,7 @@ pub fn message(channel_id: u16, sequence: u32, log_time: u64, payload: &[u8]) ->
 
 /// A chunk record around `compressed` records (`compression` "" or
 /// "zstd"); `uncompressed_size` and `crc` as declared (crc 0: none).
-pub fn chunk(
+pub(crate) fn chunk(
     times: (u64, u64),
     uncompressed_size: u64,
     crc: u32,
@@ -103,18 +103,18 @@ pub fn chunk(
 }
 
 /// An uncompressed chunk of `records`, with its true size and CRC.
-pub fn plain_chunk(times: (u64, u64), records: &[u8]) -> Vec<u8> {
+pub(crate) fn plain_chunk(times: (u64, u64), records: &[u8]) -> Vec<u8> {
     chunk(times, records.len() as u64, crc32(records), "", records)
 }
 
-pub struct ChunkIndex {
+pub(crate) struct ChunkIndex {
     pub times: (u64, u64),
     pub offset: u64,
     pub length: u64,
     pub uncompressed_size: u64,
 }
 
-pub fn chunk_index(c: &ChunkIndex) -> Vec<u8> {
+pub(crate) fn chunk_index(c: &ChunkIndex) -> Vec<u8> {
     let mut b = Vec::new();
     b.extend_from_slice(&c.times.0.to_le_bytes());
     b.extend_from_slice(&c.times.1.to_le_bytes());
@@ -130,7 +130,7 @@ pub fn chunk_index(c: &ChunkIndex) -> Vec<u8> {
 
 /// Data end, then a footer pointing at `summary` (written right after the
 /// data end; empty: no summary), then the closing magic.
-pub fn finish(mut file: Vec<u8>, summary: &[u8]) -> Vec<u8> {
+pub(crate) fn finish(mut file: Vec<u8>, summary: &[u8]) -> Vec<u8> {
     file.extend_from_slice(&record(op::DATA_END, &0u32.to_le_bytes()));
     let summary_start = if summary.is_empty() {
         0
@@ -147,14 +147,14 @@ pub fn finish(mut file: Vec<u8>, summary: &[u8]) -> Vec<u8> {
 }
 
 /// Magic and header: the start of every file built here.
-pub fn start() -> Vec<u8> {
+pub(crate) fn start() -> Vec<u8> {
     let mut f = MAGIC.to_vec();
     f.extend_from_slice(&header());
     f
 }
 
 /// CRC-32 (IEEE), bit by bit: the inputs here are small.
-pub fn crc32(data: &[u8]) -> u32 {
+pub(crate) fn crc32(data: &[u8]) -> u32 {
     let mut crc = !0u32;
     for &b in data {
         crc ^= u32::from(b);
@@ -171,7 +171,7 @@ pub fn crc32(data: &[u8]) -> u32 {
 
 /// A zstd frame that decompresses to `prefix` followed by `zeros` zero
 /// bytes: one raw block, then RLE blocks of 128 KiB (4 bytes each).
-pub fn zstd_bomb(prefix: &[u8], zeros: u64) -> Vec<u8> {
+pub(crate) fn zstd_bomb(prefix: &[u8], zeros: u64) -> Vec<u8> {
     const BLOCK: u64 = 128 << 10;
     let mut out = vec![0x28, 0xB5, 0x2F, 0xFD];
     // Frame header descriptor: no content size, no checksum, no
@@ -196,20 +196,20 @@ pub fn zstd_bomb(prefix: &[u8], zeros: u64) -> Vec<u8> {
 
 /// A top-level record of an existing file.
 #[derive(Clone, Copy, Debug)]
-pub struct Top {
+pub(crate) struct Top {
     pub offset: usize,
     pub opcode: u8,
     pub len: u64,
 }
 
 impl Top {
-    pub fn body_range(&self) -> std::ops::Range<usize> {
+    pub(crate) fn body_range(&self) -> std::ops::Range<usize> {
         self.offset + 9..self.offset + 9 + self.len as usize
     }
 }
 
 /// The top-level records of a whole MCAP file, in file order.
-pub fn walk(file: &[u8]) -> Vec<Top> {
+pub(crate) fn walk(file: &[u8]) -> Vec<Top> {
     assert_eq!(&file[..8], MAGIC, "an MCAP file");
     let mut out = Vec::new();
     let mut pos = 8;
@@ -230,7 +230,7 @@ pub fn walk(file: &[u8]) -> Vec<Top> {
 }
 
 /// The chunk records of a whole MCAP file.
-pub fn chunks(file: &[u8]) -> Vec<Top> {
+pub(crate) fn chunks(file: &[u8]) -> Vec<Top> {
     walk(file)
         .into_iter()
         .filter(|r| r.opcode == op::CHUNK)
@@ -238,16 +238,16 @@ pub fn chunks(file: &[u8]) -> Vec<Top> {
 }
 
 /// Offsets inside a chunk record's body.
-pub mod chunk_body {
+pub(crate) mod chunk_body {
     /// `uncompressed_size: u64`.
-    pub const UNCOMPRESSED_SIZE: usize = 16;
+    pub(crate) const UNCOMPRESSED_SIZE: usize = 16;
     /// `uncompressed_crc: u32`.
-    pub const CRC: usize = 24;
+    pub(crate) const CRC: usize = 24;
     /// `compression: string` (u32 length, bytes), then `records: u64 + bytes`.
-    pub const COMPRESSION: usize = 28;
+    pub(crate) const COMPRESSION: usize = 28;
 
     /// Where the compressed records start in a chunk body.
-    pub fn records_start(body: &[u8]) -> usize {
+    pub(crate) fn records_start(body: &[u8]) -> usize {
         let n = u32::from_le_bytes(body[COMPRESSION..COMPRESSION + 4].try_into().expect("4"));
         COMPRESSION + 4 + n as usize + 8
     }

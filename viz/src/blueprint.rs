@@ -12,7 +12,7 @@
 //! and legends hidden in the small plots. Ids are derived from names, so the
 //! blueprint is the same for the same input.
 
-use meshwatch_analyze::observer::{RobotId, Verdict};
+use meshwatch_analyze::{RobotId, Verdict};
 use rerun::blueprint::components::{
     ContainerKind, IncludedContent, LinkAxis, PanelState, PlayState, QueryExpression,
     RootContainer, TextLogColumn, TimeRange, TimelineName, ViewClass,
@@ -452,7 +452,7 @@ fn layout(input: &DrawInput<'_>, observer: RobotId) -> Node {
 }
 
 /// Builds the layout and sends it to `rec` as its active blueprint.
-pub fn send(
+pub(crate) fn send(
     rec: &RecordingStream,
     input: &DrawInput<'_>,
     observer: RobotId,

@@ -5,20 +5,20 @@ use rerun::TimeColumn;
 /// Converts the replay's stamps (seconds from the log's first message) to
 /// the recording's timelines.
 #[derive(Clone, Copy, Debug)]
-pub struct Clock {
+pub(crate) struct Clock {
     start_ns: i64,
     dt: f64,
 }
 
 /// The log's own clock, absolute.
-pub const LOG_TIME: &str = "log_time";
+pub(crate) const LOG_TIME: &str = "log_time";
 /// Seconds from the log's first message, as a duration.
-pub const MISSION_TIME: &str = "mission_time";
+pub(crate) const MISSION_TIME: &str = "mission_time";
 /// The replay step at the nominal period.
-pub const STEP: &str = "step";
+pub(crate) const STEP: &str = "step";
 
 impl Clock {
-    pub fn new(start_ns: u64, dt: f64) -> Self {
+    pub(crate) fn new(start_ns: u64, dt: f64) -> Self {
         Clock {
             start_ns: i64::try_from(start_ns).unwrap_or(i64::MAX),
             dt: if dt > 0.0 { dt } else { 0.1 },
@@ -26,22 +26,22 @@ impl Clock {
     }
 
     /// Nanoseconds from the log's first message.
-    pub fn offset_ns(t_s: f64) -> i64 {
+    pub(crate) fn offset_ns(t_s: f64) -> i64 {
         (t_s * 1e9).round() as i64
     }
 
     /// The log time of `t_s`, ns since the epoch.
-    pub fn log_ns(&self, t_s: f64) -> i64 {
+    pub(crate) fn log_ns(&self, t_s: f64) -> i64 {
         self.start_ns.saturating_add(Self::offset_ns(t_s))
     }
 
     /// The replay step of `t_s`.
-    pub fn step(&self, t_s: f64) -> i64 {
+    pub(crate) fn step(&self, t_s: f64) -> i64 {
         (t_s / self.dt).round() as i64
     }
 
     /// The time columns of rows at `t_s`.
-    pub fn columns(&self, t_s: &[f64]) -> [TimeColumn; 3] {
+    pub(crate) fn columns(&self, t_s: &[f64]) -> [TimeColumn; 3] {
         [
             TimeColumn::new_timestamp_nanos_since_epoch(
                 LOG_TIME,

@@ -8,11 +8,11 @@
 //! long log is drawn without holding its series; [`finish`] adds what
 //! needs the whole span.
 
-use meshwatch_analyze::detect::bounds::AlarmBounds;
+use meshwatch_analyze::AlarmBounds;
 use std::collections::BTreeMap;
 
-use meshwatch_analyze::observer::{RobotId, Transition, Verdict, ELEMENTS};
-use meshwatch_analyze::replay::{PairSeries, RobotTable};
+use meshwatch_analyze::{PairSeries, RobotTable};
+use meshwatch_analyze::{RobotId, Transition, Verdict, ELEMENTS};
 use rerun::{Clear, Scalars, SeriesLines, SeriesPoints, StateChange, StateConfiguration};
 
 use crate::palette;
@@ -21,7 +21,7 @@ use crate::{Ctx, Out, VizError};
 /// Dots of a bound line, one per this many seconds.
 const BOUND_DOT_S: f64 = 2.0;
 
-pub fn pair_path(robots: &RobotTable, observer: RobotId, subject: RobotId) -> String {
+pub(crate) fn pair_path(robots: &RobotTable, observer: RobotId, subject: RobotId) -> String {
     format!(
         "detectors/{}/{}",
         robots.name(observer),
@@ -31,7 +31,7 @@ pub fn pair_path(robots: &RobotTable, observer: RobotId, subject: RobotId) -> St
 
 /// What the drawing keeps of one pair between the pieces of its series.
 #[derive(Clone, Debug, Default)]
-pub struct PairCarry {
+pub(crate) struct PairCarry {
     /// Stamps of the pair's first and latest samples.
     span: Option<(f64, f64)>,
     /// Runs of the sign-switch detector closed so far, and the one open.
@@ -49,12 +49,12 @@ impl PairCarry {
 }
 
 /// Every pair's carry.
-pub type Carry = BTreeMap<(RobotId, RobotId), PairCarry>;
+pub(crate) type Carry = BTreeMap<(RobotId, RobotId), PairCarry>;
 
 /// Sends a piece of one pair's series: the samples after every piece sent
 /// before for that pair. `carry` is what was kept of those, and becomes what
 /// is kept with this piece.
-pub fn piece(
+pub(crate) fn piece(
     out: &mut Out<'_>,
     ctx: &Ctx<'_>,
     carry: &mut PairCarry,
@@ -76,7 +76,7 @@ pub fn piece(
 /// Once every piece is sent: the bounds over each pair's span, and each
 /// pair's verdict lane (also for pairs whose verdict changed without a
 /// recorded series).
-pub fn finish(
+pub(crate) fn finish(
     out: &mut Out<'_>,
     ctx: &Ctx<'_>,
     carry: &Carry,

@@ -2,7 +2,7 @@
 //! with a level by severity; the ground truth's attacks and discoveries
 //! beside them; and the report's summary as a document.
 
-use meshwatch_analyze::observer::{Evidence, RobotId, Transition, Verdict};
+use meshwatch_analyze::{Evidence, RobotId, Transition, Verdict};
 use rerun::components::TextLogLevel;
 use rerun::{TextDocument, TextLog};
 
@@ -10,9 +10,9 @@ use crate::palette;
 use crate::{DrawInput, Out, VizError};
 
 /// The ground truth's entries take this level, so they stand apart.
-pub const TRUTH_LEVEL: &str = "TRUTH";
+pub(crate) const TRUTH_LEVEL: &str = "TRUTH";
 
-pub fn level(to: Verdict) -> &'static str {
+pub(crate) fn level(to: Verdict) -> &'static str {
     match to {
         Verdict::Compromised => TextLogLevel::ERROR,
         Verdict::Suspect => TextLogLevel::WARN,
@@ -22,7 +22,7 @@ pub fn level(to: Verdict) -> &'static str {
 }
 
 /// "robot7 → robot4: suspect (A+ py 0.1803 above Ω+ 0.1742)".
-pub fn describe(input: &DrawInput<'_>, t: &Transition) -> String {
+pub(crate) fn describe(input: &DrawInput<'_>, t: &Transition) -> String {
     let r = &input.analysis.robots;
     let why = match &t.evidence {
         Evidence::AlarmRate {
@@ -68,7 +68,7 @@ pub fn describe(input: &DrawInput<'_>, t: &Transition) -> String {
     )
 }
 
-pub fn draw(out: &mut Out<'_>, input: &DrawInput<'_>) -> Result<(), VizError> {
+pub(crate) fn draw(out: &mut Out<'_>, input: &DrawInput<'_>) -> Result<(), VizError> {
     let a = input.analysis;
     let mut pairs: Vec<(RobotId, RobotId)> = a
         .transitions

@@ -5,7 +5,7 @@ use rerun::TextDocument;
 
 use crate::{DrawInput, Out, VizError};
 
-pub fn text(input: &DrawInput<'_>) -> String {
+pub(crate) fn text(input: &DrawInput<'_>) -> String {
     let s = input.setup;
     let m = &s.mission;
     let (bp, sb) = (&s.bounds_plus, &s.switch_bounds);
@@ -61,7 +61,7 @@ clock; `step`: the replay step at dt = {dt} s.
     )
 }
 
-pub fn draw(out: &mut Out<'_>, input: &DrawInput<'_>) -> Result<(), VizError> {
+pub(crate) fn draw(out: &mut Out<'_>, input: &DrawInput<'_>) -> Result<(), VizError> {
     out.fixed(
         "legend",
         &TextDocument::new(text(input)).with_media_type(rerun::MediaType::markdown()),

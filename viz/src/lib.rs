@@ -79,6 +79,8 @@
 //! | `report` | TextDocument (static) | the report's summary |
 //! | `legend` | TextDocument (static) | how to read the drawing |
 
+#![warn(missing_docs)]
+
 mod blueprint;
 mod clock;
 mod detectors;
@@ -88,22 +90,22 @@ mod map;
 mod palette;
 mod png;
 mod sink;
-mod tune_plots;
+mod sweep_plots;
 mod verdicts;
 
 use std::collections::BTreeSet;
 use std::time::{Duration, Instant};
 
-use meshwatch_analyze::observer::RobotId;
-use meshwatch_analyze::observer::Transition;
-use meshwatch_analyze::replay::{Analysis, PairSeries, RobotTable, RobotTracks};
-use meshwatch_analyze::report::Report;
-use meshwatch_analyze::setup::DetectorSetup;
-use meshwatch_analyze::truth::GroundTruth;
+use meshwatch_analyze::DetectorSetup;
+use meshwatch_analyze::GroundTruth;
+use meshwatch_analyze::Report;
+use meshwatch_analyze::RobotId;
+use meshwatch_analyze::Transition;
+use meshwatch_analyze::{Analysis, PairSeries, RobotTable, RobotTracks};
 
 pub use png::{alarm_rates_size, sweep_pngs, TRADEOFF_SIZE};
 pub use sink::Sink;
-pub use tune_plots::{draw_sweep, Sweep, SweepStats};
+pub use sweep_plots::{draw_sweep, Sweep, SweepStats};
 
 /// Everything one drawing shows.
 #[derive(Clone, Copy)]
@@ -489,7 +491,7 @@ pub(crate) struct Out<'a> {
 impl Out<'_> {
     /// Sends `columns` for `path` at the stamps `t_s` (seconds from the
     /// log's first message), on all three timelines.
-    pub fn columns(
+    pub(crate) fn columns(
         &mut self,
         path: &str,
         t_s: &[f64],
@@ -508,7 +510,11 @@ impl Out<'_> {
     }
 
     /// Logs static data (styling, the map).
-    pub fn fixed(&mut self, path: &str, what: &impl rerun::AsComponents) -> Result<(), VizError> {
+    pub(crate) fn fixed(
+        &mut self,
+        path: &str,
+        what: &impl rerun::AsComponents,
+    ) -> Result<(), VizError> {
         self.rec.log_static(path, what)?;
         if !self.counts.entities.contains(path) {
             self.counts.entities.insert(path.to_string());
@@ -520,8 +526,8 @@ impl Out<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use meshwatch_analyze::observer::{Evidence, Transition, Verdict};
-    use meshwatch_analyze::replay::{Profile, Replay, ReplayOptions, RobotTable};
+    use meshwatch_analyze::{Evidence, Transition, Verdict};
+    use meshwatch_analyze::{Profile, Replay, ReplayOptions, RobotTable};
     use std::sync::Arc;
 
     fn analysis(names: &[&str], transitions: &[(RobotId, RobotId)]) -> Analysis {

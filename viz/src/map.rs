@@ -12,8 +12,8 @@
 
 mod frames;
 
-use meshwatch_analyze::observer::RobotId;
-use meshwatch_analyze::replay::{RobotTracks, Track};
+use meshwatch_analyze::RobotId;
+use meshwatch_analyze::{RobotTracks, Track};
 use rerun::{Arrows2D, Boxes2D, LineStrips2D, Points2D, Transform3D};
 
 use crate::palette;
@@ -25,7 +25,7 @@ const ROBOT_RADIUS: f32 = 0.22;
 /// Drawn half-size of an obstacle, m (the model treats obstacles as points).
 const OBSTACLE_HALF: f32 = 0.3;
 /// An arrow shows this many seconds of travel at the broadcast velocity.
-pub const VELOCITY_SECONDS: f64 = 2.0;
+pub(crate) const VELOCITY_SECONDS: f64 = 2.0;
 /// A trail keeps one point per this many seconds.
 const TRAIL_PERIOD_S: f64 = 0.5;
 
@@ -36,13 +36,13 @@ const TRAIL_SEGMENT: usize = 120;
 /// before it, s.
 const SAME_STAMP_S: f64 = 1e-9;
 
-pub fn robot_path(name: &str) -> String {
+pub(crate) fn robot_path(name: &str) -> String {
     format!("map/robots/{name}")
 }
 
 /// What the map keeps between pieces.
 #[derive(Clone, Debug, Default)]
-pub struct Carry {
+pub(crate) struct Carry {
     robots: Vec<RobotCarry>,
     /// The next frame's replay step.
     next_step: u64,
@@ -180,7 +180,7 @@ impl Trail {
 /// with what `carry` kept of those. `verdicts` must be settled up to
 /// `up_to_s`. With `last_step` (the log's last replay step) this is the last
 /// piece: everything left is drawn, `up_to_s` is infinite.
-pub fn piece(
+pub(crate) fn piece(
     out: &mut Out<'_>,
     ctx: &Ctx<'_>,
     carry: &mut Carry,
@@ -235,7 +235,7 @@ impl Carry {
 
 /// The last piece (what is left in the analysis's tracks), and everything
 /// that does not move.
-pub fn finish(
+pub(crate) fn finish(
     out: &mut Out<'_>,
     ctx: &Ctx<'_>,
     input: &DrawInput<'_>,

@@ -1,7 +1,7 @@
 //! Colours. Verdicts keep one colour everywhere (map, state lanes, events);
 //! springs use a scale of their own so that they never read as a verdict.
 
-use meshwatch_analyze::observer::Verdict;
+use meshwatch_analyze::Verdict;
 use rerun::datatypes::Rgba32;
 use rerun::Color;
 
@@ -13,7 +13,7 @@ const fn rgb(r: u8, g: u8, b: u8) -> Color {
     rgba(r, g, b, 255)
 }
 
-pub fn verdict(v: Verdict) -> Color {
+pub(crate) fn verdict(v: Verdict) -> Color {
     match v {
         Verdict::Trusted => rgb(46, 160, 67),
         Verdict::Suspect => rgb(255, 176, 0),
@@ -23,13 +23,13 @@ pub fn verdict(v: Verdict) -> Color {
 }
 
 /// `c` with opacity `alpha`.
-pub fn faded(c: Color, alpha: u8) -> Color {
+pub(crate) fn faded(c: Color, alpha: u8) -> Color {
     let [r, g, b, _] = c.0 .0.to_be_bytes();
     rgba(r, g, b, alpha)
 }
 
 /// Every verdict, in the order of the state lanes' legend.
-pub const VERDICTS: [Verdict; 4] = [
+pub(crate) const VERDICTS: [Verdict; 4] = [
     Verdict::Trusted,
     Verdict::Suspect,
     Verdict::Hidden,
@@ -37,21 +37,21 @@ pub const VERDICTS: [Verdict; 4] = [
 ];
 
 /// Bounds (`Omega`, `Psi`, `tau`): the paper's red dashes, drawn dotted.
-pub const BOUND: Color = rgb(230, 30, 30);
-pub const EXPECTED: Color = rgb(150, 150, 150);
-pub const OBSTACLE: Color = rgb(90, 90, 90);
-pub const GOAL: Color = rgb(230, 30, 30);
-pub const OBJECT: Color = rgb(255, 140, 0);
-pub const ESTIMATE: Color = rgb(255, 215, 0);
-pub const TRUTH: Color = rgb(235, 235, 235);
-pub const OFFSET: Color = rgb(255, 60, 200);
-pub const CUT: Color = rgb(200, 0, 0);
-pub const SENSING: Color = rgba(60, 200, 90, 120);
-pub const COMMUNICATION: Color = rgba(120, 150, 255, 90);
+pub(crate) const BOUND: Color = rgb(230, 30, 30);
+pub(crate) const EXPECTED: Color = rgb(150, 150, 150);
+pub(crate) const OBSTACLE: Color = rgb(90, 90, 90);
+pub(crate) const GOAL: Color = rgb(230, 30, 30);
+pub(crate) const OBJECT: Color = rgb(255, 140, 0);
+pub(crate) const ESTIMATE: Color = rgb(255, 215, 0);
+pub(crate) const TRUTH: Color = rgb(235, 235, 235);
+pub(crate) const OFFSET: Color = rgb(255, 60, 200);
+pub(crate) const CUT: Color = rgb(200, 0, 0);
+pub(crate) const SENSING: Color = rgba(60, 200, 90, 120);
+pub(crate) const COMMUNICATION: Color = rgba(120, 150, 255, 90);
 
 /// One colour per robot, where series of several robots share a plot (none
 /// of them red, the colour of bounds).
-pub fn robot(id: u16) -> Color {
+pub(crate) fn robot(id: u16) -> Color {
     const CYCLE: [[u8; 3]; 8] = [
         [255, 140, 0],
         [40, 160, 255],
@@ -75,7 +75,7 @@ const ELEMENT: [[u8; 3]; 4] = [
     [255, 120, 190],
 ];
 
-pub fn element(q: usize, plus: bool) -> Color {
+pub(crate) fn element(q: usize, plus: bool) -> Color {
     let [r, g, b] = ELEMENT[q % 4];
     if plus {
         rgb(r, g, b)
@@ -88,7 +88,7 @@ pub fn element(q: usize, plus: bool) -> Color {
 /// A spring's colour by its stretch `l_ij - l0_v` (m): teal when
 /// compressed, light grey at rest, violet when stretched, saturating at
 /// `full` metres either way.
-pub fn stretch(stretch: f64, full: f64) -> Color {
+pub(crate) fn stretch(stretch: f64, full: f64) -> Color {
     let x = (stretch / full.max(1e-9)).clamp(-1.0, 1.0);
     let rest = [200.0, 200.0, 200.0];
     let end = if x < 0.0 {

@@ -1,4 +1,4 @@
-//! `meshwatch tune --png DIR`: the plots of [`crate::tune_plots`] as PNG
+//! `meshwatch tune --png DIR`: the plots of [`crate::sweep_plots`] as PNG
 //! files for a report, drawn with `plotters`' bitmap backend. Text is set in
 //! DejaVu Sans, embedded (`assets/`), by [`typeset`], so nothing depends on
 //! the machine's fonts.
@@ -6,7 +6,7 @@
 //! - `tradeoff.png`: median detection delay against false isolations per
 //!   pair-hour, one labelled point per setting, the Pareto front joined.
 //! - `alarm_rates.png`: one panel per setting shown (see
-//!   [`crate::tune_plots`] for which), the histogram of nominal pairs' alarm
+//!   [`crate::sweep_plots`] for which), the histogram of nominal pairs' alarm
 //!   rates against the bounds.
 
 use std::path::{Path, PathBuf};
@@ -15,7 +15,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use crate::tune_plots::{
+use crate::sweep_plots::{
     colours, columns, front, label, panels, put_in_place, short_keys, temporary_path, Delay, Mark,
     Panel, Ranges, Sweep,
 };
@@ -28,8 +28,8 @@ use typeset::Typeset;
 pub const TRADEOFF_SIZE: (u32, u32) = (1400, 900);
 /// Size of one panel of `alarm_rates.png`, px; the file is a grid of them
 /// under a title band of [`TITLE_H`].
-pub const PANEL_SIZE: (u32, u32) = (620, 420);
-pub const TITLE_H: u32 = 70;
+pub(crate) const PANEL_SIZE: (u32, u32) = (620, 420);
+pub(crate) const TITLE_H: u32 = 70;
 
 /// The family name text styles carry; [`typeset`] sets every text in
 /// DejaVu Sans whatever it says.

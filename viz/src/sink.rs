@@ -10,7 +10,7 @@ use crate::VizError;
 
 /// The application id of every meshwatch recording (the viewer keeps one
 /// blueprint per application).
-pub const APPLICATION_ID: &str = "meshwatch";
+pub(crate) const APPLICATION_ID: &str = "meshwatch";
 
 /// How long a spawned viewer gets to start listening.
 const VIEWER_START: Duration = Duration::from_secs(20);
@@ -189,7 +189,7 @@ pub(crate) struct Open {
 }
 
 impl Open {
-    pub fn rec(&self) -> &RecordingStream {
+    pub(crate) fn rec(&self) -> &RecordingStream {
         self.rec
             .as_ref()
             .expect("the stream is only taken by finish and drop")
@@ -197,7 +197,7 @@ impl Open {
 
     /// Flushes; for a file, closes it and moves it into place. Returns the
     /// file's size.
-    pub fn finish(mut self) -> Result<Option<u64>, VizError> {
+    pub(crate) fn finish(mut self) -> Result<Option<u64>, VizError> {
         let rec = self
             .rec
             .take()

@@ -18,9 +18,9 @@
 use std::collections::btree_map::Entry;
 use std::collections::BTreeMap;
 
-use meshwatch_analyze::observer::{RobotId, Transition, Verdict};
-use meshwatch_analyze::replay::RobotTable;
-use meshwatch_analyze::report::overall_verdicts_of;
+use meshwatch_analyze::overall_verdicts_of;
+use meshwatch_analyze::RobotTable;
+use meshwatch_analyze::{RobotId, Transition, Verdict};
 
 /// A verdict from each stamp on; the first entry holds from the beginning.
 type Timeline = Vec<(f64, Verdict)>;
@@ -29,7 +29,7 @@ type Pair = (RobotId, RobotId);
 
 /// Empty: no transitions, nobody monitored yet.
 #[derive(Default)]
-pub struct Verdicts {
+pub(crate) struct Verdicts {
     pairs: BTreeMap<Pair, Timeline>,
     overall: Vec<Timeline>,
     /// When each pair joins the vote: its first sample (or transition).
@@ -53,7 +53,7 @@ impl Verdicts {
     /// Takes in the transitions so far (`transitions` begins with those
     /// given before) and pairs' first samples (`(pair, stamp)`, in any
     /// number of calls).
-    pub fn update(
+    pub(crate) fn update(
         &mut self,
         transitions: &[Transition],
         first_samples: impl IntoIterator<Item = (Pair, f64)>,
@@ -91,7 +91,7 @@ impl Verdicts {
     /// Works out the robots' overall verdicts at every change before
     /// `up_to_s` (`f64::INFINITY`: all), once every transition and first
     /// sample before `up_to_s` has been taken in.
-    pub fn settle(&mut self, robots: &RobotTable, up_to_s: f64) {
+    pub(crate) fn settle(&mut self, robots: &RobotTable, up_to_s: f64) {
         self.changes.sort_by(f64::total_cmp);
         self.changes.dedup();
         let n = self.changes.partition_point(|&c| c < up_to_s);
@@ -132,19 +132,19 @@ impl Verdicts {
     }
 
     /// What `observer` holds of `subject` at `t` (after any transition at `t`).
-    pub fn pair_at(&self, observer: RobotId, subject: RobotId, t: f64) -> Verdict {
+    pub(crate) fn pair_at(&self, observer: RobotId, subject: RobotId, t: f64) -> Verdict {
         self.pairs
             .get(&(observer, subject))
             .map_or(Verdict::Trusted, |tl| at(tl, t))
     }
 
     /// Pairs whose verdict ever changed (so far).
-    pub fn pairs_with_transitions(&self) -> impl Iterator<Item = (RobotId, RobotId)> + '_ {
+    pub(crate) fn pairs_with_transitions(&self) -> impl Iterator<Item = (RobotId, RobotId)> + '_ {
         self.pairs.keys().copied()
     }
 
     /// `robot`'s overall verdict at `t` (settled up to after `t`).
-    pub fn overall_at(&self, robot: RobotId, t: f64) -> Verdict {
+    pub(crate) fn overall_at(&self, robot: RobotId, t: f64) -> Verdict {
         self.overall
             .get(robot as usize)
             .map_or(Verdict::Trusted, |tl| at(tl, t))
@@ -154,7 +154,7 @@ impl Verdicts {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use meshwatch_analyze::observer::Evidence;
+    use meshwatch_analyze::Evidence;
 
     fn transition(stamp: f64, observer: RobotId, subject: RobotId, to: Verdict) -> Transition {
         Transition {

@@ -4,13 +4,13 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use meshwatch_analyze::mission::Mission;
-use meshwatch_analyze::replay::{
+use meshwatch_analyze::DetectorSetup;
+use meshwatch_analyze::Mission;
+use meshwatch_analyze::{
     Analysis, LogEvent, MessageUse, Profile, Replay, ReplayOptions, RobotTable,
 };
-use meshwatch_analyze::report::{Report, ReportInput};
-use meshwatch_analyze::schema::{Broadcast, Header, Time};
-use meshwatch_analyze::setup::DetectorSetup;
+use meshwatch_analyze::{Broadcast, Header, Time};
+use meshwatch_analyze::{Report, ReportInput};
 use meshwatch_viz::{draw, DrawInput, DrawOptions, Sink, VizError};
 
 const START_NS: i64 = 1_700_000_000_000_000_000;

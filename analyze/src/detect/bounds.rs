@@ -30,70 +30,6 @@ impl AlarmBounds {
     }
 }
 
-/// The standard normal CDF `Phi(x)`, to about 1e-15 relative accuracy in both
-/// tails (so `normal_cdf(-30)` is meaningful). NaN gives NaN.
-pub fn normal_cdf(x: f64) -> f64 {
-    0.5 * erfc(-x * std::f64::consts::FRAC_1_SQRT_2)
-}
-
-/// The complementary error function, by the Taylor series of `erf` near 0
-/// and a continued fraction (modified Lentz) in the tails.
-fn erfc(z: f64) -> f64 {
-    if z.is_nan() {
-        return f64::NAN;
-    }
-    if z < 0.0 {
-        return 2.0 - erfc(-z);
-    }
-    if z > 28.0 {
-        // exp(-z^2) underflows; this also keeps infinities out of the fraction.
-        return 0.0;
-    }
-    let two_over_sqrt_pi = std::f64::consts::FRAC_2_SQRT_PI;
-    if z < 1.5 {
-        // erf(z) = 2/sqrt(pi) exp(-z^2) sum_n 2^n z^(2n+1) / (2n+1)!!,
-        // every term positive; 1 - erf(z) keeps ~15 digits for z < 1.5.
-        let z2 = z * z;
-        let mut term = z;
-        let mut sum = z;
-        let mut n = 0.0;
-        while term > 1e-17 * sum {
-            n += 1.0;
-            term *= 2.0 * z2 / (2.0 * n + 1.0);
-            sum += term;
-        }
-        1.0 - two_over_sqrt_pi * (-z2).exp() * sum
-    } else {
-        // erfc(z) = exp(-z^2)/sqrt(pi) / (z + (1/2)/(z + 1/(z + (3/2)/(z + ...)))),
-        // under 100 terms for z >= 1.5.
-        let tiny = 1e-300;
-        let mut f = z;
-        let mut c = f;
-        let mut d = 0.0;
-        for n in 1..1000 {
-            let a = 0.5 * n as f64;
-            d = z + a * d;
-            if d.abs() < tiny {
-                d = tiny;
-            }
-            d = 1.0 / d;
-            c = z + a / c;
-            if c.abs() < tiny {
-                c = tiny;
-            }
-            let delta = c * d;
-            f *= delta;
-            if (delta - 1.0).abs() < 1e-16 {
-                break;
-            }
-        }
-        0.5 * two_over_sqrt_pi * (-z * z).exp() / f
-    }
-}
-
-// Wichura's coefficients for AS241 (PPND16), highest degree first, as
-// published (and as CPython's `statistics.NormalDist.inv_cdf` carries them).
-#[allow(clippy::excessive_precision)]
 const CENTRAL_NUM: [f64; 8] = [
     2.50908_09287_30122_6727e+3,
     3.34305_75583_58812_8105e+4,
@@ -173,7 +109,7 @@ fn horner(coeffs: &[f64], x: f64) -> f64 {
 /// The inverse standard normal CDF `Phi^-1(p)`: Wichura's algorithm AS241
 /// (PPND16, Applied Statistics 37(3), 477-484, 1988), accurate to about
 /// 1e-16 relative. `p <= 0` gives `-inf`, `p >= 1` gives `+inf`, NaN gives NaN.
-pub fn normal_quantile(p: f64) -> f64 {
+pub(crate) fn normal_quantile(p: f64) -> f64 {
     if p.is_nan() {
         return f64::NAN;
     }
@@ -206,7 +142,7 @@ pub fn normal_quantile(p: f64) -> f64 {
 
 /// The two-sided critical value `z(1 - alpha/2) = -Phi^-1(alpha/2)`,
 /// computed from `alpha/2` directly so that tiny `alpha` keep their digits.
-pub fn two_sided_z(alpha: f64) -> f64 {
+pub(crate) fn two_sided_z(alpha: f64) -> f64 {
     -normal_quantile(0.5 * alpha)
 }
 
@@ -221,7 +157,7 @@ pub fn two_sided_z(alpha: f64) -> f64 {
 /// is the paper's "scaling constant"; [`super::chain::theta`] computes it for
 /// CUSIGN's renewal alarms. The lower bound is clamped at 0 and the upper at 1,
 /// the range of a rate.
-pub fn corollary2_bounds(expected: f64, theta: f64, ell: f64, alpha: f64) -> AlarmBounds {
+pub(crate) fn corollary2_bounds(expected: f64, theta: f64, ell: f64, alpha: f64) -> AlarmBounds {
     let variance = theta * expected * (1.0 - expected) / (2.0 * ell - 1.0);
     normal_bounds(expected, variance, alpha)
 }
@@ -232,7 +168,7 @@ pub fn corollary2_bounds(expected: f64, theta: f64, ell: f64, alpha: f64) -> Ala
 /// these are [`super::sign_switch::paper_switch_rate`] and
 /// [`super::sign_switch::paper_switch_variance`]; DESIGN.md asks for
 /// calibrated ones.
-pub fn switch_bounds(expected: f64, variance: f64, alpha: f64) -> AlarmBounds {
+pub(crate) fn switch_bounds(expected: f64, variance: f64, alpha: f64) -> AlarmBounds {
     normal_bounds(expected, variance, alpha)
 }
 
@@ -248,6 +184,73 @@ fn normal_bounds(expected: f64, variance: f64, alpha: f64) -> AlarmBounds {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    // The CDF the quantile is checked against; the detectors need only the
+    // quantile.
+    /// The standard normal CDF `Phi(x)`, to about 1e-15 relative accuracy in both
+    /// tails (so `normal_cdf(-30)` is meaningful). NaN gives NaN.
+    fn normal_cdf(x: f64) -> f64 {
+        0.5 * erfc(-x * std::f64::consts::FRAC_1_SQRT_2)
+    }
+
+    /// The complementary error function, by the Taylor series of `erf` near 0
+    /// and a continued fraction (modified Lentz) in the tails.
+    fn erfc(z: f64) -> f64 {
+        if z.is_nan() {
+            return f64::NAN;
+        }
+        if z < 0.0 {
+            return 2.0 - erfc(-z);
+        }
+        if z > 28.0 {
+            // exp(-z^2) underflows; this also keeps infinities out of the fraction.
+            return 0.0;
+        }
+        let two_over_sqrt_pi = std::f64::consts::FRAC_2_SQRT_PI;
+        if z < 1.5 {
+            // erf(z) = 2/sqrt(pi) exp(-z^2) sum_n 2^n z^(2n+1) / (2n+1)!!,
+            // every term positive; 1 - erf(z) keeps ~15 digits for z < 1.5.
+            let z2 = z * z;
+            let mut term = z;
+            let mut sum = z;
+            let mut n = 0.0;
+            while term > 1e-17 * sum {
+                n += 1.0;
+                term *= 2.0 * z2 / (2.0 * n + 1.0);
+                sum += term;
+            }
+            1.0 - two_over_sqrt_pi * (-z2).exp() * sum
+        } else {
+            // erfc(z) = exp(-z^2)/sqrt(pi) / (z + (1/2)/(z + 1/(z + (3/2)/(z + ...)))),
+            // under 100 terms for z >= 1.5.
+            let tiny = 1e-300;
+            let mut f = z;
+            let mut c = f;
+            let mut d = 0.0;
+            for n in 1..1000 {
+                let a = 0.5 * n as f64;
+                d = z + a * d;
+                if d.abs() < tiny {
+                    d = tiny;
+                }
+                d = 1.0 / d;
+                c = z + a / c;
+                if c.abs() < tiny {
+                    c = tiny;
+                }
+                let delta = c * d;
+                f *= delta;
+                if (delta - 1.0).abs() < 1e-16 {
+                    break;
+                }
+            }
+            0.5 * two_over_sqrt_pi * (-z * z).exp() / f
+        }
+    }
+
+    // Wichura's coefficients for AS241 (PPND16), highest degree first, as
+    // published (and as CPython's `statistics.NormalDist.inv_cdf` carries them).
+    #[allow(clippy::excessive_precision)]
 
     fn assert_rel(actual: f64, expected: f64, tol: f64) {
         let err = ((actual - expected) / expected).abs();

@@ -23,7 +23,7 @@
 
 /// The sign of a residual as CUSIGN counts it: `+1`, `-1`, or `0` for an
 /// exact zero and for NaN (a missing or undefined residual changes nothing).
-pub fn sgn(residual: f64) -> i32 {
+pub(crate) fn sgn(residual: f64) -> i32 {
     if residual > 0.0 {
         1
     } else if residual < 0.0 {
@@ -35,24 +35,17 @@ pub fn sgn(residual: f64) -> i32 {
 
 /// The alarms one CUSIGN update raised: `zeta+` and `zeta-` of `pro:CUSIGN`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct CusignAlarm {
+pub(crate) struct CusignAlarm {
     /// `zeta+ = 1`: `S+` reached `tau` in this sample.
     pub plus: bool,
     /// `zeta- = 1`: `S-` reached `-tau` in this sample.
     pub minus: bool,
 }
 
-impl CusignAlarm {
-    /// Whether either test variable raised an alarm.
-    pub fn any(self) -> bool {
-        self.plus || self.minus
-    }
-}
-
 /// The CUSIGN detector of `pro:CUSIGN` for one residual element: the test
 /// variables `S+ >= 0` and `S- <= 0` and the threshold `tau`.
 #[derive(Clone, Debug, PartialEq, Eq)]
-pub struct Cusign {
+pub(crate) struct Cusign {
     tau: i32,
     s_plus: i32,
     s_minus: i32,
@@ -66,7 +59,7 @@ impl Cusign {
     /// If `tau` is 0 or does not fit an `i32`: the paper takes `tau` in the
     /// naturals, and a threshold of 0 would alarm on every sample. Mission
     /// validation is expected to reject such values before they get here.
-    pub fn new(tau: u32) -> Self {
+    pub(crate) fn new(tau: u32) -> Self {
         assert!(tau >= 1, "CUSIGN threshold tau must be at least 1");
         let tau = i32::try_from(tau).expect("CUSIGN threshold tau must fit an i32");
         Cusign {
@@ -80,7 +73,7 @@ impl Cusign {
     ///
     /// A zero or NaN residual has `sgn = 0`, which leaves both test variables
     /// where they are.
-    pub fn update(&mut self, residual: f64) -> CusignAlarm {
+    pub(crate) fn update(&mut self, residual: f64) -> CusignAlarm {
         let sign = sgn(residual);
         let mut alarm = CusignAlarm::default();
 
@@ -100,24 +93,13 @@ impl Cusign {
     }
 
     /// The test variable `S+`, in `0..tau`.
-    pub fn s_plus(&self) -> i32 {
+    pub(crate) fn s_plus(&self) -> i32 {
         self.s_plus
     }
 
     /// The test variable `S-`, in `-(tau-1)..=0`.
-    pub fn s_minus(&self) -> i32 {
+    pub(crate) fn s_minus(&self) -> i32 {
         self.s_minus
-    }
-
-    /// Sets both test variables back to 0, as at initialisation.
-    pub fn reset(&mut self) {
-        self.s_plus = 0;
-        self.s_minus = 0;
-    }
-
-    /// The threshold `tau`.
-    pub fn tau(&self) -> u32 {
-        self.tau.unsigned_abs()
     }
 }
 
@@ -144,7 +126,7 @@ mod tests {
     fn alarm_fires_in_the_sample_s_plus_reaches_tau_and_resets_it() {
         let mut c = Cusign::new(3);
         let alarms = feed(&mut c, &[1.0, 2.0]);
-        assert!(alarms.iter().all(|a| !a.any()));
+        assert!(alarms.iter().all(|a| !(a.plus || a.minus)));
         assert_eq!(c.s_plus(), 2);
         let alarm = c.update(0.5);
         assert_eq!(
@@ -166,7 +148,7 @@ mod tests {
     #[test]
     fn alarm_fires_in_the_sample_s_minus_reaches_minus_tau() {
         let mut c = Cusign::new(2);
-        assert!(!c.update(-1.0).any());
+        assert_eq!(c.update(-1.0), CusignAlarm::default(), "no alarm yet");
         assert_eq!(c.s_minus(), -1);
         let alarm = c.update(-1.0);
         assert!(alarm.minus && !alarm.plus);
@@ -190,7 +172,7 @@ mod tests {
         feed(&mut c, &[1.0, 1.0]);
         let before = c.clone();
         let alarms = feed(&mut c, &[0.0, f64::NAN, -0.0]);
-        assert!(alarms.iter().all(|a| !a.any()));
+        assert!(alarms.iter().all(|a| !(a.plus || a.minus)));
         assert_eq!(c, before);
         assert!(c.update(1.0).plus);
     }
@@ -217,16 +199,6 @@ mod tests {
                 },
             ]
         );
-    }
-
-    #[test]
-    fn reset_clears_both_test_variables() {
-        let mut c = Cusign::new(5);
-        feed(&mut c, &[1.0, 1.0, -1.0, -1.0, -1.0]);
-        assert_eq!((c.s_plus(), c.s_minus()), (0, -3));
-        c.reset();
-        assert_eq!((c.s_plus(), c.s_minus()), (0, 0));
-        assert_eq!(c.tau(), 5);
     }
 
     #[test]

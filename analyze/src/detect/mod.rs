@@ -1,8 +1,9 @@
 //! The detectors of the paper's section III, each a small state machine or a
 //! closed-form computation. See DESIGN.md, "The detectors".
 
-pub mod bounds;
-pub mod chain;
-pub mod cusign;
-pub mod mre;
-pub mod sign_switch;
+pub(crate) mod bounds;
+pub(crate) mod chain;
+pub(crate) mod cusign;
+pub(crate) mod mre;
+pub(crate) mod mre_distribution;
+pub(crate) mod sign_switch;

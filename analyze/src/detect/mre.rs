@@ -13,7 +13,7 @@
 
 /// One MRE (eq:MRE_algorithm): the running rate estimate and its `ell`.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Mre {
+pub(crate) struct Mre {
     ell: f64,
     value: f64,
 }
@@ -25,7 +25,7 @@ impl Mre {
     /// # Panics
     /// If `ell` is not a finite number `>= 1`: below 1 the update overshoots
     /// and the estimate is no longer a weighted average of alarms.
-    pub fn new(ell: f64, initial: f64) -> Self {
+    pub(crate) fn new(ell: f64, initial: f64) -> Self {
         assert!(
             ell.is_finite() && ell >= 1.0,
             "MRE pseudo-window ell must be a finite number >= 1, got {ell}"
@@ -37,25 +37,20 @@ impl Mre {
     }
 
     /// Feeds one alarm `zeta(k)` and returns the new estimate `A_hat(k)`.
-    pub fn update(&mut self, alarm: bool) -> f64 {
+    pub(crate) fn update(&mut self, alarm: bool) -> f64 {
         let zeta = if alarm { 1.0 } else { 0.0 };
         self.value += (zeta - self.value) / self.ell;
         self.value
     }
 
     /// The current estimate `A_hat(k)`.
-    pub fn value(&self) -> f64 {
+    pub(crate) fn value(&self) -> f64 {
         self.value
     }
 
     /// Restarts the estimate at `initial`.
-    pub fn reset(&mut self, initial: f64) {
+    pub(crate) fn reset(&mut self, initial: f64) {
         self.value = initial;
-    }
-
-    /// The pseudo-window length `ell`.
-    pub fn ell(&self) -> f64 {
-        self.ell
     }
 }
 
@@ -106,7 +101,6 @@ mod tests {
         assert!((mre.value() - 1.0).abs() < 1e-12);
         mre.reset(0.25);
         assert_eq!(mre.value(), 0.25);
-        assert_eq!(mre.ell(), 10.0);
     }
 
     #[test]

@@ -23,12 +23,11 @@ use super::mre::Mre;
 /// The sign-switch alarm `psi` of eq:Sign_Switch feeding an MRE that gives
 /// `H_hat`.
 #[derive(Clone, Debug, PartialEq)]
-pub struct SignSwitch {
+pub(crate) struct SignSwitch {
     mre: Mre,
     /// The sign of the last residual with a sign (`+1` or `-1`), 0 if none yet.
     previous_sign: i32,
     samples: u64,
-    switches: u64,
 }
 
 impl SignSwitch {
@@ -37,12 +36,11 @@ impl SignSwitch {
     ///
     /// # Panics
     /// If `ell` is not a finite number `>= 1` (see [`Mre::new`]).
-    pub fn new(ell: f64, initial_rate: f64) -> Self {
+    pub(crate) fn new(ell: f64, initial_rate: f64) -> Self {
         SignSwitch {
             mre: Mre::new(ell, initial_rate),
             previous_sign: 0,
             samples: 0,
-            switches: 0,
         }
     }
 
@@ -53,7 +51,7 @@ impl SignSwitch {
     /// sign (the next signed residual is compared with the one before it).
     /// Every call is a sample: `H_hat` is updated with `psi(k)`, 0 included,
     /// as eq:Sign_Switch's "otherwise" reads.
-    pub fn update(&mut self, residual: f64) -> bool {
+    pub(crate) fn update(&mut self, residual: f64) -> bool {
         let sign = sgn(residual);
         let switched = sign != 0 && sign == -self.previous_sign;
         if sign != 0 {
@@ -61,37 +59,25 @@ impl SignSwitch {
         }
         self.mre.update(switched);
         self.samples += 1;
-        self.switches += u64::from(switched);
         switched
     }
 
     /// The sign-switching rate estimate `H_hat(k)`.
-    pub fn rate(&self) -> f64 {
+    pub(crate) fn rate(&self) -> f64 {
         self.mre.value()
     }
 
     /// The samples fed since construction or the last reset.
-    pub fn samples(&self) -> u64 {
+    pub(crate) fn samples(&self) -> u64 {
         self.samples
-    }
-
-    /// The switches counted since construction or the last reset.
-    pub fn switches(&self) -> u64 {
-        self.switches
-    }
-
-    /// The pseudo-window length `ell`.
-    pub fn ell(&self) -> f64 {
-        self.mre.ell()
     }
 
     /// Forgets the previous sign and the counts and restarts `H_hat` at
     /// `initial_rate` (e.g. when monitoring of a vehicle starts again).
-    pub fn reset(&mut self, initial_rate: f64) {
+    pub(crate) fn reset(&mut self, initial_rate: f64) {
         self.mre.reset(initial_rate);
         self.previous_sign = 0;
         self.samples = 0;
-        self.switches = 0;
     }
 }
 
@@ -99,7 +85,7 @@ impl SignSwitch {
 /// (Lemma `lem:RoR_expected_AR`), which assumes independent residual signs
 /// with `p+ = p- = 1/2`. DESIGN.md cautions that the real rate must be
 /// calibrated; this is what the paper assumes.
-pub fn paper_switch_rate() -> f64 {
+pub(crate) fn paper_switch_rate() -> f64 {
     0.5
 }
 
@@ -108,7 +94,7 @@ pub fn paper_switch_rate() -> f64 {
 /// formula, which assumes independent switches. Consecutive switches are not
 /// independent even for independent signs (they share a sign), so this is
 /// what the paper assumes, not a calibrated value.
-pub fn paper_switch_variance(ell: f64) -> f64 {
+pub(crate) fn paper_switch_variance(ell: f64) -> f64 {
     1.0 / (4.0 * (2.0 * ell - 1.0))
 }
 
@@ -125,7 +111,6 @@ mod tests {
         assert!(!d.update(-1.0));
         assert!(d.update(1.0));
         assert_eq!(d.samples(), 2);
-        assert_eq!(d.switches(), 1);
     }
 
     #[test]
@@ -162,7 +147,7 @@ mod tests {
         }
         assert_eq!(d.rate(), mre.value());
         d.reset(0.4);
-        assert_eq!((d.rate(), d.samples(), d.switches()), (0.4, 0, 0));
+        assert_eq!((d.rate(), d.samples()), (0.4, 0));
         assert!(!d.update(-1.0), "reset forgets the previous sign");
     }
 
@@ -176,15 +161,15 @@ mod tests {
     /// that switched and the time average of `H_hat` after a burn-in.
     fn rates(residuals: impl Iterator<Item = f64>, ell: f64, start: f64) -> (f64, f64) {
         let mut d = SignSwitch::new(ell, start);
-        let (mut sum, mut count) = (0.0, 0u64);
+        let (mut sum, mut count, mut switches) = (0.0, 0u64, 0u64);
         for (k, r) in residuals.enumerate() {
-            d.update(r);
+            switches += u64::from(d.update(r));
             if k >= 1000 {
                 sum += d.rate();
                 count += 1;
             }
         }
-        (d.switches() as f64 / d.samples() as f64, sum / count as f64)
+        (switches as f64 / d.samples() as f64, sum / count as f64)
     }
 
     #[test]

@@ -130,11 +130,6 @@ impl HiddenProfile {
         }
     }
 
-    /// The fastest tabulated speed (the peak of the simulated trajectory).
-    pub fn max_speed(&self) -> f64 {
-        self.speeds.first().copied().unwrap_or(0.0)
-    }
-
     /// Finds `speed` in the decreasing table.
     fn locate(&self, speed: f64) -> Located {
         let n = self.speeds.len();

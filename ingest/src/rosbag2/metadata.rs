@@ -6,23 +6,23 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 /// The version meshwatch writes.
-pub const WRITE_VERSION: u32 = 9;
+pub(crate) const WRITE_VERSION: u32 = 9;
 
 /// What `ros_distro` says in the bags meshwatch writes.
-pub const DISTRO: &str = "meshwatch";
+pub(crate) const DISTRO: &str = "meshwatch";
 
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Nanoseconds {
+pub(crate) struct Nanoseconds {
     pub nanoseconds: u64,
 }
 
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct SinceEpoch {
+pub(crate) struct SinceEpoch {
     pub nanoseconds_since_epoch: u64,
 }
 
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct TopicMetadata {
+pub(crate) struct TopicMetadata {
     pub name: String,
     #[serde(rename = "type")]
     pub type_name: String,
@@ -35,13 +35,13 @@ pub struct TopicMetadata {
 }
 
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct TopicWithCount {
+pub(crate) struct TopicWithCount {
     pub topic_metadata: TopicMetadata,
     pub message_count: u64,
 }
 
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct FileInfo {
+pub(crate) struct FileInfo {
     pub path: String,
     pub starting_time: SinceEpoch,
     pub duration: Nanoseconds,
@@ -50,7 +50,7 @@ pub struct FileInfo {
 
 /// `rosbag2_bagfile_information`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct BagInfo {
+pub(crate) struct BagInfo {
     pub version: u32,
     pub storage_identifier: String,
     pub duration: Nanoseconds,
@@ -77,7 +77,7 @@ struct MetadataFile {
 
 impl BagInfo {
     /// The whole `metadata.yaml` text.
-    pub fn to_yaml_file(&self) -> Result<String, serde_yaml::Error> {
+    pub(crate) fn to_yaml_file(&self) -> Result<String, serde_yaml::Error> {
         serde_yaml::to_string(&MetadataFile {
             rosbag2_bagfile_information: self.clone(),
         })
@@ -85,21 +85,21 @@ impl BagInfo {
 
     /// The inner map alone, as rosbag2 stores it in its sqlite `metadata`
     /// table and its MCAP `rosbag2` metadata record.
-    pub fn to_yaml_inner(&self) -> Result<String, serde_yaml::Error> {
+    pub(crate) fn to_yaml_inner(&self) -> Result<String, serde_yaml::Error> {
         serde_yaml::to_string(self)
     }
 
-    pub fn from_yaml_file(text: &str) -> Result<Self, serde_yaml::Error> {
+    pub(crate) fn from_yaml_file(text: &str) -> Result<Self, serde_yaml::Error> {
         Ok(serde_yaml::from_str::<MetadataFile>(text)?.rosbag2_bagfile_information)
     }
 
-    pub fn from_yaml_inner(text: &str) -> Result<Self, serde_yaml::Error> {
+    pub(crate) fn from_yaml_inner(text: &str) -> Result<Self, serde_yaml::Error> {
         serde_yaml::from_str(text)
     }
 }
 
 /// Metadata maps as `custom_data`, one entry `name/key` per value.
-pub fn flatten_custom_data(
+pub(crate) fn flatten_custom_data(
     maps: &BTreeMap<String, BTreeMap<String, String>>,
 ) -> BTreeMap<String, String> {
     maps.iter()
@@ -112,7 +112,7 @@ pub fn flatten_custom_data(
 
 /// The inverse of [`flatten_custom_data`]; a key with no `/` (custom data
 /// another tool wrote) goes to the map named `custom_data`.
-pub fn unflatten_custom_data(
+pub(crate) fn unflatten_custom_data(
     custom: &BTreeMap<String, String>,
 ) -> BTreeMap<String, BTreeMap<String, String>> {
     let mut maps: BTreeMap<String, BTreeMap<String, String>> = BTreeMap::new();

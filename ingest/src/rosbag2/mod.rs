@@ -5,10 +5,10 @@
 //! with `message_definitions`), one storage file per bag. Read from metadata
 //! version 4 on, sqlite3 storage opened read-only.
 
-pub mod metadata;
+pub(crate) mod metadata;
 mod read;
 mod sqlite;
 mod write;
 
-pub use read::Rosbag2Reader;
-pub use write::Rosbag2Writer;
+pub(crate) use read::Rosbag2Reader;
+pub(crate) use write::Rosbag2Writer;

@@ -12,11 +12,12 @@ use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+use crate::accounting::{Loss, SkipCounter, Skipped, TopicInfo, Warning};
+use crate::decoder::ChannelDecoder;
+use crate::error::ReadError;
 use crate::mcap_read::McapReader;
-use crate::read::{
-    ChannelDecoder, DecodeContext, Loss, ReadError, Record, SkipCounter, Skipped, TopicInfo,
-    Warning,
-};
+use crate::options::DecodeContext;
+use crate::record::Record;
 use crate::registry::DefinitionSource;
 use crate::rosbag2::metadata::{unflatten_custom_data, BagInfo};
 use crate::rosbag2::sqlite::SqliteReader;
@@ -43,7 +44,7 @@ enum FileSource {
 }
 
 /// An open rosbag2 bag; iterate it for records.
-pub struct Rosbag2Reader {
+pub(crate) struct Rosbag2Reader {
     storage: StorageKind,
     ctx: Arc<DecodeContext>,
     files: Vec<PathBuf>,
@@ -328,22 +329,22 @@ impl Rosbag2Reader {
         })
     }
 
-    pub fn metadata(&self) -> &BTreeMap<String, BTreeMap<String, String>> {
+    pub(crate) fn metadata(&self) -> &BTreeMap<String, BTreeMap<String, String>> {
         &self.metadata
     }
 
-    pub fn topics(&self) -> &[TopicInfo] {
+    pub(crate) fn topics(&self) -> &[TopicInfo] {
         &self.topics
     }
 
     /// `ros_distro` of `metadata.yaml` (version 8 on) or of the sqlite
     /// `schema` table, when either says.
-    pub fn distro(&self) -> Option<&str> {
+    pub(crate) fn distro(&self) -> Option<&str> {
         self.distro.as_deref()
     }
 
     /// `sqlite3` or `mcap`.
-    pub fn storage_identifier(&self) -> &'static str {
+    pub(crate) fn storage_identifier(&self) -> &'static str {
         match self.storage {
             StorageKind::Sqlite3 => "sqlite3",
             StorageKind::Mcap => "mcap",
@@ -351,11 +352,11 @@ impl Rosbag2Reader {
     }
 
     /// `message_count` of `metadata.yaml` (or what a lone `.db3` holds).
-    pub fn declared_message_count(&self) -> Option<u64> {
+    pub(crate) fn declared_message_count(&self) -> Option<u64> {
         self.declared
     }
 
-    pub fn skipped(&self) -> Vec<Skipped> {
+    pub(crate) fn skipped(&self) -> Vec<Skipped> {
         let mut all = SkipCounter::default();
         all.absorb(self.skipped.values());
         if let Some(FileSource::Mcap(r)) = &self.current {
@@ -364,7 +365,7 @@ impl Rosbag2Reader {
         all.values().cloned().collect()
     }
 
-    pub fn losses(&self) -> Vec<Loss> {
+    pub(crate) fn losses(&self) -> Vec<Loss> {
         let mut all = self.losses.clone();
         if let Some(FileSource::Mcap(r)) = &self.current {
             all.extend_from_slice(r.losses());
@@ -372,7 +373,7 @@ impl Rosbag2Reader {
         all
     }
 
-    pub fn warnings(&self) -> Vec<Warning> {
+    pub(crate) fn warnings(&self) -> Vec<Warning> {
         let mut all = self.warnings.clone();
         if let Some(FileSource::Mcap(r)) = &self.current {
             all.extend(r.warnings());

@@ -20,8 +20,8 @@ use std::path::Path;
 
 use rusqlite::{params, Connection, OpenFlags, OptionalExtension};
 
-use crate::msgdef;
-use crate::write::WriteError;
+use crate::bundled;
+use crate::error::WriteError;
 
 const SCHEMA: &str = "
 CREATE TABLE schema(
@@ -91,7 +91,7 @@ impl SqliteWriter {
             Some(&id) => id,
             None => {
                 if !self.defined.contains(&type_name) {
-                    let text = msgdef::schema_text(type_name)?;
+                    let text = bundled::schema_text(type_name)?;
                     self.conn.execute(
                         "INSERT INTO message_definitions(topic_type, encoding, \
                          encoded_message_definition, type_description_hash) \

@@ -7,6 +7,8 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
+use crate::error::WriteError;
+use crate::format::Format;
 use crate::mcap_write::McapLogWriter;
 use crate::message::RosMessage;
 use crate::rosbag2::metadata::{
@@ -14,7 +16,7 @@ use crate::rosbag2::metadata::{
     DISTRO, WRITE_VERSION,
 };
 use crate::rosbag2::sqlite::SqliteWriter;
-use crate::write::{Format, TopicCount, WriteError, WriteSummary};
+use crate::written::{TopicCount, WriteSummary};
 
 enum Storage {
     Sqlite(SqliteWriter),
@@ -28,7 +30,7 @@ struct Topic {
 }
 
 /// Writes one rosbag2 bag.
-pub struct Rosbag2Writer {
+pub(crate) struct Rosbag2Writer {
     dir: PathBuf,
     file_name: String,
     storage_identifier: &'static str,
@@ -42,7 +44,7 @@ pub struct Rosbag2Writer {
 
 impl Rosbag2Writer {
     /// Creates the directory `dir` (which must not exist) and its storage file.
-    pub fn create(dir: &Path, format: Format) -> Result<Self, WriteError> {
+    pub(crate) fn create(dir: &Path, format: Format) -> Result<Self, WriteError> {
         if dir.exists() {
             return Err(WriteError::Exists {
                 path: dir.to_owned(),
@@ -82,7 +84,7 @@ impl Rosbag2Writer {
         })
     }
 
-    pub fn write<M: RosMessage>(
+    pub(crate) fn write<M: RosMessage>(
         &mut self,
         topic: &str,
         log_time_ns: u64,
@@ -121,7 +123,7 @@ impl Rosbag2Writer {
 
     /// Kept for `custom_data` (as `name/key`); in MCAP storage also written
     /// as a metadata record.
-    pub fn write_metadata(
+    pub(crate) fn write_metadata(
         &mut self,
         name: &str,
         map: &BTreeMap<String, String>,
@@ -183,7 +185,7 @@ impl Rosbag2Writer {
     }
 
     /// Completes the storage file, then writes `metadata.yaml`.
-    pub fn finish(self) -> Result<WriteSummary, WriteError> {
+    pub(crate) fn finish(self) -> Result<WriteSummary, WriteError> {
         let info = self.bag_info();
         let inner = info.to_yaml_inner()?;
         match self.storage {

@@ -6,17 +6,17 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use meshwatch_analyze::schema::{Broadcast, Header, Odometry, Pose, PoseStamped, Status, Time};
+use meshwatch_analyze::{Broadcast, Header, Odometry, Pose, PoseStamped, Status, Time};
 use meshwatch_ingest::{Format, LogWriter, WriteSummary};
 
-pub fn header(ns: i64, frame: &str) -> Header {
+pub(crate) fn header(ns: i64, frame: &str) -> Header {
     Header {
         stamp: Time::from_nanos(ns),
         frame_id: frame.into(),
     }
 }
 
-pub fn broadcast(k: u32) -> Broadcast {
+pub(crate) fn broadcast(k: u32) -> Broadcast {
     let t = k as f64;
     Broadcast {
         header: header(1_000_000_000 + k as i64 * 100_000_000, "world"),
@@ -31,7 +31,7 @@ pub fn broadcast(k: u32) -> Broadcast {
     }
 }
 
-pub fn odometry(k: u32) -> Odometry {
+pub(crate) fn odometry(k: u32) -> Odometry {
     let mut odom = Odometry {
         header: header(1_000_000_000 + k as i64 * 100_000_000, "odom"),
         child_frame_id: "base_footprint".into(),
@@ -47,14 +47,14 @@ pub fn odometry(k: u32) -> Odometry {
     odom
 }
 
-pub fn pose(k: u32) -> PoseStamped {
+pub(crate) fn pose(k: u32) -> PoseStamped {
     PoseStamped {
         header: header(1_000_000_000 + k as i64 * 100_000_000, "world"),
         pose: Pose::planar(-3.0, 2.0 + k as f64, -1.25),
     }
 }
 
-pub fn status(k: u32) -> Status {
+pub(crate) fn status(k: u32) -> Status {
     Status {
         header: header(1_000_000_000 + k as i64 * 100_000_000, "world"),
         robot: "robot7".into(),
@@ -71,9 +71,9 @@ pub fn status(k: u32) -> Status {
     }
 }
 
-pub const STEPS: u32 = 20;
+pub(crate) const STEPS: u32 = 20;
 
-pub fn mission_metadata() -> BTreeMap<String, String> {
+pub(crate) fn mission_metadata() -> BTreeMap<String, String> {
     BTreeMap::from([
         ("mission.toml".to_owned(), "[model]\ndt = 0.1\n".to_owned()),
         ("scenario".to_owned(), "test \"quoted\" ünïcode".to_owned()),
@@ -81,7 +81,7 @@ pub fn mission_metadata() -> BTreeMap<String, String> {
 }
 
 /// Writes `STEPS` messages of each type, interleaved, plus two metadata maps.
-pub fn write_sample_log(path: &Path, format: Format) -> WriteSummary {
+pub(crate) fn write_sample_log(path: &Path, format: Format) -> WriteSummary {
     let mut log = LogWriter::create(path, format).expect("create log");
     log.write_metadata("mission", &mission_metadata()).unwrap();
     for k in 0..STEPS {
@@ -101,7 +101,7 @@ pub fn write_sample_log(path: &Path, format: Format) -> WriteSummary {
 }
 
 /// A fresh scratch path for one test.
-pub fn scratch(name: &str) -> PathBuf {
+pub(crate) fn scratch(name: &str) -> PathBuf {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("meshwatch-ingest");
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join(name);
@@ -115,7 +115,7 @@ pub fn scratch(name: &str) -> PathBuf {
 
 /// The venv's python, or `None` when `MESHWATCH_SKIP_PYTHON=1`. Panics with
 /// the fix when the venv is missing: CI runs scripts/pyenv.sh first.
-pub fn python() -> Option<PathBuf> {
+pub(crate) fn python() -> Option<PathBuf> {
     if std::env::var("MESHWATCH_SKIP_PYTHON").as_deref() == Ok("1") {
         eprintln!("MESHWATCH_SKIP_PYTHON=1: skipping the Python peer check");
         return None;
@@ -133,7 +133,7 @@ pub fn python() -> Option<PathBuf> {
     Some(python)
 }
 
-pub fn repo_root() -> PathBuf {
+pub(crate) fn repo_root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .parent()
         .expect("ingest/ sits in the repository root")
@@ -158,7 +158,7 @@ fn pose_json(p: &Pose) -> Value {
     json!({"position": point(&p.position), "orientation": {"x": q[0], "y": q[1], "z": q[2], "w": q[3]}})
 }
 
-pub fn broadcast_json(m: &Broadcast) -> Value {
+pub(crate) fn broadcast_json(m: &Broadcast) -> Value {
     json!({
         "header": header_json(&m.header),
         "sender": m.sender,
@@ -170,7 +170,7 @@ pub fn broadcast_json(m: &Broadcast) -> Value {
     })
 }
 
-pub fn odometry_json(m: &Odometry) -> Value {
+pub(crate) fn odometry_json(m: &Odometry) -> Value {
     json!({
         "header": header_json(&m.header),
         "child_frame_id": m.child_frame_id,
@@ -182,11 +182,11 @@ pub fn odometry_json(m: &Odometry) -> Value {
     })
 }
 
-pub fn pose_stamped_json(m: &PoseStamped) -> Value {
+pub(crate) fn pose_stamped_json(m: &PoseStamped) -> Value {
     json!({"header": header_json(&m.header), "pose": pose_json(&m.pose)})
 }
 
-pub fn status_json(m: &Status) -> Value {
+pub(crate) fn status_json(m: &Status) -> Value {
     json!({
         "header": header_json(&m.header),
         "robot": m.robot,
@@ -197,7 +197,7 @@ pub fn status_json(m: &Status) -> Value {
 }
 
 /// Every message `write_sample_log` wrote, by topic, as the peers decode them.
-pub fn sample_log_json() -> Value {
+pub(crate) fn sample_log_json() -> Value {
     let all = |f: &dyn Fn(u32) -> Value| (0..STEPS).map(f).collect::<Vec<_>>();
     json!({
         "/robot7/received": all(&|k| broadcast_json(&broadcast(k))),
@@ -209,7 +209,7 @@ pub fn sample_log_json() -> Value {
 
 /// Runs `python script args...`, panicking with its stderr when it fails,
 /// and parses its stdout as JSON.
-pub fn run_python_json(python: &Path, script: &str, args: &[&std::ffi::OsStr]) -> Value {
+pub(crate) fn run_python_json(python: &Path, script: &str, args: &[&std::ffi::OsStr]) -> Value {
     let script = repo_root().join(script);
     let out = std::process::Command::new(python)
         .arg(&script)
@@ -233,7 +233,7 @@ pub fn run_python_json(python: &Path, script: &str, args: &[&std::ffi::OsStr]) -
 /// needs the same `f64` back. (Enabling `float_roundtrip` for the tests
 /// alone would build `serde_json`, and the Rerun crates above it, a second
 /// time: issue 14.)
-pub fn parse_json_exact(text: &str) -> serde_json::Value {
+pub(crate) fn parse_json_exact(text: &str) -> serde_json::Value {
     const FLOAT: &str = "~exact-f64~";
     let mut marked = String::with_capacity(text.len() + text.len() / 4);
     let mut chars = text.char_indices().peekable();
@@ -300,7 +300,7 @@ pub fn parse_json_exact(text: &str) -> serde_json::Value {
 }
 
 /// A decoded message as the peers print it; `None` for types outside the schema.
-pub fn message_json(m: &meshwatch_ingest::Message) -> Option<Value> {
+pub(crate) fn message_json(m: &meshwatch_ingest::Message) -> Option<Value> {
     use meshwatch_ingest::Message;
     Some(match m {
         Message::Broadcast(b) => broadcast_json(b),

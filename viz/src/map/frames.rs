@@ -14,7 +14,7 @@
 //! dt/2` before the piece's end); each robot's latest broadcast carries over
 //! to the next piece.
 
-use meshwatch_analyze::observer::RobotId;
+use meshwatch_analyze::RobotId;
 use rerun::LineStrips2D;
 
 use super::{Carry, Latest};
@@ -126,7 +126,7 @@ fn build(
 }
 
 /// The frames' styles, sent once there is a broadcast.
-pub fn styles(out: &mut Out<'_>) -> Result<(), VizError> {
+pub(super) fn styles(out: &mut Out<'_>) -> Result<(), VizError> {
     out.fixed(
         "map/springs",
         &LineStrips2D::update_fields()
@@ -156,7 +156,7 @@ pub fn styles(out: &mut Out<'_>) -> Result<(), VizError> {
 }
 
 /// Draws the frames of a piece of the map (see [`super::piece`]).
-pub fn piece(
+pub(super) fn piece(
     out: &mut Out<'_>,
     ctx: &Ctx<'_>,
     carry: &mut Carry,
@@ -204,8 +204,8 @@ pub fn piece(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use meshwatch_analyze::replay::{RobotTable, RobotTracks};
-    use meshwatch_analyze::setup::DetectorSetup;
+    use meshwatch_analyze::DetectorSetup;
+    use meshwatch_analyze::{RobotTable, RobotTracks};
 
     /// Three robots broadcasting with jitter, one silent for a while (its
     /// latest broadcast goes stale, and may do so across a piece boundary).

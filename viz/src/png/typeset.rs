@@ -19,18 +19,18 @@ use plotters_backend::{
 static DEJAVU_SANS: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
 
 /// The embedded font, parsed.
-pub fn font() -> FontRef<'static> {
+pub(super) fn font() -> FontRef<'static> {
     FontRef::try_from_slice(DEJAVU_SANS).expect("the embedded DejaVuSans.ttf parses")
 }
 
 /// A bitmap backend whose text is set by [`Typeset::draw_text`].
-pub struct Typeset<'a> {
+pub(super) struct Typeset<'a> {
     inner: BitMapBackend<'a>,
     font: FontRef<'static>,
 }
 
 impl<'a> Typeset<'a> {
-    pub fn new(inner: BitMapBackend<'a>) -> Self {
+    pub(super) fn new(inner: BitMapBackend<'a>) -> Self {
         Typeset {
             inner,
             font: font(),

@@ -3,10 +3,10 @@
 //!
 //! cargo run -p meshwatch-sim --example trace -- paper_sim_n10 [seconds-between-snapshots] [duration]
 
-use meshwatch_analyze::observer::{Packet, RobotId, Transition};
-use meshwatch_analyze::onboard::Mode;
-use meshwatch_sim::scenario::Scenario;
-use meshwatch_sim::sim::{simulate, Recorder, Run, SimOptions, VehicleStep};
+use meshwatch_analyze::Mode;
+use meshwatch_analyze::{Packet, RobotId, Transition};
+use meshwatch_sim::Scenario;
+use meshwatch_sim::{simulate, Recorder, Run, SimOptions, VehicleStep};
 
 struct Trace {
     every: u64,

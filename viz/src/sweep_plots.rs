@@ -35,8 +35,8 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use meshwatch_analyze::detect::bounds::AlarmBounds;
-use meshwatch_analyze::tune::{RateDistribution, Row, RATE_BINS};
+use meshwatch_analyze::AlarmBounds;
+use meshwatch_analyze::{RateDistribution, Row, RATE_BINS};
 use rerun::blueprint::components::PanelState;
 use rerun::blueprint::{
     BarChartView, Blueprint, BlueprintActivation, BlueprintPanel, Grid, Horizontal, SelectionPanel,
@@ -50,7 +50,7 @@ use rerun::{
 
 use crate::VizError;
 
-/// What a sweep drawing shows: plain data from `meshwatch_analyze::tune`.
+/// What a sweep drawing shows: plain data from `meshwatch_analyze::sweep`.
 #[derive(Clone, Copy, Debug)]
 pub struct Sweep<'a> {
     /// One row per setting, Pareto front marked.
@@ -78,15 +78,15 @@ pub struct SweepStats {
 
 /// Above this many settings, the distributions shown are those of the
 /// Pareto front and of the defaults only.
-pub const MAX_PANELS: usize = 9;
+pub(crate) const MAX_PANELS: usize = 9;
 /// And never more than this many.
 const MAX_FRONT_PANELS: usize = 12;
 /// About this many bars per histogram.
 const BARS: usize = 50;
 
 /// The trade-off's plot box, scene units.
-pub const BOX_W: f32 = 160.0;
-pub const BOX_H: f32 = 100.0;
+pub(crate) const BOX_W: f32 = 160.0;
+pub(crate) const BOX_H: f32 = 100.0;
 
 const fn rgb(r: u8, g: u8, b: u8) -> Color {
     Color(Rgba32(u32::from_be_bytes([r, g, b, 255])))
@@ -94,13 +94,13 @@ const fn rgb(r: u8, g: u8, b: u8) -> Color {
 
 /// The colours of both drawings, as RGB.
 pub(crate) mod colours {
-    pub const FRONT: [u8; 3] = [230, 120, 0];
-    pub const DOMINATED: [u8; 3] = [120, 120, 130];
-    pub const DEFAULTS: [u8; 3] = [30, 110, 230];
-    pub const BOUND: [u8; 3] = [220, 30, 30];
-    pub const EXPECTED: [u8; 3] = [110, 110, 110];
-    pub const RATES: [[u8; 3]; 2] = [[60, 130, 200], [230, 150, 40]];
-    pub const AXIS: [u8; 3] = [150, 150, 150];
+    pub(crate) const FRONT: [u8; 3] = [230, 120, 0];
+    pub(crate) const DOMINATED: [u8; 3] = [120, 120, 130];
+    pub(crate) const DEFAULTS: [u8; 3] = [30, 110, 230];
+    pub(crate) const BOUND: [u8; 3] = [220, 30, 30];
+    pub(crate) const EXPECTED: [u8; 3] = [110, 110, 110];
+    pub(crate) const RATES: [[u8; 3]; 2] = [[60, 130, 200], [230, 150, 40]];
+    pub(crate) const AXIS: [u8; 3] = [150, 150, 150];
 }
 
 fn colour([r, g, b]: [u8; 3]) -> Color {
@@ -118,7 +118,7 @@ pub(crate) enum Delay {
 }
 
 impl Delay {
-    pub fn of(d: Option<f64>) -> Delay {
+    pub(crate) fn of(d: Option<f64>) -> Delay {
         match d {
             Some(d) if d.is_finite() => Delay::Finite(d),
             Some(_) => Delay::Missed,
@@ -226,7 +226,7 @@ pub(crate) struct Ranges {
 }
 
 impl Ranges {
-    pub fn of(rows: &[Row]) -> Ranges {
+    pub(crate) fn of(rows: &[Row]) -> Ranges {
         // The promise is computed from the bounds in force, so settings that
         // share a budget promise nearly, not exactly, the same.
         let budget = rows.first().map(|r| r.promised_per_pair_hour).filter(|b| {
@@ -292,7 +292,7 @@ impl Ranges {
     }
 
     /// Where a row's point sits, in data units.
-    pub fn point(&self, r: &Row) -> (f64, f64) {
+    pub(crate) fn point(&self, r: &Row) -> (f64, f64) {
         let y = match Delay::of(r.median_detection_delay_s) {
             Delay::Finite(d) => d,
             Delay::Missed => self.missed_y,
@@ -334,7 +334,7 @@ pub(crate) enum Mark {
 }
 
 impl Mark {
-    pub fn text(self) -> &'static str {
+    pub(crate) fn text(self) -> &'static str {
         match self {
             Mark::Lower => "Ω-",
             Mark::Expected => "E[A]",
@@ -344,7 +344,7 @@ impl Mark {
 }
 
 impl Bars {
-    pub fn of(d: &RateDistribution) -> Bars {
+    pub(crate) fn of(d: &RateDistribution) -> Bars {
         let pooled = d.bounds.iter().all(|b| b.plus == b.minus);
         let sets: Vec<&AlarmBounds> = d.bounds.iter().flat_map(|b| [&b.plus, &b.minus]).collect();
         let mut marks: Vec<(f64, Mark)> = Vec::new();
@@ -423,7 +423,7 @@ impl Bars {
     }
 
     /// The tallest bar, percent.
-    pub fn peak(&self) -> f64 {
+    pub(crate) fn peak(&self) -> f64 {
         self.series
             .iter()
             .flat_map(|(_, s)| s.iter().copied())
@@ -579,7 +579,7 @@ fn write_rrd(
 
 /// The application id of sweep recordings: apart from the analyses', so
 /// that the viewer keeps a blueprint for each.
-pub const APPLICATION_ID: &str = "meshwatch_tune";
+pub(crate) const APPLICATION_ID: &str = "meshwatch_tune";
 
 /// Static entities logged, in order.
 struct Statics<'a> {
@@ -1118,7 +1118,7 @@ mod tests {
             upper: 0.1742,
         };
         let mut d = RateDistribution::new(&[]);
-        d.bounds.push(meshwatch_analyze::tune::RateBounds {
+        d.bounds.push(meshwatch_analyze::RateBounds {
             logs: vec!["a".into()],
             plus: b,
             minus: b,

@@ -8,19 +8,17 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use meshwatch_analyze::replay::{Replay, ReplayOptions, RobotTable};
-use meshwatch_analyze::report::{Report, ReportInput};
-use meshwatch_analyze::tune::{
-    mark_pareto, measure, settings, to_csv, Grid, RateDistribution, Row,
-};
+use meshwatch_analyze::{mark_pareto, measure, settings, to_csv, Grid, RateDistribution, Row};
+use meshwatch_analyze::{Replay, ReplayOptions, RobotTable};
+use meshwatch_analyze::{Report, ReportInput};
 use rayon::prelude::*;
 
-use crate::analyze::resolve_mission;
 use crate::load::{load, Loaded};
+use crate::mission_args::MissionArgs;
 use crate::output::write_atomically;
 
 #[derive(clap::Args, Debug, Clone)]
-pub struct TuneArgs {
+pub(crate) struct TuneArgs {
     /// Recordings to replay under every setting.
     #[arg(required = true)]
     pub logs: Vec<PathBuf>,
@@ -40,15 +38,9 @@ pub struct TuneArgs {
     /// missing): tradeoff.png and alarm_rates.png.
     #[arg(long, value_name = "DIR")]
     pub png: Option<PathBuf>,
-    /// A mission file over the ones the logs embed.
-    #[arg(long)]
-    pub mission: Option<PathBuf>,
-    /// Fixed overrides applied to every setting (repeatable).
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub sets: Vec<String>,
-    /// Input profile: received or odometry (default: per log).
-    #[arg(long)]
-    pub profile: Option<String>,
+    /// The mission of every setting, before the grid's keys.
+    #[command(flatten)]
+    pub mission: MissionArgs,
     /// Worker threads (default: one per core).
     #[arg(long)]
     pub jobs: Option<usize>,
@@ -72,10 +64,8 @@ fn replay_one(
     args: &TuneArgs,
     setting: &[(String, String)],
 ) -> Result<(Report, Option<RateDistribution>)> {
-    let mut sets = args.sets.clone();
-    sets.extend(setting.iter().map(|(k, v)| format!("{k}={v}")));
-    let setup = Arc::new(resolve_mission(&log.info, args.mission.as_deref(), &sets)?);
-    let profile = log.info.profile(args.profile.as_deref())?;
+    let setup = Arc::new(args.mission.setup(&log.info, setting)?);
+    let profile = args.mission.profile(&log.info)?;
     let mut replay = Replay::new(
         setup.clone(),
         profile,
@@ -108,7 +98,8 @@ fn replay_one(
     Ok((report, rates))
 }
 
-pub fn run(args: &TuneArgs) -> Result<Vec<Row>> {
+/// Runs the sweep; writes and prints the table and the plots asked for.
+pub(crate) fn run(args: &TuneArgs) -> Result<Vec<Row>> {
     let grids: Vec<Grid> = args
         .grids
         .iter()
@@ -125,12 +116,10 @@ pub fn run(args: &TuneArgs) -> Result<Vec<Row>> {
     // Check every setting against the first log's mission before the sweep,
     // so that a bad grid value fails at once, naming its key.
     for s in &all {
-        let mut sets = args.sets.clone();
-        sets.extend(s.iter().map(|(k, v)| format!("{k}={v}")));
-        meshwatch_analyze::mission::Mission::layered(
+        meshwatch_analyze::Mission::layered(
             logs[0].info.embedded_mission.as_deref(),
             None,
-            &sets,
+            &args.mission.sets_with(s),
         )?;
     }
     let total = all.len() * logs.len();
@@ -258,25 +247,18 @@ fn default_settings(
     args: &TuneArgs,
     all: &[Vec<(String, String)>],
 ) -> Result<Vec<std::collections::BTreeMap<String, String>>> {
-    let file = match &args.mission {
-        Some(p) => {
-            Some(std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?)
-        }
-        None => None,
-    };
+    let file = args.mission.file_text()?;
     let layered = |sets: &[String]| {
-        meshwatch_analyze::mission::Mission::layered(
+        meshwatch_analyze::Mission::layered(
             log.info.embedded_mission.as_deref(),
             file.as_deref(),
             sets,
         )
     };
-    let base = layered(&args.sets)?;
+    let base = layered(&args.mission.sets)?;
     let mut defaults = Vec::new();
     for s in all {
-        let mut sets = args.sets.clone();
-        sets.extend(s.iter().map(|(k, v)| format!("{k}={v}")));
-        if layered(&sets)? == base {
+        if layered(&args.mission.sets_with(s))? == base {
             defaults.push(s.iter().cloned().collect());
         }
     }
@@ -294,64 +276,4 @@ fn sweep_name(logs: &[PathBuf], grids: &[Grid]) -> String {
         .collect();
     let keys: Vec<&str> = grids.iter().map(|g| g.key.as_str()).collect();
     format!("tune {} over {}", keys.join(" x "), names.join(", "))
-}
-
-#[derive(clap::Args, Debug, Clone)]
-pub struct CalibrateArgs {
-    /// A recording with a segment known to be nominal.
-    pub log: PathBuf,
-    /// Start of the nominal segment, s from the log's first message.
-    #[arg(long, default_value_t = 0.0)]
-    pub from: f64,
-    /// End of the segment (default: the end of the log).
-    #[arg(long)]
-    pub to: Option<f64>,
-    /// A mission file over the one the log embeds.
-    #[arg(long)]
-    pub mission: Option<PathBuf>,
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub sets: Vec<String>,
-    /// Input profile: received or odometry.
-    #[arg(long)]
-    pub profile: Option<String>,
-    /// Write the calibration as JSON here.
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-}
-
-pub fn calibrate(args: &CalibrateArgs) -> Result<std::process::ExitCode> {
-    let log = load(&args.log).with_context(|| format!("decoding {}", args.log.display()))?;
-    let setup = Arc::new(resolve_mission(
-        &log.info,
-        args.mission.as_deref(),
-        &args.sets,
-    )?);
-    let to = args.to.unwrap_or(f64::INFINITY);
-    anyhow::ensure!(to > args.from, "--to must come after --from");
-    let mut replay = Replay::new(
-        setup.clone(),
-        log.info.profile(args.profile.as_deref())?,
-        RobotTable::new(&log.info.robots),
-        log.start_ns,
-        ReplayOptions {
-            window: Some((args.from, to)),
-            ..Default::default()
-        },
-    );
-    for e in &log.events {
-        e.replay_into(&mut replay);
-    }
-    let analysis = replay.finish();
-    let stats = analysis.window_stats.expect("a window was asked for");
-    let c = meshwatch_analyze::tune::Calibration::new(
-        &stats,
-        &setup,
-        args.from,
-        to.min(analysis.end_s),
-    );
-    print!("{}", c.render());
-    if let Some(out) = &args.out {
-        write_atomically(out, &serde_json::to_vec_pretty(&c).expect("serialises"))?;
-    }
-    Ok(std::process::ExitCode::SUCCESS)
 }

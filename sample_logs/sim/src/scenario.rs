@@ -20,7 +20,7 @@
 
 use std::path::Path;
 
-use meshwatch_analyze::mission::{Mission, MissionError};
+use meshwatch_analyze::{Mission, MissionError};
 use serde::Deserialize;
 
 /// A parsed scenario.
@@ -159,9 +159,12 @@ pub enum ScenarioError {
 
 /// The bundled scenarios, by name.
 pub const BUNDLED: [(&str, &str); 3] = [
-    ("paper_sim_n10", include_str!("../paper_sim_n10.toml")),
-    ("turtlebot_exp_n5", include_str!("../turtlebot_exp_n5.toml")),
-    ("nominal_n10", include_str!("../nominal_n10.toml")),
+    ("paper_sim_n10", include_str!("../../paper_sim_n10.toml")),
+    (
+        "turtlebot_exp_n5",
+        include_str!("../../turtlebot_exp_n5.toml"),
+    ),
+    ("nominal_n10", include_str!("../../nominal_n10.toml")),
 ];
 
 impl Scenario {

@@ -12,7 +12,7 @@
 
 /// One bundled message definition.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct MsgDef {
+pub(crate) struct BundledDef {
     /// Full name, `pkg/msg/Type`.
     pub name: &'static str,
     /// The `.msg` text: one field per line, comments allowed.
@@ -20,7 +20,7 @@ pub struct MsgDef {
 }
 
 /// The separator line that opens each dependency section of a schema.
-pub const SECTION_SEPARATOR: &str =
+pub(crate) const SECTION_SEPARATOR: &str =
     "================================================================================";
 
 const TIME: &str = "\
@@ -133,79 +133,79 @@ geometry_msgs/Point object_estimate   # meaningful when mode == \"hidden\"
 ";
 
 /// Every bundled definition.
-pub const BUNDLED: &[MsgDef] = &[
-    MsgDef {
+pub(crate) const BUNDLED: &[BundledDef] = &[
+    BundledDef {
         name: "builtin_interfaces/msg/Time",
         text: TIME,
     },
-    MsgDef {
+    BundledDef {
         name: "builtin_interfaces/msg/Duration",
         text: DURATION,
     },
-    MsgDef {
+    BundledDef {
         name: "std_msgs/msg/Header",
         text: HEADER,
     },
-    MsgDef {
+    BundledDef {
         name: "geometry_msgs/msg/Point",
         text: POINT,
     },
-    MsgDef {
+    BundledDef {
         name: "geometry_msgs/msg/Vector3",
         text: VECTOR3,
     },
-    MsgDef {
+    BundledDef {
         name: "geometry_msgs/msg/Quaternion",
         text: QUATERNION,
     },
-    MsgDef {
+    BundledDef {
         name: "geometry_msgs/msg/Pose",
         text: POSE,
     },
-    MsgDef {
+    BundledDef {
         name: "geometry_msgs/msg/PoseWithCovariance",
         text: POSE_WITH_COVARIANCE,
     },
-    MsgDef {
+    BundledDef {
         name: "geometry_msgs/msg/Twist",
         text: TWIST,
     },
-    MsgDef {
+    BundledDef {
         name: "geometry_msgs/msg/TwistWithCovariance",
         text: TWIST_WITH_COVARIANCE,
     },
-    MsgDef {
+    BundledDef {
         name: "geometry_msgs/msg/Transform",
         text: TRANSFORM,
     },
-    MsgDef {
+    BundledDef {
         name: "geometry_msgs/msg/TransformStamped",
         text: TRANSFORM_STAMPED,
     },
-    MsgDef {
+    BundledDef {
         name: "tf2_msgs/msg/TFMessage",
         text: TF_MESSAGE,
     },
-    MsgDef {
+    BundledDef {
         name: "geometry_msgs/msg/PoseStamped",
         text: POSE_STAMPED,
     },
-    MsgDef {
+    BundledDef {
         name: "nav_msgs/msg/Odometry",
         text: ODOMETRY,
     },
-    MsgDef {
+    BundledDef {
         name: "meshwatch_msgs/msg/Broadcast",
         text: BROADCAST,
     },
-    MsgDef {
+    BundledDef {
         name: "meshwatch_msgs/msg/Status",
         text: STATUS,
     },
 ];
 
 /// `pkg/Type` or `pkg/msg/Type` as `pkg/msg/Type`; `None` for anything else.
-pub fn normalize_type_name(name: &str) -> Option<String> {
+pub(crate) fn normalize_type_name(name: &str) -> Option<String> {
     let mut parts = name.split('/');
     match (parts.next(), parts.next(), parts.next(), parts.next()) {
         (Some(pkg), Some(ty), None, None) if !pkg.is_empty() && !ty.is_empty() => {
@@ -224,14 +224,14 @@ fn short_name(full: &str) -> String {
 }
 
 /// The bundled definition of `name` (`pkg/Type` or `pkg/msg/Type`).
-pub fn bundled(name: &str) -> Option<&'static MsgDef> {
+pub(crate) fn find(name: &str) -> Option<&'static BundledDef> {
     let full = normalize_type_name(name)?;
     BUNDLED.iter().find(|def| def.name == full)
 }
 
 /// The message types a definition's fields refer to, in field order, as
 /// written (`pkg/Type`); primitive types are left out.
-pub fn field_types(text: &str) -> impl Iterator<Item = &str> {
+pub(crate) fn field_types(text: &str) -> impl Iterator<Item = &str> {
     text.lines().filter_map(|line| {
         let line = line.split('#').next().unwrap_or("").trim();
         let ty = line.split_whitespace().next()?;
@@ -243,7 +243,7 @@ pub fn field_types(text: &str) -> impl Iterator<Item = &str> {
 
 /// Why a schema text could not be produced.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-pub enum MsgDefError {
+pub enum SchemaTextError {
     #[error("no bundled definition for message type {name:?}")]
     Unknown { name: String },
 }
@@ -251,12 +251,12 @@ pub enum MsgDefError {
 /// The full ros2msg schema of `name`: its text, then every dependency (depth
 /// first, each once) as a section opened by [`SECTION_SEPARATOR`] and
 /// `MSG: pkg/Type`.
-pub fn schema_text(name: &str) -> Result<String, MsgDefError> {
-    let unknown = |n: &str| MsgDefError::Unknown { name: n.to_owned() };
-    let top = bundled(name).ok_or_else(|| unknown(name))?;
+pub fn schema_text(name: &str) -> Result<String, SchemaTextError> {
+    let unknown = |n: &str| SchemaTextError::Unknown { name: n.to_owned() };
+    let top = find(name).ok_or_else(|| unknown(name))?;
     let mut out = String::from(top.text);
     let mut seen = vec![top.name];
-    let mut stack: Vec<&'static MsgDef> = Vec::new();
+    let mut stack: Vec<&'static BundledDef> = Vec::new();
     push_deps(top, &mut stack, &seen)?;
     while let Some(def) = stack.pop() {
         if seen.contains(&def.name) {
@@ -279,13 +279,13 @@ pub fn schema_text(name: &str) -> Result<String, MsgDefError> {
 
 /// Pushes `def`'s unseen dependencies so that the first field's type pops first.
 fn push_deps(
-    def: &MsgDef,
-    stack: &mut Vec<&'static MsgDef>,
+    def: &BundledDef,
+    stack: &mut Vec<&'static BundledDef>,
     seen: &[&'static str],
-) -> Result<(), MsgDefError> {
+) -> Result<(), SchemaTextError> {
     let mut deps = Vec::new();
     for ty in field_types(def.text) {
-        let dep = bundled(ty).ok_or_else(|| MsgDefError::Unknown {
+        let dep = find(ty).ok_or_else(|| SchemaTextError::Unknown {
             name: ty.to_owned(),
         })?;
         if !seen.contains(&dep.name) {
@@ -385,7 +385,7 @@ mod tests {
     fn unknown_type_is_an_error_naming_it() {
         assert_eq!(
             schema_text("sensor_msgs/msg/Image"),
-            Err(MsgDefError::Unknown {
+            Err(SchemaTextError::Unknown {
                 name: "sensor_msgs/msg/Image".into()
             })
         );

@@ -2,39 +2,34 @@
 
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
+use std::process::ExitCode;
 use std::sync::Arc;
 
 use anyhow::{Context, Result};
-use meshwatch_analyze::mission::Mission;
-use meshwatch_analyze::replay::{Analysis, MessageUse, Profile, Replay, ReplayOptions, RobotTable};
-use meshwatch_analyze::report::{Report, ReportInput};
-use meshwatch_analyze::schema::TopicRole;
-use meshwatch_analyze::setup::DetectorSetup;
-use meshwatch_analyze::truth::GroundTruth;
+use meshwatch_analyze::DetectorSetup;
+use meshwatch_analyze::GroundTruth;
+use meshwatch_analyze::TopicRole;
+use meshwatch_analyze::{Analysis, MessageUse, Profile, Replay, ReplayOptions, RobotTable};
+use meshwatch_analyze::{Report, ReportInput};
 use meshwatch_ingest::LogReader;
+use meshwatch_viz::{DrawInput, Drawing};
 
-use crate::load::{classify, open_log, reader_losses, Classified, LogInfo};
+use crate::exit;
+use crate::load::{classify, open_log, reader_losses, Classified};
+use crate::mission_args::MissionArgs;
 use crate::output::write_atomically;
 
 /// What `analyze` was asked to do.
 #[derive(clap::Args, Debug, Clone)]
-pub struct AnalyzeArgs {
+pub(crate) struct AnalyzeArgs {
     /// Recordings: .mcap files, rosbag2 directories or .db3 files. Default:
     /// the bundled paper_sim_n10 sample.
     pub logs: Vec<PathBuf>,
-    /// A mission file (TOML) over the one the log embeds.
-    #[arg(long)]
-    pub mission: Option<PathBuf>,
-    /// Override a mission key, e.g. --set detector.tau=4 (repeatable).
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub sets: Vec<String>,
+    #[command(flatten)]
+    pub mission: MissionArgs,
     /// Write the JSON report here.
     #[arg(long)]
     pub report: Option<PathBuf>,
-    /// Input profile: received or odometry (default: received when the log
-    /// has /<r>/received topics).
-    #[arg(long)]
-    pub profile: Option<String>,
     /// A directory of .msg files for types the recording carries no
     /// definition of (repeatable).
     #[arg(long = "msg-path", value_name = "DIR")]
@@ -43,12 +38,11 @@ pub struct AnalyzeArgs {
     #[arg(long, short)]
     pub quiet: bool,
     #[command(flatten)]
-    pub viz: crate::view::VizArgs,
+    pub viz: crate::viz_args::VizArgs,
 }
 
 /// A finished analysis with everything around it.
-#[allow(dead_code)] // `view` and `--rrd` draw from the analysis (meshwatch-viz)
-pub struct Outcome {
+pub(crate) struct Outcome {
     pub analysis: Analysis,
     pub report: Report,
     pub setup: Arc<DetectorSetup>,
@@ -58,7 +52,7 @@ pub struct Outcome {
 }
 
 /// The bundled sample the README's first command analyses.
-pub fn bundled_sample() -> Result<PathBuf> {
+pub(crate) fn bundled_sample() -> Result<PathBuf> {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("sample_logs/paper_sim_n10.mcap");
     anyhow::ensure!(
         path.exists(),
@@ -71,7 +65,7 @@ pub fn bundled_sample() -> Result<PathBuf> {
 
 impl AnalyzeArgs {
     /// The recordings to read: as given, or the bundled sample.
-    pub fn resolved_logs(&self) -> Result<Vec<PathBuf>> {
+    pub(crate) fn resolved_logs(&self) -> Result<Vec<PathBuf>> {
         if self.logs.is_empty() {
             Ok(vec![bundled_sample()?])
         } else {
@@ -93,9 +87,35 @@ fn draw_piece() -> usize {
         .unwrap_or(DRAW_PIECE)
 }
 
+/// `meshwatch analyze`: replays, reports, draws what the viewer flags ask
+/// for, prints the summary; exit 2 when some input could not be used.
+pub(crate) fn run(args: AnalyzeArgs) -> Result<ExitCode> {
+    let mut drawing = args.viz.drawing(&args.resolved_logs()?);
+    let options = ReplayOptions {
+        series: drawing.is_some(),
+        trails: drawing.is_some(),
+        ..Default::default()
+    };
+    let outcome = analyze(&args, options, drawing.as_mut())?;
+    if let Some(drawing) = drawing {
+        finish(&outcome, drawing)?;
+    }
+    if !args.quiet {
+        print!("{}", outcome.report.summary());
+        if let Some(p) = &args.report {
+            println!("report: {}", p.display());
+        }
+    }
+    Ok(ExitCode::from(if outcome.incomplete {
+        exit::INCOMPLETE
+    } else {
+        exit::OK
+    }))
+}
+
 /// Reads, replays and reports; with a `drawing`, the detector series are
 /// sent to it as the replay makes them (`Drawing::finish` is the caller's).
-pub fn run(
+fn analyze(
     args: &AnalyzeArgs,
     options: ReplayOptions,
     drawing: Option<&mut meshwatch_viz::Drawing>,
@@ -105,8 +125,8 @@ pub fn run(
     if let Some(d) = drawing.as_deref() {
         d.check_observer(&info.robots)?;
     }
-    let setup = Arc::new(resolve_mission(&info, args.mission.as_deref(), &args.sets)?);
-    let profile = info.profile(args.profile.as_deref())?;
+    let setup = Arc::new(args.mission.setup(&info, &[])?);
+    let profile = args.mission.profile(&info)?;
     let progress = progress_bar(args.quiet, info.declared);
     let (analysis, read, mut unread, reader) = replay(
         reader,
@@ -145,30 +165,6 @@ pub fn run(
         truth: info.truth,
         incomplete,
     })
-}
-
-/// The mission in force: the log's, then the file's, then `--set`.
-pub fn resolve_mission(
-    info: &LogInfo,
-    file: Option<&Path>,
-    sets: &[String],
-) -> Result<DetectorSetup> {
-    let text = match file {
-        Some(p) => {
-            Some(std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?)
-        }
-        None => None,
-    };
-    let mission = Mission::layered(info.embedded_mission.as_deref(), text.as_deref(), sets)
-        .with_context(|| match file {
-            Some(p) => format!(
-                "mission (embedded in {}, then {}, then --set)",
-                info.path,
-                p.display()
-            ),
-            None => format!("mission (embedded in {}, then --set)", info.path),
-        })?;
-    Ok(DetectorSetup::new(&mission))
 }
 
 fn progress_bar(quiet: bool, total: Option<u64>) -> indicatif::ProgressBar {
@@ -306,4 +302,21 @@ fn replay(
     })?;
     let replay = replay.unwrap_or_else(|| Replay::new(setup, profile, robots, 0, options));
     Ok((replay.finish(), read, unread, reader))
+}
+
+/// Finishes a drawing the replay streamed its series into.
+fn finish(outcome: &Outcome, drawing: Drawing) -> Result<()> {
+    let name = drawing.name().to_string();
+    let what = drawing.describe();
+    let input = DrawInput {
+        analysis: &outcome.analysis,
+        report: &outcome.report,
+        setup: &outcome.setup,
+        truth: outcome.truth.as_ref(),
+        name: &name,
+    };
+    drawing
+        .finish(&input)
+        .with_context(|| format!("drawing to {what}"))?;
+    Ok(())
 }

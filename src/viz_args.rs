@@ -3,14 +3,11 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
-use meshwatch_viz::{DrawInput, DrawOptions, Drawing, Sink};
-
-use crate::analyze::Outcome;
+use meshwatch_viz::{DrawOptions, Drawing, Sink};
 
 /// `--rrd`, `--spawn`, `--connect`, `--observer`.
 #[derive(clap::Args, Debug, Clone, Default)]
-pub struct VizArgs {
+pub(crate) struct VizArgs {
     /// Write the drawing to this .rrd file (headless: no display, no viewer).
     #[arg(long, value_name = "FILE")]
     pub rrd: Option<PathBuf>,
@@ -31,7 +28,7 @@ pub struct VizArgs {
 
 impl VizArgs {
     /// Whether anything is to be drawn.
-    pub fn wanted(&self) -> bool {
+    pub(crate) fn wanted(&self) -> bool {
         self.rrd.is_some() || self.spawn || self.connect.is_some()
     }
 
@@ -54,7 +51,7 @@ impl VizArgs {
 impl VizArgs {
     /// A drawing into every sink the flags ask for (none: `None`), for the
     /// recordings `logs`.
-    pub fn drawing(&self, logs: &[PathBuf]) -> Option<Drawing> {
+    pub(crate) fn drawing(&self, logs: &[PathBuf]) -> Option<Drawing> {
         if !self.wanted() {
             return None;
         }
@@ -80,21 +77,4 @@ fn recording_name(logs: &[PathBuf]) -> String {
         1 => file_name(&logs[0]),
         n => format!("{} (+{} more)", file_name(&logs[0]), n - 1),
     }
-}
-
-/// Finishes a drawing the replay streamed its series into.
-pub fn finish(outcome: &Outcome, drawing: Drawing) -> Result<()> {
-    let name = drawing.name().to_string();
-    let what = drawing.describe();
-    let input = DrawInput {
-        analysis: &outcome.analysis,
-        report: &outcome.report,
-        setup: &outcome.setup,
-        truth: outcome.truth.as_ref(),
-        name: &name,
-    };
-    drawing
-        .finish(&input)
-        .with_context(|| format!("drawing to {what}"))?;
-    Ok(())
 }

@@ -5,14 +5,14 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use meshwatch_analyze::model::State;
-use meshwatch_analyze::observer::{Packet, RobotId};
-use meshwatch_analyze::onboard::Mode;
-use meshwatch_analyze::schema::{Broadcast, Header, Odometry, Pose, PoseStamped, Status, Time};
+use meshwatch_analyze::Mode;
+use meshwatch_analyze::State;
+use meshwatch_analyze::{Broadcast, Header, Odometry, Pose, PoseStamped, Status, Time};
+use meshwatch_analyze::{Packet, RobotId};
 use meshwatch_ingest::{Format, LogWriter, WriteError, WriteSummary};
 
+use crate::run::{simulate, Recorder, Run, SimOptions, VehicleStep};
 use crate::scenario::Scenario;
-use crate::sim::{simulate, Recorder, Run, SimOptions, VehicleStep};
 
 /// Name of the metadata record a simulated log carries: the mission, the
 /// scenario and the ground truth known before the run (attacks, objects).

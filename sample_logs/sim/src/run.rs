@@ -20,14 +20,14 @@
 
 use std::sync::Arc;
 
-use meshwatch_analyze::mission::Mission;
-use meshwatch_analyze::model::gabriel::gabriel_neighbors;
-use meshwatch_analyze::model::springs::{hidden_control, primary_control};
-use meshwatch_analyze::model::{State, Vec2};
-use meshwatch_analyze::observer::{Observer, Packet, RobotId, Transition, Verdict};
-use meshwatch_analyze::onboard::{Autonomy, Mode};
-use meshwatch_analyze::setup::DetectorSetup;
-use meshwatch_analyze::truth::{AttackWindow, Discovery, GroundTruth, ObjectTruth};
+use meshwatch_analyze::gabriel_neighbors;
+use meshwatch_analyze::DetectorSetup;
+use meshwatch_analyze::Mission;
+use meshwatch_analyze::{hidden_control, primary_control};
+use meshwatch_analyze::{AttackWindow, Discovery, GroundTruth, ObjectTruth};
+use meshwatch_analyze::{Autonomy, Mode};
+use meshwatch_analyze::{Observer, Packet, RobotId, Transition, Verdict};
+use meshwatch_analyze::{State, Vec2};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};

@@ -1,0 +1,203 @@
+//! What a reader hands out: [`Record`]s of one [`Message`] each, decoded
+//! into the log schema's types ([`KnownType`]) or left as what they are.
+
+use std::sync::Arc;
+
+use meshwatch_analyze::{Broadcast, Odometry, PoseStamped, Status};
+
+use crate::bundled::normalize_type_name;
+use crate::cdr::CdrError;
+use crate::dynamic::Value;
+use crate::message::RosMessage;
+
+/// One decoded message of the log schema.
+// Odometry's covariances make it large; moving it is cheaper than a box per
+// message.
+#[allow(clippy::large_enum_variant)]
+#[derive(Clone, Debug, PartialEq)]
+pub enum Message {
+    Broadcast(Broadcast),
+    Odometry(Odometry),
+    Pose(PoseStamped),
+    Status(Status),
+    /// A type outside the log schema; its payload was not decoded.
+    Other {
+        type_name: Arc<str>,
+    },
+    /// A type outside the log schema, decoded from its definition (with
+    /// [`OpenOptions::decode_other`]).
+    Value {
+        type_name: Arc<str>,
+        value: Value,
+    },
+}
+
+/// The log-schema types a reader decodes, found from a schema name.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum KnownType {
+    Broadcast,
+    Odometry,
+    Pose,
+    Status,
+}
+
+impl KnownType {
+    /// `pkg/msg/Type` or `pkg/Type`.
+    pub fn from_type_name(name: &str) -> Option<Self> {
+        let full = normalize_type_name(name)?;
+        match full.as_str() {
+            <Broadcast as RosMessage>::TYPE_NAME => Some(KnownType::Broadcast),
+            <Odometry as RosMessage>::TYPE_NAME => Some(KnownType::Odometry),
+            <PoseStamped as RosMessage>::TYPE_NAME => Some(KnownType::Pose),
+            <Status as RosMessage>::TYPE_NAME => Some(KnownType::Status),
+            _ => None,
+        }
+    }
+
+    /// Decodes a CDR payload of this type into `msg`, reusing its
+    /// allocations when it already holds this type.
+    pub fn decode_into(self, payload: &[u8], msg: &mut Message) -> Result<(), CdrError> {
+        match (self, &mut *msg) {
+            (KnownType::Broadcast, Message::Broadcast(m)) => m.decode_into(payload),
+            (KnownType::Odometry, Message::Odometry(m)) => m.decode_into(payload),
+            (KnownType::Pose, Message::Pose(m)) => m.decode_into(payload),
+            (KnownType::Status, Message::Status(m)) => m.decode_into(payload),
+            _ => {
+                *msg = self.empty();
+                self.decode_into(payload, msg)
+            }
+        }
+    }
+
+    /// An empty message of this type.
+    fn empty(self) -> Message {
+        match self {
+            KnownType::Broadcast => Message::Broadcast(Broadcast::default()),
+            KnownType::Odometry => Message::Odometry(Odometry::default()),
+            KnownType::Pose => Message::Pose(PoseStamped::default()),
+            KnownType::Status => Message::Status(Status::default()),
+        }
+    }
+
+    /// The full type name.
+    pub fn type_name(self) -> &'static str {
+        match self {
+            KnownType::Broadcast => <Broadcast as RosMessage>::TYPE_NAME,
+            KnownType::Odometry => <Odometry as RosMessage>::TYPE_NAME,
+            KnownType::Pose => <PoseStamped as RosMessage>::TYPE_NAME,
+            KnownType::Status => <Status as RosMessage>::TYPE_NAME,
+        }
+    }
+
+    /// Decodes a CDR payload of this type.
+    pub fn decode(self, payload: &[u8]) -> Result<Message, CdrError> {
+        Ok(match self {
+            KnownType::Broadcast => Message::Broadcast(Broadcast::decode(payload)?),
+            KnownType::Odometry => Message::Odometry(Odometry::decode(payload)?),
+            KnownType::Pose => Message::Pose(PoseStamped::decode(payload)?),
+            KnownType::Status => Message::Status(Status::decode(payload)?),
+        })
+    }
+}
+
+/// One message of a recording.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Record {
+    pub topic: Arc<str>,
+    pub log_time_ns: u64,
+    pub message: Message,
+    /// The messages of the other log-schema types this record held before.
+    spares: Spares,
+}
+
+/// Messages kept for their buffers, at most one per [`KnownType`]: a log
+/// interleaves broadcasts, odometry and status, and reading into one
+/// [`Record`] reuses every type's strings and vectors, not only the last's.
+/// Not part of what a record is: equal whatever it holds.
+#[derive(Clone, Debug, Default)]
+struct Spares(Vec<Message>);
+
+impl PartialEq for Spares {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+fn known_type(m: &Message) -> Option<KnownType> {
+    match m {
+        Message::Broadcast(_) => Some(KnownType::Broadcast),
+        Message::Odometry(_) => Some(KnownType::Odometry),
+        Message::Pose(_) => Some(KnownType::Pose),
+        Message::Status(_) => Some(KnownType::Status),
+        Message::Other { .. } | Message::Value { .. } => None,
+    }
+}
+
+impl Record {
+    /// Makes `message` a `kind`, with a spare's buffers when there is one.
+    pub(crate) fn prepare(&mut self, kind: KnownType) {
+        if known_type(&self.message) == Some(kind) {
+            return;
+        }
+        let spare = self
+            .spares
+            .0
+            .iter()
+            .position(|m| known_type(m) == Some(kind));
+        let fresh = match spare {
+            Some(i) => self.spares.0.swap_remove(i),
+            None => kind.empty(),
+        };
+        let old = std::mem::replace(&mut self.message, fresh);
+        if known_type(&old).is_some() {
+            self.spares.0.push(old);
+        }
+    }
+}
+
+impl Default for Record {
+    /// An empty record to read into; allocation-free (one shared `""`).
+    fn default() -> Self {
+        static EMPTY: std::sync::OnceLock<Arc<str>> = std::sync::OnceLock::new();
+        let empty = EMPTY.get_or_init(|| Arc::from(""));
+        Record {
+            topic: empty.clone(),
+            log_time_ns: 0,
+            message: Message::Other {
+                type_name: empty.clone(),
+            },
+            spares: Spares::default(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_record_keeps_each_types_buffers_across_interleaved_types() {
+        let mut record = Record::default();
+        record.prepare(KnownType::Broadcast);
+        let Message::Broadcast(b) = &mut record.message else {
+            panic!("a broadcast was prepared, got {:?}", record.message);
+        };
+        b.neighbors = Vec::with_capacity(16);
+        b.neighbors.push("robot2".into());
+        let buffer = b.neighbors.as_ptr();
+        for kind in [KnownType::Odometry, KnownType::Status, KnownType::Pose] {
+            record.prepare(kind);
+            assert_eq!(known_type(&record.message), Some(kind));
+        }
+        record.prepare(KnownType::Broadcast);
+        let Message::Broadcast(b) = &record.message else {
+            panic!("a broadcast was prepared, got {:?}", record.message);
+        };
+        assert_eq!(
+            b.neighbors.as_ptr(),
+            buffer,
+            "the broadcast's vector was reallocated"
+        );
+        assert_eq!(record.spares.0.len(), 3, "one spare per other type");
+    }
+}

@@ -1,0 +1,58 @@
+//! `meshwatch calibrate`: the detectors' empirical behaviour on a segment
+//! known to be nominal, next to the Markov chain's, and a mission fragment.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use anyhow::{Context, Result};
+use meshwatch_analyze::{Replay, ReplayOptions, RobotTable};
+
+use crate::load::load;
+use crate::mission_args::MissionArgs;
+use crate::output::write_atomically;
+
+#[derive(clap::Args, Debug, Clone)]
+pub(crate) struct CalibrateArgs {
+    /// A recording with a segment known to be nominal.
+    pub log: PathBuf,
+    /// Start of the nominal segment, s from the log's first message.
+    #[arg(long, default_value_t = 0.0)]
+    pub from: f64,
+    /// End of the segment (default: the end of the log).
+    #[arg(long)]
+    pub to: Option<f64>,
+    #[command(flatten)]
+    pub mission: MissionArgs,
+    /// Write the calibration as JSON here.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// Replays the segment and prints (and writes) the calibration.
+pub(crate) fn run(args: &CalibrateArgs) -> Result<std::process::ExitCode> {
+    let log = load(&args.log).with_context(|| format!("decoding {}", args.log.display()))?;
+    let setup = Arc::new(args.mission.setup(&log.info, &[])?);
+    let to = args.to.unwrap_or(f64::INFINITY);
+    anyhow::ensure!(to > args.from, "--to must come after --from");
+    let mut replay = Replay::new(
+        setup.clone(),
+        args.mission.profile(&log.info)?,
+        RobotTable::new(&log.info.robots),
+        log.start_ns,
+        ReplayOptions {
+            window: Some((args.from, to)),
+            ..Default::default()
+        },
+    );
+    for e in &log.events {
+        e.replay_into(&mut replay);
+    }
+    let analysis = replay.finish();
+    let stats = analysis.window_stats.expect("a window was asked for");
+    let c = meshwatch_analyze::Calibration::new(&stats, &setup, args.from, to.min(analysis.end_s));
+    print!("{}", c.render());
+    if let Some(out) = &args.out {
+        write_atomically(out, &serde_json::to_vec_pretty(&c).expect("serialises"))?;
+    }
+    Ok(std::process::ExitCode::SUCCESS)
+}

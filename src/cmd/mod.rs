@@ -1,0 +1,8 @@
+//! One module per subcommand: its arguments and its wiring of the crates.
+
+pub(crate) mod analyze;
+pub(crate) mod calibrate;
+pub(crate) mod info;
+pub(crate) mod simulate;
+pub(crate) mod tune;
+pub(crate) mod view;

@@ -1,0 +1,91 @@
+//! `meshwatch simulate`: a scenario staged by `meshwatch-sim` and recorded.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result};
+use meshwatch_ingest::Format;
+use meshwatch_sim::write_log;
+use meshwatch_sim::Scenario;
+use meshwatch_sim::SimOptions;
+
+use crate::exit;
+
+#[derive(clap::Args, Debug)]
+pub(crate) struct SimulateArgs {
+    /// A bundled scenario (paper_sim_n10, turtlebot_exp_n5, nominal_n10) or a scenario file.
+    pub(crate) scenario: String,
+    /// Where to write: a file for mcap, a new directory for the rosbag2 formats.
+    #[arg(long)]
+    pub(crate) out: PathBuf,
+    /// mcap, rosbag2-sqlite3 or rosbag2-mcap.
+    #[arg(long, default_value = "mcap")]
+    pub(crate) format: Format,
+    /// Noise seed (default: the scenario's).
+    #[arg(long)]
+    pub(crate) seed: Option<u64>,
+    /// Simulated duration, s (default: the scenario's).
+    #[arg(long)]
+    pub(crate) duration: Option<f64>,
+    /// Number of robots: the scenario's first N, or more on a grid.
+    #[arg(long)]
+    pub(crate) robots: Option<usize>,
+    /// Broadcast and control rate, Hz (default: 1 / model.dt).
+    #[arg(long)]
+    pub(crate) rate: Option<f64>,
+    /// Override a mission key, e.g. --set detector.tau=4 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub(crate) sets: Vec<String>,
+    /// Print nothing on success.
+    #[arg(long, short)]
+    pub(crate) quiet: bool,
+}
+
+/// Simulates and writes the log; prints what was written.
+pub(crate) fn run(args: &SimulateArgs) -> Result<ExitCode> {
+    let mut scenario = Scenario::load(&args.scenario)?;
+    for s in &args.sets {
+        scenario.mission.set(s)?;
+    }
+    if let Some(rate) = args.rate {
+        anyhow::ensure!(
+            rate.is_finite() && rate > 0.0,
+            "--rate must be a positive number of Hz, got {rate}"
+        );
+    }
+    if let Some(d) = args.duration {
+        anyhow::ensure!(
+            d.is_finite() && d > 0.0,
+            "--duration must be a positive number of seconds, got {d}"
+        );
+    }
+    if args.robots == Some(0) {
+        anyhow::bail!("--robots must be at least 1");
+    }
+    let options = SimOptions {
+        seed: args.seed,
+        duration: args.duration,
+        robots: args.robots,
+        rate: args.rate,
+    };
+    let started = std::time::Instant::now();
+    let (run, summary) = write_log(&scenario, &options, &args.out, args.format)
+        .with_context(|| format!("writing {}", args.out.display()))?;
+    if !args.quiet {
+        println!(
+            "{}: {} robots, {:.1} s simulated, {} messages on {} topics, seed {}, {} ({:.2} s)",
+            args.out.display(),
+            run.names.len(),
+            run.steps as f64 * run.mission.model.dt,
+            summary.message_count(),
+            summary.topics.len(),
+            run.seed,
+            args.format.name(),
+            started.elapsed().as_secs_f64()
+        );
+        for d in &run.truth.discoveries {
+            println!("  {} discovered {} at {:.1} s", d.robot, d.object, d.t_s);
+        }
+    }
+    Ok(ExitCode::from(exit::OK))
+}
