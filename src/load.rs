@@ -7,8 +7,8 @@ use std::sync::Arc;
 use anyhow::{Context, Result};
 use meshwatch_analyze::GroundTruth;
 use meshwatch_analyze::TopicRole;
-use meshwatch_analyze::{LogEvent, MessageUse, OwnedEvent, Profile};
-use meshwatch_ingest::{LogReader, Message, OpenOptions};
+use meshwatch_analyze::{LogEvent, LostCount, MessageUse, OwnedEvent, Profile, Unused};
+use meshwatch_ingest::{KnownType, LogReader, Message, OpenOptions};
 
 /// What a recording says about itself before its messages are read.
 pub(crate) struct LogInfo {
@@ -98,16 +98,16 @@ pub(crate) fn open_log(paths: &[PathBuf], msg_paths: &[PathBuf]) -> Result<(LogR
 pub(crate) enum Classified<'a> {
     Event(LogEvent<'a>),
     /// Outside the log schema (e.g. `/tf`): counted, not a problem.
-    Ignored(String),
+    Ignored(Unused),
     /// On a schema topic but unusable: counted, and the run is incomplete.
-    Unusable(String),
+    Unusable(Unused),
 }
 
-/// Maps a record of `topic` (whose role is `role`) to a replay event; the
-/// reasons for what is not one name the type and the topic.
+/// Maps a record of `topic` (whose role is `role`) to a replay event; what
+/// is not one is counted by its type and topic.
 pub(crate) fn classify<'a>(
     role: &'a Option<TopicRole>,
-    topic: &str,
+    topic: &Arc<str>,
     message: &'a Message,
 ) -> Classified<'a> {
     match (role, message) {
@@ -123,89 +123,72 @@ pub(crate) fn classify<'a>(
         (Some(TopicRole::Status(r)), Message::Status(m)) => {
             Classified::Event(LogEvent::Status { robot: r, msg: m })
         }
-        (Some(role), m) => Classified::Unusable(format!(
-            "a {} on {topic}, a schema topic of {}",
-            type_of(m),
-            role_type(role)
-        )),
-        (None, m) => Classified::Ignored(format!(
-            "ignored: {} on {topic}, outside the log schema",
-            type_of(m)
-        )),
+        (Some(role), m) => Classified::Unusable(Unused::WrongType {
+            type_name: type_name(m),
+            topic: topic.clone(),
+            expected: KnownType::of_role(role).type_name(),
+        }),
+        (None, m) => Classified::Ignored(Unused::OutsideSchema {
+            type_name: type_name(m),
+            topic: topic.clone(),
+        }),
     }
 }
 
-/// The type a schema topic carries.
-fn role_type(role: &TopicRole) -> &'static str {
-    match role {
-        TopicRole::Received(_) => "meshwatch_msgs/msg/Broadcast",
-        TopicRole::Odometry(_) => "nav_msgs/msg/Odometry",
-        TopicRole::GroundTruth(_) => "geometry_msgs/msg/PoseStamped",
-        TopicRole::Status(_) => "meshwatch_msgs/msg/Status",
-    }
-}
-
-fn type_of(m: &Message) -> String {
+/// The message's type, shared with the record when the reader gave it one.
+fn type_name(m: &Message) -> Arc<str> {
     match m {
-        Message::Broadcast(_) => "meshwatch_msgs/msg/Broadcast".into(),
-        Message::Odometry(_) => "nav_msgs/msg/Odometry".into(),
-        Message::Pose(_) => "geometry_msgs/msg/PoseStamped".into(),
-        Message::Status(_) => "meshwatch_msgs/msg/Status".into(),
-        Message::Other { type_name } | Message::Value { type_name, .. } => type_name.to_string(),
+        Message::Other { type_name } | Message::Value { type_name, .. } => type_name.clone(),
+        m => m.type_name().into(),
     }
 }
 
-/// A log time in ns since the epoch as seconds, to the nanosecond.
-fn log_time(ns: u64) -> String {
-    format!("{}.{:09}", ns / 1_000_000_000, ns % 1_000_000_000)
-}
-
-/// Reader-side losses: messages the reader could not decode (named by
-/// type, topic and file, with the first one's log time and error, which
-/// names its field), messages lost to damage (a cut, a bad chunk, a missing
-/// bag piece), by reason; and the reader's warnings, with a count of 0 (they
-/// lost nothing, but make the run incomplete unless they concern only
-/// topics outside the log schema: then they start with `ignored`).
+/// Reader-side losses: messages the reader could not decode (by type,
+/// topic and file, with the first one's log time and error, which names its
+/// field), messages lost to damage (a cut, a bad chunk, a missing bag
+/// piece); and the reader's warnings, counted 0 (they lost nothing, but make
+/// the run incomplete unless they concern only topics outside the log
+/// schema).
 pub(crate) fn reader_losses(reader: &LogReader, into: &mut MessageUse) {
     for s in reader.skipped() {
-        let what = if s.type_name.is_empty() {
-            format!("undecodable message on {}", s.topic)
-        } else {
-            format!("undecodable {} on {}", s.type_name, s.topic)
+        let reason = Unused::Undecodable {
+            type_name: s.type_name,
+            topic: s.topic,
+            file: s.file.display().to_string(),
+            reason: s.reason,
+            first_log_time_ns: s.first_log_time_ns,
+            first_error: s.first_error,
         };
-        *into
-            .skipped
-            .entry(format!(
-                "{what} in {}: {} (the first at log time {} s: {})",
-                s.file.display(),
-                s.reason,
-                log_time(s.first_log_time_ns),
-                s.first_error
-            ))
-            .or_default() += s.count;
+        into.count(reason, s.count);
     }
     for w in reader.warnings() {
-        let key = match &w.topic {
-            Some(topic) if TopicRole::classify(topic).is_none() => {
-                format!("ignored: {topic} in {}: {}", w.file.display(), w.message)
-            }
-            Some(topic) => format!("warning: {topic} in {}: {}", w.file.display(), w.message),
-            None => format!("warning: {}: {}", w.file.display(), w.message),
+        let file = w.file.display().to_string();
+        let reason = match w.topic {
+            Some(topic) if TopicRole::classify(&topic).is_none() => Unused::OutsideSchemaWarning {
+                topic,
+                file,
+                message: w.message,
+            },
+            topic => Unused::Warning {
+                topic,
+                file,
+                message: w.message,
+            },
         };
-        into.skipped.entry(key).or_default();
+        into.count(reason, 0);
     }
     for l in reader.losses() {
-        let bound = if l.at_least { " (at least)" } else { "" };
-        let key = match l.messages {
-            Some(_) => format!("lost{bound}: {}: {}", l.file.display(), l.reason),
-            None => format!(
-                "lost (count unknown, {} bytes): {}: {}",
-                l.bytes,
-                l.file.display(),
-                l.reason
-            ),
+        let count = match (l.messages, l.at_least) {
+            (Some(_), false) => LostCount::Exact,
+            (Some(_), true) => LostCount::AtLeast,
+            (None, _) => LostCount::Unknown { bytes: l.bytes },
         };
-        *into.skipped.entry(key).or_default() += l.messages.unwrap_or(0);
+        let reason = Unused::Lost {
+            file: l.file.display().to_string(),
+            reason: l.reason,
+            count,
+        };
+        into.count(reason, l.messages.unwrap_or(0));
     }
 }
 
@@ -239,10 +222,8 @@ pub(crate) fn load(path: &Path) -> Result<Loaded> {
         });
         match classify(role, &record.topic, &record.message) {
             Classified::Event(e) => events.push(OwnedEvent::from_event(&e, robot)),
-            Classified::Ignored(reason) => unread.skip(&reason),
-            Classified::Unusable(reason) => events.push(OwnedEvent::Unusable {
-                reason: reason.into(),
-            }),
+            Classified::Ignored(reason) => unread.skip(reason),
+            Classified::Unusable(reason) => events.push(OwnedEvent::Unusable { reason }),
         }
     }
     reader_losses(&reader, &mut unread);

@@ -13,7 +13,6 @@ mod cmd;
 mod exit;
 mod load;
 mod mission_args;
-mod output;
 mod viz_args;
 
 use std::process::ExitCode;

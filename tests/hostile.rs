@@ -887,7 +887,7 @@ fn a_failed_run_keeps_the_earlier_report() {
     let leftovers: Vec<_> = std::fs::read_dir(&dir)
         .expect("scratch lists")
         .filter_map(Result::ok)
-        .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
+        .filter(|e| e.file_name().to_string_lossy().contains(".tmp"))
         .collect();
     assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
 }

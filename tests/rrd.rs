@@ -63,7 +63,7 @@ fn paper_sim_rrd_reads_back_as_the_report_says() {
     let leftovers: Vec<_> = std::fs::read_dir(&dir)
         .expect("the scratch dir exists")
         .filter_map(|e| e.ok())
-        .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
+        .filter(|e| e.file_name().to_string_lossy().contains(".tmp"))
         .collect();
     assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
 

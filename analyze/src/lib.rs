@@ -31,10 +31,13 @@ mod onboard;
 mod replay;
 mod report;
 mod schema;
+#[cfg(test)]
+mod script;
 mod setup;
 mod sweep;
 mod switch_rate;
 mod truth;
+mod unused;
 
 pub use calibrate::{Calibration, EmpiricalRate};
 pub use detect::bounds::AlarmBounds;
@@ -50,7 +53,7 @@ pub use model::kalman::SteadyKalman;
 pub use model::springs::{hidden_control, primary_control};
 pub use model::{State, Vec2};
 pub use observer::{
-    Evidence, Observer, ObserverSink, Packet, PairSample, RobotId, SkipReason, Transition, Verdict,
+    Evidence, NoResidual, Observer, ObserverSink, Packet, PairSample, RobotId, Transition, Verdict,
     ELEMENTS,
 };
 pub use onboard::{Autonomy, Mode, ModeChange};
@@ -65,7 +68,8 @@ pub use report::{
 pub use schema::{Broadcast, Header, Odometry, Pose, PoseStamped, Status, Time, TopicRole};
 pub use setup::{DetectorSetup, SetupSummary};
 pub use sweep::{
-    mark_pareto, measure, settings, to_csv, Grid, RateBounds, RateDistribution, Row, RATE_BINS,
+    measure, rank, settings, to_csv, Grid, RateBounds, RateDistribution, Row, RATE_BINS,
 };
 pub use switch_rate::SwitchCalibration;
 pub use truth::{AttackWindow, Discovery, GroundTruth, ObjectTruth};
+pub use unused::{LostCount, Unused};

@@ -140,3 +140,118 @@ impl Autonomy {
         None
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const OBJECT: Vec2 = Vec2::new(10.0, 2.0);
+
+    fn autonomy() -> Autonomy {
+        let params = HiddenParams {
+            task_duration: 20.0,
+            follow_range: 3.0,
+            ..HiddenParams::default()
+        };
+        Autonomy::new(params, 1.0)
+    }
+
+    fn transition(
+        stamp: f64,
+        subject: RobotId,
+        to: Verdict,
+        object: Option<[f64; 2]>,
+    ) -> Transition {
+        let evidence = match to {
+            Verdict::Hidden => Evidence::Signature {
+                rate: 0.5,
+                lower: 0.2,
+                upper: 0.8,
+                object,
+            },
+            _ => Evidence::NonFinite,
+        };
+        Transition {
+            stamp,
+            observer: 0,
+            subject,
+            from: Verdict::Trusted,
+            to,
+            evidence,
+        }
+    }
+
+    #[test]
+    fn sensing_an_object_starts_the_task_and_its_time_ends_it() {
+        let mut a = autonomy();
+        let change = a.sense(5.0, OBJECT).expect("the task starts");
+        assert_eq!(
+            change.mode,
+            Mode::Hidden {
+                target: OBJECT,
+                since: 5.0,
+                source: None
+            }
+        );
+        assert_eq!(
+            a.sense(6.0, Vec2::new(0.0, 0.0)),
+            None,
+            "one task at a time"
+        );
+        assert_eq!(a.tick(24.9), None);
+        let end = a.tick(25.0).expect("the task ends after task_duration");
+        assert_eq!(end.mode, Mode::Primary);
+        // The same object (within same_object) is not taken up again.
+        assert_eq!(a.sense(30.0, OBJECT + Vec2::new(0.5, 0.0)), None);
+        assert!(
+            a.sense(31.0, Vec2::new(-5.0, 0.0)).is_some(),
+            "another object is"
+        );
+    }
+
+    #[test]
+    fn a_neighbours_signature_with_an_object_in_range_is_followed() {
+        let mut a = autonomy();
+        a.set_neighbors(&[3]);
+        let here = OBJECT - Vec2::new(2.0, 0.0);
+        assert_eq!(
+            a.on_transition(here, &transition(1.0, 3, Verdict::Suspect, None)),
+            None
+        );
+        let change = a
+            .on_transition(
+                here,
+                &transition(2.0, 3, Verdict::Hidden, Some([10.0, 2.0])),
+            )
+            .expect("the signature is followed");
+        assert_eq!(
+            change.mode,
+            Mode::Hidden {
+                target: OBJECT,
+                since: 2.0,
+                source: Some(3)
+            }
+        );
+    }
+
+    #[test]
+    fn a_signature_is_not_followed_from_a_non_neighbour_or_beyond_range_or_without_an_object() {
+        let here = OBJECT - Vec2::new(2.0, 0.0);
+        // Not a control neighbour when it became suspect.
+        let mut a = autonomy();
+        a.set_neighbors(&[]);
+        a.on_transition(here, &transition(1.0, 3, Verdict::Suspect, None));
+        let hidden = transition(2.0, 3, Verdict::Hidden, Some([10.0, 2.0]));
+        assert_eq!(a.on_transition(here, &hidden), None);
+        // A neighbour, but the object is farther than follow_range.
+        let mut a = autonomy();
+        a.set_neighbors(&[3]);
+        a.on_transition(here, &transition(1.0, 3, Verdict::Suspect, None));
+        let far = transition(2.0, 3, Verdict::Hidden, Some([20.0, 2.0]));
+        assert_eq!(a.on_transition(here, &far), None);
+        // A neighbour, but no object estimate.
+        let none = transition(2.0, 3, Verdict::Hidden, None);
+        assert_eq!(a.on_transition(here, &none), None);
+        assert_eq!(a.mode(), Mode::Primary);
+    }
+}

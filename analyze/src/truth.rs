@@ -51,3 +51,35 @@ impl GroundTruth {
         serde_json::from_str(text)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ground_truth_survives_its_json_and_missing_parts_are_empty() {
+        let g = GroundTruth {
+            robots: vec!["robot1".into(), "robot4".into()],
+            attacks: vec![AttackWindow {
+                robot: "robot4".into(),
+                kind: "drift".into(),
+                start_s: 15.0,
+                end_s: Some(30.000000000000004),
+            }],
+            objects: vec![ObjectTruth {
+                name: "object1".into(),
+                position: [12.0, 4.0],
+            }],
+            discoveries: vec![Discovery {
+                robot: "robot1".into(),
+                object: "object1".into(),
+                t_s: 31.1,
+            }],
+        };
+        assert_eq!(GroundTruth::from_json(&g.to_json()).unwrap(), g);
+        let partial = GroundTruth::from_json(r#"{"robots": ["a"]}"#).unwrap();
+        assert_eq!(partial.robots, ["a"]);
+        assert!(partial.attacks.is_empty() && partial.objects.is_empty());
+        assert!(GroundTruth::from_json("[1, 2]").is_err());
+    }
+}

@@ -29,6 +29,8 @@
 //!   recording embeds.
 //! - [`describe`] summarises recordings for `meshwatch info` ([`Info`],
 //!   [`render`]).
+//! - [`AtomicFile`] writes an output whole or not at all (a temporary file,
+//!   renamed): reports, tables, `.rrd` files and plots.
 //!
 //! Module map (private; the API is re-exported here): `bundled` (the
 //! definition texts of the schema types, [`schema_text`]), `definition` (what a
@@ -40,7 +42,8 @@
 //! `read` over `record` (what it yields), `decoder` (one channel's
 //! payloads), `accounting` (what it counts), `merge` (several recordings as
 //! one) and `options`; the writing front `write` with `written`; `format`
-//! and `error`, which both fronts share; `info`.
+//! and `error`, which both fronts share; `info`; `atomic`, the one way an
+//! output file is written (whole or not at all), for every crate.
 //!
 //! Everything written is a pure function of the calls made: no clock is read.
 //!
@@ -68,6 +71,7 @@
 #![warn(missing_docs)]
 
 mod accounting;
+mod atomic;
 mod bundled;
 mod cdr;
 mod decoder;
@@ -90,6 +94,7 @@ mod write;
 mod written;
 
 pub use accounting::{Accounting, Loss, Skipped, TopicInfo, Warning};
+pub use atomic::{write_atomically, AtomicFile, AtomicWriteError};
 pub use bundled::{schema_text, SchemaTextError};
 pub use cdr::CdrError;
 pub use definition::{

@@ -3,7 +3,7 @@
 
 use std::sync::Arc;
 
-use meshwatch_analyze::{Broadcast, Odometry, PoseStamped, Status};
+use meshwatch_analyze::{Broadcast, Odometry, PoseStamped, Status, TopicRole};
 
 use crate::bundled::normalize_type_name;
 use crate::cdr::CdrError;
@@ -32,6 +32,20 @@ pub enum Message {
     },
 }
 
+impl Message {
+    /// The message's type, `pkg/msg/Type`: the schema type's
+    /// [`RosMessage::TYPE_NAME`], or the type the recording names.
+    pub fn type_name(&self) -> &str {
+        match self {
+            Message::Broadcast(_) => Broadcast::TYPE_NAME,
+            Message::Odometry(_) => Odometry::TYPE_NAME,
+            Message::Pose(_) => PoseStamped::TYPE_NAME,
+            Message::Status(_) => Status::TYPE_NAME,
+            Message::Other { type_name } | Message::Value { type_name, .. } => type_name,
+        }
+    }
+}
+
 /// The log-schema types a reader decodes, found from a schema name.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum KnownType {
@@ -42,6 +56,16 @@ pub enum KnownType {
 }
 
 impl KnownType {
+    /// The type the log schema gives a topic of this role.
+    pub fn of_role(role: &TopicRole) -> Self {
+        match role {
+            TopicRole::Received(_) => KnownType::Broadcast,
+            TopicRole::Odometry(_) => KnownType::Odometry,
+            TopicRole::GroundTruth(_) => KnownType::Pose,
+            TopicRole::Status(_) => KnownType::Status,
+        }
+    }
+
     /// `pkg/msg/Type` or `pkg/Type`.
     pub fn from_type_name(name: &str) -> Option<Self> {
         let full = normalize_type_name(name)?;

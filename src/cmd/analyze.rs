@@ -11,13 +11,12 @@ use meshwatch_analyze::GroundTruth;
 use meshwatch_analyze::TopicRole;
 use meshwatch_analyze::{Analysis, MessageUse, Profile, Replay, ReplayOptions, RobotTable};
 use meshwatch_analyze::{Report, ReportInput};
-use meshwatch_ingest::LogReader;
+use meshwatch_ingest::{write_atomically, LogReader};
 use meshwatch_viz::{DrawInput, Drawing};
 
 use crate::exit;
 use crate::load::{classify, open_log, reader_losses, Classified};
 use crate::mission_args::MissionArgs;
-use crate::output::write_atomically;
 
 /// What `analyze` was asked to do.
 #[derive(clap::Args, Debug, Clone)]
@@ -149,11 +148,7 @@ fn analyze(
             truth: info.truth.as_ref(),
         },
     );
-    let incomplete = report
-        .messages
-        .skipped
-        .keys()
-        .any(|reason| !reason.starts_with("ignored"));
+    let incomplete = !(unread.is_complete() && analysis.messages.is_complete());
     if let Some(out) = &args.report {
         let json = serde_json::to_vec_pretty(&report).expect("a report serialises");
         write_atomically(out, &json)?;
@@ -265,11 +260,11 @@ fn replay(
         let event = match classify(role, &record.topic, &record.message) {
             Classified::Event(e) => e,
             Classified::Ignored(reason) => {
-                unread.skip(&reason);
+                unread.skip(reason);
                 return Ok(());
             }
             Classified::Unusable(reason) => {
-                replay.skip(&reason);
+                replay.skip(reason);
                 return Ok(());
             }
         };

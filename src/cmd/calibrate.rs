@@ -6,10 +6,10 @@ use std::sync::Arc;
 
 use anyhow::{Context, Result};
 use meshwatch_analyze::{Replay, ReplayOptions, RobotTable};
+use meshwatch_ingest::write_atomically;
 
 use crate::load::load;
 use crate::mission_args::MissionArgs;
-use crate::output::write_atomically;
 
 #[derive(clap::Args, Debug, Clone)]
 pub(crate) struct CalibrateArgs {

@@ -8,14 +8,14 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use meshwatch_analyze::{mark_pareto, measure, settings, to_csv, Grid, RateDistribution, Row};
+use meshwatch_analyze::{measure, rank, settings, to_csv, Grid, RateDistribution, Row};
 use meshwatch_analyze::{Replay, ReplayOptions, RobotTable};
 use meshwatch_analyze::{Report, ReportInput};
+use meshwatch_ingest::write_atomically;
 use rayon::prelude::*;
 
 use crate::load::{load, Loaded};
 use crate::mission_args::MissionArgs;
-use crate::output::write_atomically;
 
 #[derive(clap::Args, Debug, Clone)]
 pub(crate) struct TuneArgs {
@@ -175,21 +175,7 @@ pub(crate) fn run(args: &TuneArgs) -> Result<Vec<Row>> {
         .into_iter()
         .unzip();
     let rates: Vec<RateDistribution> = rates.into_iter().flatten().collect();
-    mark_pareto(&mut rows);
-    rows.sort_by(|a, b| {
-        b.pareto
-            .cmp(&a.pareto)
-            .then(a.missed.cmp(&b.missed))
-            .then(
-                a.false_isolations_per_pair_hour
-                    .total_cmp(&b.false_isolations_per_pair_hour),
-            )
-            .then(
-                a.median_detection_delay_s
-                    .unwrap_or(0.0)
-                    .total_cmp(&b.median_detection_delay_s.unwrap_or(0.0)),
-            )
-    });
+    rank(&mut rows);
     if let Some(out) = &args.out {
         let bytes = match out.extension().and_then(|e| e.to_str()) {
             Some("json") => serde_json::to_vec_pretty(&rows).expect("rows serialise"),

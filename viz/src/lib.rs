@@ -88,7 +88,7 @@ mod events;
 mod legend;
 mod map;
 mod palette;
-mod png;
+
 mod sink;
 mod sweep_plots;
 mod verdicts;
@@ -103,8 +103,8 @@ use meshwatch_analyze::RobotId;
 use meshwatch_analyze::Transition;
 use meshwatch_analyze::{Analysis, PairSeries, RobotTable, RobotTracks};
 
-pub use png::{alarm_rates_size, sweep_pngs, TRADEOFF_SIZE};
 pub use sink::Sink;
+pub use sweep_plots::{alarm_rates_size, sweep_pngs, TRADEOFF_SIZE};
 pub use sweep_plots::{draw_sweep, Sweep, SweepStats};
 
 /// Everything one drawing shows.
@@ -174,6 +174,8 @@ pub enum VizError {
     Serialization(#[from] rerun::SerializationError),
     #[error("sending to {sink}: {message}")]
     Flush { sink: String, message: String },
+    #[error(transparent)]
+    Output(#[from] meshwatch_ingest::AtomicWriteError),
 }
 
 /// Draws `input` into `sink` in one go: [`Drawing`] with every series in

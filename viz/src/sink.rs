@@ -1,8 +1,10 @@
 //! Where a drawing goes: an `.rrd` file (headless), a viewer this process
 //! starts, or a viewer already running.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Duration;
+
+use meshwatch_ingest::AtomicFile;
 
 use rerun::{RecordingStream, RecordingStreamBuilder, RecordingStreamError, SpawnError};
 
@@ -54,10 +56,10 @@ impl Sink {
             .enabled(true);
         match self {
             Sink::Rrd(dest) => {
-                let tmp = temporary_path(dest);
-                let rec = builder.save(&tmp).map_err(|e| match e {
+                let file = AtomicFile::new(dest);
+                let rec = builder.save(file.path()).map_err(|e| match e {
                     RecordingStreamError::FileSink(source) => VizError::Io {
-                        what: format!("creating {}", tmp.display()),
+                        what: format!("creating {}", file.path().display()),
                         source: std::io::Error::other(source.to_string()),
                     },
                     e => e.into(),
@@ -65,7 +67,7 @@ impl Sink {
                 Ok(Open {
                     id,
                     rec: Some(rec),
-                    file: Some((tmp, dest.clone())),
+                    file: Some(file),
                     what: self.describe(),
                 })
             }
@@ -142,14 +144,6 @@ fn listening(url: &str) -> bool {
         .any(|a| TcpStream::connect_timeout(&a, Duration::from_secs(2)).is_ok())
 }
 
-/// Beside the destination, so that the rename stays on one file system.
-fn temporary_path(dest: &Path) -> PathBuf {
-    let name = dest
-        .file_name()
-        .map_or_else(|| "out.rrd".into(), |n| n.to_string_lossy().into_owned());
-    dest.with_file_name(format!(".{name}.{}.tmp", std::process::id()))
-}
-
 /// What a recording is known by when it opens, before the log is replayed.
 pub(crate) struct Head<'a> {
     pub name: &'a str,
@@ -183,8 +177,8 @@ pub(crate) struct Open {
     /// The recording id (see [`recording_id`]).
     pub id: String,
     pub rec: Option<RecordingStream>,
-    /// For a file: the temporary path and the destination.
-    file: Option<(PathBuf, PathBuf)>,
+    /// For a file: where it goes once complete.
+    file: Option<AtomicFile>,
     what: String,
 }
 
@@ -218,32 +212,19 @@ impl Open {
                 format!("{e} (is a Rerun viewer running there? start one with `rerun`)")
             },
         })?;
-        let Some((tmp, dest)) = self.file.take() else {
+        let Some(file) = self.file.take() else {
             return Ok(None);
         };
-        let io = |what: String| move |source| VizError::Io { what, source };
-        let size = std::fs::metadata(&tmp)
-            .map_err(io(format!("reading {}", tmp.display())))?
-            .len();
-        if let Err(e) = std::fs::rename(&tmp, &dest) {
-            let _ = std::fs::remove_file(&tmp);
-            return Err(io(format!(
-                "moving {} to {}",
-                tmp.display(),
-                dest.display()
-            ))(e));
-        }
-        Ok(Some(size))
+        Ok(Some(file.commit()?))
     }
 }
 
 impl Drop for Open {
-    /// An unfinished file is removed, never left half-written.
+    /// An unfinished file is removed, never left half-written: the stream
+    /// closes its file first, then the uncommitted [`AtomicFile`] goes.
     fn drop(&mut self) {
         drop(self.rec.take());
-        if let Some((tmp, _)) = self.file.take() {
-            let _ = std::fs::remove_file(tmp);
-        }
+        drop(self.file.take());
     }
 }
 
@@ -263,16 +244,5 @@ mod tests {
             connect_url(Some("rerun+http://h:1/proxy")),
             "rerun+http://h:1/proxy"
         );
-    }
-
-    #[test]
-    fn the_temporary_file_sits_beside_the_destination() {
-        let t = temporary_path(Path::new("/x/y/run.rrd"));
-        assert_eq!(t.parent(), Some(Path::new("/x/y")));
-        assert!(t
-            .file_name()
-            .unwrap()
-            .to_string_lossy()
-            .starts_with(".run.rrd."));
     }
 }

@@ -46,7 +46,8 @@ const MIN_TAIL: f64 = 1e-300;
 /// same in this workspace's dev profile (opt-level 1); `tau = 3, ell = 50`
 /// about 15 ms; `tau = 6, ell = 100` 50-65 ms; `tau = 3, ell = 500` about
 /// 230 ms. [`MreDistribution::bounds_for_exit_rate`] then takes well under
-/// 1 ms. The ignored test `distribution_builds_fast_enough_for_start_up` measures it.
+/// 1 ms. The bench `mre_distribution` measures it; the example
+/// `mre_grid_resolution` measures the effect of the grid.
 #[derive(Clone, Debug)]
 pub struct MreDistribution {
     expected: f64,

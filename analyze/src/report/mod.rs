@@ -1,9 +1,17 @@
 //! The forensic report of a replay: per robot a verdict across observers,
 //! every transition as an event, object estimates, message accounting, the
 //! parameters used, and a score against ground truth when the log has it.
+//!
+//! The report's types and how it is built are here; its score against
+//! ground truth is `score`'s, the text `meshwatch analyze` prints is
+//! `summary`'s.
+
+mod score;
+mod summary;
+#[cfg(test)]
+mod tests;
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::fmt::Write;
 
 use serde::Serialize;
 
@@ -264,9 +272,11 @@ impl Report {
                 error_m: nearest(o.x, o.y),
             })
             .collect();
-        let mut skipped = input.unread.skipped.clone();
-        for (k, v) in &a.messages.skipped {
-            *skipped.entry(k.clone()).or_default() += v;
+        // The text of each reason is made here, where the report is written;
+        // two reasons with the same text are one entry.
+        let mut skipped = BTreeMap::new();
+        for (k, v) in input.unread.skipped.iter().chain(&a.messages.skipped) {
+            *skipped.entry(k.to_string()).or_default() += v;
         }
         let messages = MessageReport {
             read: input.read,
@@ -293,7 +303,9 @@ impl Report {
                 })
                 .collect(),
         };
-        let score = input.truth.map(|g| score(a, setup, g, &object_estimates));
+        let score = input
+            .truth
+            .map(|g| score::score(a, setup, g, &object_estimates));
         Report {
             meshwatch: env!("CARGO_PKG_VERSION"),
             logs: input.logs,
@@ -311,104 +323,6 @@ impl Report {
             score,
         }
     }
-
-    /// The short human summary `meshwatch analyze` prints.
-    pub fn summary(&self) -> String {
-        let mut o = String::new();
-        let p = &self.parameters.computed;
-        let _ = writeln!(
-            o,
-            "{} robots, {:.1} s, {} profile; tau {}, ell {}, bounds [{:.4}, {:.4}] ({}: {:.3} false isolations per pair-hour expected)",
-            self.robots.len(),
-            self.duration_s,
-            self.profile,
-            p.tau,
-            p.ell,
-            p.bounds_plus.lower,
-            p.bounds_plus.upper,
-            p.bounds_source,
-            p.false_isolations_per_pair_hour
-        );
-        let _ = writeln!(o, "\nrobots:");
-        let mut names: Vec<&String> = self.robots.keys().collect();
-        names.sort_by(|a, b| crate::replay::natural_cmp(a, b));
-        for n in names {
-            let r = &self.robots[n];
-            let mut line = format!("  {n:<10} {:<12}", r.verdict.as_str());
-            if let Some(t) = r.first_isolation_s {
-                let _ = write!(
-                    line,
-                    " isolated at {t:.1} s by {}",
-                    r.isolated_by.join(", ")
-                );
-            }
-            if !r.signature_seen_by.is_empty() {
-                let _ = write!(
-                    line,
-                    "; signature seen by {}",
-                    r.signature_seen_by.join(", ")
-                );
-            }
-            let _ = writeln!(o, "{}", line.trim_end());
-        }
-        if !self.object_estimates.is_empty() {
-            let errors: Vec<f64> = self
-                .object_estimates
-                .iter()
-                .filter_map(|e| e.error_m)
-                .collect();
-            let _ = write!(o, "\nobject estimates: {}", self.object_estimates.len());
-            if !errors.is_empty() {
-                let mean = errors.iter().sum::<f64>() / errors.len() as f64;
-                let max = errors.iter().cloned().fold(0.0, f64::max);
-                let _ = write!(
-                    o,
-                    ", {mean:.2} m off the object on average, {max:.2} m at worst"
-                );
-            }
-            let _ = writeln!(o, "; each observer's first:");
-            let mut seen = BTreeSet::new();
-            for e in &self.object_estimates {
-                if seen.insert(e.observer.clone()) {
-                    let _ = writeln!(
-                        o,
-                        "  {:<10} at {:6.1} s from {:<10} ({:.2}, {:.2})",
-                        e.observer, e.t_s, e.source, e.x, e.y
-                    );
-                }
-            }
-        }
-        if let Some(s) = &self.score {
-            let _ = writeln!(
-                o,
-                "\nscore: attacked {:?}, detected {:?}, missed {:?}, false isolations {} ({:.3} per pair-hour)",
-                s.attacked, s.detected, s.missed, s.false_isolations, s.false_isolations_per_pair_hour
-            );
-            for (robot, d) in &s.first_detection_delay_s {
-                let _ = writeln!(
-                    o,
-                    "  {robot} first isolated {d:.1} s after its attack began"
-                );
-            }
-        }
-        if self.fidelity.compared > 0 {
-            let _ = writeln!(
-                o,
-                "\non-board decisions: {} status messages compared, {} disagreements",
-                self.fidelity.compared, self.fidelity.disagreements
-            );
-        }
-        let skipped: u64 = self.messages.skipped.values().sum();
-        let _ = writeln!(
-            o,
-            "\nmessages: {} read, {} used, {} skipped",
-            self.messages.read, self.messages.used, skipped
-        );
-        for (reason, n) in &self.messages.skipped {
-            let _ = writeln!(o, "  {n:>8}  {reason}");
-        }
-        o
-    }
 }
 
 fn serde_name<T: Serialize>(v: &T) -> String {
@@ -416,116 +330,4 @@ fn serde_name<T: Serialize>(v: &T) -> String {
         .ok()
         .and_then(|v| v.as_str().map(str::to_string))
         .unwrap_or_default()
-}
-
-fn score(a: &Analysis, setup: &DetectorSetup, g: &GroundTruth, objects: &[ObjectReport]) -> Score {
-    let attacked: BTreeSet<String> = g.attacks.iter().map(|w| w.robot.clone()).collect();
-    let is_attacked = |id: RobotId| attacked.contains(a.robots.name(id));
-    let onset = |robot: &str| {
-        g.attacks
-            .iter()
-            .filter(|w| w.robot == robot)
-            .map(|w| w.start_s)
-            .fold(f64::INFINITY, f64::min)
-    };
-    let mut delays: BTreeMap<String, BTreeMap<String, f64>> = BTreeMap::new();
-    let mut false_isolations = 0u64;
-    for t in &a.transitions {
-        if is_attacked(t.observer) {
-            continue; // a victim's own view of the others is corrupted
-        }
-        let subject = a.robots.name(t.subject);
-        if is_attacked(t.subject) {
-            let start = onset(subject);
-            if t.to.isolated() && t.from == Verdict::Trusted && t.stamp >= start {
-                delays
-                    .entry(subject.to_string())
-                    .or_default()
-                    .entry(a.robots.name(t.observer).to_string())
-                    .or_insert(t.stamp - start);
-            }
-        } else if t.to == Verdict::Compromised {
-            false_isolations += 1;
-        }
-    }
-    let samples: u64 = a
-        .monitored
-        .iter()
-        .filter(|((i, j), _)| !is_attacked(*i) && !is_attacked(*j))
-        .map(|(_, n)| *n)
-        .sum();
-    let honest_pair_hours = samples as f64 * setup.mission.model.dt / 3600.0;
-    let mut outside = [0u64; 8];
-    for ((i, j), counts) in &a.outside_bounds {
-        if !is_attacked(*i) && !is_attacked(*j) {
-            for (o, c) in outside.iter_mut().zip(counts) {
-                *o += c;
-            }
-        }
-    }
-    let mut honest_time_outside_bounds = BTreeMap::new();
-    if samples > 0 {
-        for (q, element) in crate::observer::ELEMENTS.iter().enumerate() {
-            for (k, sign) in ["+", "-"].iter().enumerate() {
-                honest_time_outside_bounds.insert(
-                    format!("{element}{sign}"),
-                    outside[2 * q + k] as f64 / samples as f64,
-                );
-            }
-        }
-    }
-    let first_detection_delay_s = delays
-        .iter()
-        .map(|(r, d)| (r.clone(), d.values().cloned().fold(f64::INFINITY, f64::min)))
-        .collect();
-    let detected: Vec<String> = attacked
-        .iter()
-        .filter(|r| delays.contains_key(*r))
-        .cloned()
-        .collect();
-    let missed = attacked
-        .iter()
-        .filter(|r| !delays.contains_key(*r))
-        .cloned()
-        .collect();
-    let errors: Vec<f64> = objects.iter().filter_map(|o| o.error_m).collect();
-    let mut signature_delay_s = BTreeMap::new();
-    for d in &g.discoveries {
-        let Some(id) = a.robots.get(&d.robot) else {
-            continue;
-        };
-        let first = a
-            .transitions
-            .iter()
-            .filter(|t| t.subject == id && t.to == Verdict::Hidden && t.stamp >= d.t_s)
-            .map(|t| t.stamp)
-            .fold(None, |m: Option<f64>, s| Some(m.map_or(s, |m| m.min(s))));
-        if let Some(first) = first {
-            signature_delay_s
-                .entry(d.robot.clone())
-                .or_insert(first - d.t_s);
-        }
-    }
-    Score {
-        signature_delay_s,
-        attacked: attacked.into_iter().collect(),
-        detected,
-        missed,
-        false_isolations,
-        false_isolations_per_pair_hour: if honest_pair_hours > 0.0 {
-            false_isolations as f64 / honest_pair_hours
-        } else {
-            0.0
-        },
-        honest_pair_hours,
-        detection_delay_s: delays,
-        first_detection_delay_s,
-        honest_time_outside_bounds,
-        object_estimate_error_m: (!errors.is_empty())
-            .then(|| errors.iter().sum::<f64>() / errors.len() as f64),
-        object_estimate_max_error_m: errors
-            .iter()
-            .cloned()
-            .fold(None, |m: Option<f64>, e| Some(m.map_or(e, |m| m.max(e)))),
-    }
 }

@@ -1,4 +1,4 @@
-//! `meshwatch tune --png DIR`: the plots of [`crate::sweep_plots`] as PNG
+//! `meshwatch tune --png DIR`: the plots of [`super`] as PNG
 //! files for a report, drawn with `plotters`' bitmap backend. Text is set in
 //! DejaVu Sans, embedded (`assets/`), by [`typeset`], so nothing depends on
 //! the machine's fonts.
@@ -6,7 +6,7 @@
 //! - `tradeoff.png`: median detection delay against false isolations per
 //!   pair-hour, one labelled point per setting, the Pareto front joined.
 //! - `alarm_rates.png`: one panel per setting shown (see
-//!   [`crate::sweep_plots`] for which), the histogram of nominal pairs' alarm
+//!   [`super`] for which), the histogram of nominal pairs' alarm
 //!   rates against the bounds.
 
 use std::path::{Path, PathBuf};
@@ -15,9 +15,10 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use crate::sweep_plots::{
-    colours, columns, front, label, panels, put_in_place, short_keys, temporary_path, Delay, Mark,
-    Panel, Ranges, Sweep,
+use meshwatch_ingest::AtomicFile;
+
+use super::{
+    colours, columns, front, label, panels, short_keys, Delay, Mark, Panel, Ranges, Sweep,
 };
 use crate::VizError;
 
@@ -71,12 +72,9 @@ pub fn sweep_pngs(sweep: &Sweep<'_>, dir: &Path) -> Result<Vec<PathBuf>, VizErro
         ("alarm_rates.png", alarm_rates),
     ] {
         let dest = dir.join(name);
-        let tmp = temporary_path(&dest);
-        if let Err(e) = draw(sweep, &tmp) {
-            let _ = std::fs::remove_file(&tmp);
-            return Err(failed(&dest)(e));
-        }
-        put_in_place(&tmp, &dest)?;
+        let file = AtomicFile::new(&dest);
+        draw(sweep, file.path()).map_err(failed(&dest))?;
+        file.commit()?;
         written.push(dest);
     }
     Ok(written)

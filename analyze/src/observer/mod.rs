@@ -24,18 +24,26 @@
 //! of the window), `hidden | compromised -> trusted` (consistent again for
 //! `detector.recovery` samples; never from `compromised` with
 //! `detector.no_way_back`).
+//!
+//! The bank is here; what it decides is in `verdict`, where its outputs go
+//! in `sink`, and the state it keeps per pair in `pair`.
+
+mod pair;
+mod sink;
+#[cfg(test)]
+mod tests;
+mod verdict;
 
 use std::sync::Arc;
 
-use serde::Serialize;
+pub use sink::{NoResidual, ObserverSink, PairSample};
+pub use verdict::{Evidence, Transition, Verdict, ELEMENTS};
 
-use crate::detect::cusign::Cusign;
-use crate::detect::mre::Mre;
-use crate::detect::sign_switch::SignSwitch;
 use crate::model::dynamics::DoubleIntegrator;
 use crate::model::springs::primary_control;
 use crate::model::{State, Vec2};
 use crate::setup::DetectorSetup;
+use pair::{Heard, Pair, Pending};
 
 /// A robot, by its index in the recording's robot table.
 pub type RobotId = u16;
@@ -50,243 +58,6 @@ pub struct Packet {
     pub state: State,
     pub obstacles: Vec<Vec2>,
     pub neighbors: Vec<RobotId>,
-}
-
-/// What observer `i` holds of vehicle `j`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Verdict {
-    Trusted,
-    Suspect,
-    Hidden,
-    Compromised,
-}
-
-impl Verdict {
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Verdict::Trusted => "trusted",
-            Verdict::Suspect => "suspect",
-            Verdict::Hidden => "hidden",
-            Verdict::Compromised => "compromised",
-        }
-    }
-
-    /// In `R_i`: not used in `i`'s control graph (eq:neighbor_set).
-    pub fn isolated(self) -> bool {
-        matches!(self, Verdict::Suspect | Verdict::Compromised)
-    }
-}
-
-/// Names of the residual elements `q`.
-pub const ELEMENTS: [&str; 4] = ["px", "py", "vx", "vy"];
-
-/// Why a pair changed verdict.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-#[serde(tag = "reason", rename_all = "snake_case")]
-pub enum Evidence {
-    /// An alarm rate left `[Omega-, Omega+]`.
-    AlarmRate {
-        element: &'static str,
-        sign: &'static str,
-        rate: f64,
-        lower: f64,
-        upper: f64,
-    },
-    /// A broadcast carried NaN or infinite values.
-    NonFinite,
-    /// `H_hat` inside `[Psi-, Psi+]` at the end of the window.
-    Signature {
-        rate: f64,
-        lower: f64,
-        upper: f64,
-        object: Option<[f64; 2]>,
-    },
-    /// `H_hat` outside `[Psi-, Psi+]` at the end of the window.
-    NoSignature { rate: f64, lower: f64, upper: f64 },
-    /// Every alarm rate inside its bounds for this many samples.
-    Consistent { samples: u32 },
-    /// The pair's broadcasts stopped for longer than `detector.restart_gap`
-    /// (out of range, or silent): an undecided suspicion is dropped, and the
-    /// detectors restart when broadcasts resume.
-    LostContact { silent_s: f64 },
-}
-
-/// A verdict transition of one pair.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct Transition {
-    /// Stamp of the broadcast that caused it, s.
-    pub stamp: f64,
-    pub observer: RobotId,
-    pub subject: RobotId,
-    pub from: Verdict,
-    pub to: Verdict,
-    pub evidence: Evidence,
-}
-
-/// The detector state of one pair after one sample, for series.
-#[derive(Clone, Debug, PartialEq)]
-pub struct PairSample {
-    pub stamp: f64,
-    pub observer: RobotId,
-    pub subject: RobotId,
-    pub residual: [f64; 4],
-    pub s_plus: [i32; 4],
-    pub s_minus: [i32; 4],
-    pub a_plus: [f64; 4],
-    pub a_minus: [f64; 4],
-    /// CUSIGN alarms `zeta+`, `zeta-` of this sample.
-    pub alarm_plus: [bool; 4],
-    pub alarm_minus: [bool; 4],
-    /// `H_hat`, while the pair's sign-switch detector runs.
-    pub switch_rate: Option<f64>,
-    /// The per-step object estimate, while it is being made.
-    pub object: Option<[f64; 2]>,
-    pub verdict: Verdict,
-}
-
-/// Where an observer's outputs go. Every method has a no-op default.
-pub trait ObserverSink {
-    fn transition(&mut self, _t: &Transition) {}
-    fn sample(&mut self, _s: &PairSample) {}
-    /// A broadcast that could not be used, with the reason.
-    fn skipped(&mut self, _observer: RobotId, _subject: RobotId, _reason: SkipReason) {}
-}
-
-/// Collects transitions only.
-impl ObserverSink for Vec<Transition> {
-    fn transition(&mut self, t: &Transition) {
-        self.push(t.clone());
-    }
-}
-
-/// Why a broadcast gave no residual.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum SkipReason {
-    /// Its stamp is not after the previous broadcast's: duplicated or late.
-    StaleStamp,
-    /// Not every member of its neighbour set had been heard: no prediction.
-    NeighborsUnheard,
-    /// NaN or infinite values.
-    NonFinite,
-    /// The previous broadcast was missed (more than 1.5 periods since the
-    /// last one heard): the prediction spans a control update `i` cannot
-    /// know, so no residual is formed; the next one is.
-    MissedBroadcast,
-}
-
-#[derive(Clone, Debug)]
-struct Pending {
-    stamp: f64,
-    state: State,
-    control: Vec2,
-}
-
-#[derive(Clone, Debug)]
-struct Pair {
-    verdict: Verdict,
-    cusign: [Cusign; 4],
-    plus: [Mre; 4],
-    minus: [Mre; 4],
-    samples: u64,
-    pending: Option<Pending>,
-    last_stamp: Option<f64>,
-    prev_speed: Option<f64>,
-    switch: SignSwitch,
-    window: u32,
-    consistent: u32,
-    object_sum: Vec2,
-    object_weight: f64,
-}
-
-impl Pair {
-    fn new(setup: &DetectorSetup) -> Self {
-        let d = &setup.mission.detector;
-        let s = &setup.mission.signature;
-        Pair {
-            verdict: Verdict::Trusted,
-            cusign: std::array::from_fn(|_| Cusign::new(d.tau)),
-            plus: std::array::from_fn(|_| Mre::new(d.ell, setup.expected_plus)),
-            minus: std::array::from_fn(|_| Mre::new(d.ell, setup.expected_minus)),
-            samples: 0,
-            pending: None,
-            last_stamp: None,
-            prev_speed: None,
-            switch: SignSwitch::new(s.ell, setup.switch_rate),
-            window: 0,
-            consistent: 0,
-            object_sum: Vec2::zeros(),
-            object_weight: 0.0,
-        }
-    }
-
-    /// Restarts the detectors (not the verdict) after a gap.
-    fn restart(&mut self, setup: &DetectorSetup) {
-        let verdict = self.verdict;
-        *self = Pair::new(setup);
-        self.verdict = verdict;
-    }
-
-    fn start_signature_watch(&mut self, setup: &DetectorSetup) {
-        self.switch.reset(setup.switch_rate);
-        self.window = 0;
-        self.object_sum = Vec2::zeros();
-        self.object_weight = 0.0;
-    }
-
-    /// The first alarm rate outside its bounds, element by element.
-    fn out_of_bounds(&self, setup: &DetectorSetup) -> Option<Evidence> {
-        for (q, element) in ELEMENTS.iter().enumerate() {
-            for (sign, mre, b) in [
-                ("+", &self.plus[q], &setup.bounds_plus),
-                ("-", &self.minus[q], &setup.bounds_minus),
-            ] {
-                let rate = mre.value();
-                if !b.contains(rate) {
-                    return Some(Evidence::AlarmRate {
-                        element,
-                        sign,
-                        rate,
-                        lower: b.lower,
-                        upper: b.upper,
-                    });
-                }
-            }
-        }
-        None
-    }
-}
-
-/// The latest two broadcasts heard from one sender, newest last.
-#[derive(Clone, Debug, Default)]
-struct Heard {
-    slots: [Packet; 2],
-    filled: usize,
-    newest: usize,
-}
-
-impl Heard {
-    fn push(&mut self, p: &Packet) {
-        if self.filled > 0 && p.stamp <= self.slots[self.newest].stamp {
-            return; // out of order or repeated: keep the newer
-        }
-        let slot = if self.filled == 0 { 0 } else { 1 - self.newest };
-        // clone_from reuses the slot's allocations.
-        self.slots[slot].clone_from(p);
-        self.newest = slot;
-        self.filled = (self.filled + 1).min(2);
-    }
-
-    /// The newest broadcast stamped strictly before `t`.
-    fn before(&self, t: f64) -> Option<&Packet> {
-        let newest = &self.slots[self.newest];
-        if self.filled >= 1 && newest.stamp < t {
-            return Some(newest);
-        }
-        let older = &self.slots[1 - self.newest];
-        (self.filled == 2 && older.stamp < t).then_some(older)
-    }
 }
 
 /// Vehicle `i`'s detectors over every vehicle it hears.
@@ -399,7 +170,7 @@ impl Observer {
 
         if let Some(last) = pair.last_stamp {
             if packet.stamp <= last {
-                sink.skipped(me, j, SkipReason::StaleStamp);
+                sink.no_residual(me, j, NoResidual::StaleStamp);
                 return;
             }
             let gap = packet.stamp - last;
@@ -414,7 +185,7 @@ impl Observer {
         pair.last_stamp = Some(packet.stamp);
 
         if !finite {
-            sink.skipped(me, j, SkipReason::NonFinite);
+            sink.no_residual(me, j, NoResidual::NonFinite);
             pair.pending = None;
             pair.prev_speed = None;
             if pair.verdict == Verdict::Trusted {
@@ -441,7 +212,7 @@ impl Observer {
             .is_some_and(|p| packet.stamp - p.stamp > 1.5 * setup.dynamics.dt);
         if missed {
             pair.pending = None;
-            sink.skipped(me, j, SkipReason::MissedBroadcast);
+            sink.no_residual(me, j, NoResidual::MissedBroadcast);
         }
         if let Some(p) = pair.pending.take() {
             let dt = packet.stamp - p.stamp;
@@ -573,7 +344,7 @@ impl Observer {
 
         pair.pending = prediction;
         if pair.pending.is_none() {
-            sink.skipped(me, j, SkipReason::NeighborsUnheard);
+            sink.no_residual(me, j, NoResidual::NeighborsUnheard);
         }
         Self::slot(&mut self.heard, j).push(packet);
     }

@@ -1,0 +1,59 @@
+//! Where an observer's outputs go ([`ObserverSink`]): its transitions, the
+//! detector state of each pair after each sample ([`PairSample`]), and the
+//! broadcasts that gave no residual ([`NoResidual`]).
+
+use serde::Serialize;
+
+use super::{RobotId, Transition, Verdict};
+
+/// The detector state of one pair after one sample, for series.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PairSample {
+    pub stamp: f64,
+    pub observer: RobotId,
+    pub subject: RobotId,
+    pub residual: [f64; 4],
+    pub s_plus: [i32; 4],
+    pub s_minus: [i32; 4],
+    pub a_plus: [f64; 4],
+    pub a_minus: [f64; 4],
+    /// CUSIGN alarms `zeta+`, `zeta-` of this sample.
+    pub alarm_plus: [bool; 4],
+    pub alarm_minus: [bool; 4],
+    /// `H_hat`, while the pair's sign-switch detector runs.
+    pub switch_rate: Option<f64>,
+    /// The per-step object estimate, while it is being made.
+    pub object: Option<[f64; 2]>,
+    pub verdict: Verdict,
+}
+
+/// Where an observer's outputs go. Every method has a no-op default.
+pub trait ObserverSink {
+    fn transition(&mut self, _t: &Transition) {}
+    fn sample(&mut self, _s: &PairSample) {}
+    /// A broadcast that could not be used, with the reason.
+    fn no_residual(&mut self, _observer: RobotId, _subject: RobotId, _reason: NoResidual) {}
+}
+
+/// Collects transitions only.
+impl ObserverSink for Vec<Transition> {
+    fn transition(&mut self, t: &Transition) {
+        self.push(t.clone());
+    }
+}
+
+/// Why a broadcast gave no residual.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NoResidual {
+    /// Its stamp is not after the previous broadcast's: duplicated or late.
+    StaleStamp,
+    /// Not every member of its neighbour set had been heard: no prediction.
+    NeighborsUnheard,
+    /// NaN or infinite values.
+    NonFinite,
+    /// The previous broadcast was missed (more than 1.5 periods since the
+    /// last one heard): the prediction spans a control update `i` cannot
+    /// know, so no residual is formed; the next one is.
+    MissedBroadcast,
+}

@@ -1,0 +1,122 @@
+//! What the replay's observers emit, gathered per pair: the counts the
+//! report scores with, the windowed statistics of `calibrate`, and the
+//! series for drawing.
+
+use std::collections::BTreeMap;
+
+use super::{PairSeries, WindowStats};
+use crate::detect::bounds::AlarmBounds;
+use crate::observer::{NoResidual, ObserverSink, PairSample, RobotId, Transition};
+
+/// One pair's counts of its samples.
+#[derive(Clone, Copy, Default)]
+pub(super) struct PairCounts {
+    /// Samples monitored.
+    pub(super) monitored: u64,
+    /// Samples with each alarm rate outside its bounds, indexed
+    /// `2 q + (0 for +, 1 for -)` (counted when bounds are in force).
+    pub(super) outside: [u64; 8],
+    /// The sign of the last nonzero residual per element, in the window.
+    pub(super) last_signs: [i8; 4],
+}
+
+/// Everything an observer's detectors emit during a replay.
+#[derive(Default)]
+pub(super) struct Collector {
+    pub(super) record_series: bool,
+    /// The bounds in force for `A_hat+` and `A_hat-`.
+    pub(super) bounds: Option<(AlarmBounds, AlarmBounds)>,
+    /// Per pair, what is counted of its samples (one lookup per sample).
+    pub(super) pairs: BTreeMap<(RobotId, RobotId), PairCounts>,
+    pub(super) window: Option<(f64, f64)>,
+    /// Samples before a pair's statistics count.
+    pub(super) settle: u64,
+    pub(super) stats: WindowStats,
+    pub(super) transitions: Vec<Transition>,
+    pub(super) series: BTreeMap<(RobotId, RobotId), PairSeries>,
+    /// Per pair, the samples of the piece last taken: the next piece's
+    /// columns are allocated that long at once, not grown sample by sample.
+    pub(super) piece_len: BTreeMap<(RobotId, RobotId), usize>,
+    /// Samples in `series` since it was last taken.
+    pub(super) buffered: usize,
+    pub(super) no_residual: BTreeMap<NoResidual, u64>,
+}
+
+impl ObserverSink for Collector {
+    fn transition(&mut self, t: &Transition) {
+        self.transitions.push(t.clone());
+    }
+
+    fn sample(&mut self, s: &PairSample) {
+        let counts = self.pairs.entry((s.observer, s.subject)).or_default();
+        counts.monitored += 1;
+        let n = counts.monitored;
+        if let Some((from, to)) = self.window {
+            if s.stamp >= from && s.stamp <= to && n > self.settle {
+                let st = &mut self.stats;
+                for q in 0..4 {
+                    for (k, (a, z)) in [
+                        (s.a_plus[q], s.alarm_plus[q]),
+                        (s.a_minus[q], s.alarm_minus[q]),
+                    ]
+                    .into_iter()
+                    .enumerate()
+                    {
+                        let i = 2 * q + k;
+                        st.samples[i] += 1;
+                        st.alarms[i] += z as u64;
+                        st.sum[i] += a;
+                        st.sum_sq[i] += a * a;
+                    }
+                }
+                for (q, last) in counts.last_signs.iter_mut().enumerate() {
+                    let sign = if s.residual[q] > 0.0 {
+                        1
+                    } else if s.residual[q] < 0.0 {
+                        -1
+                    } else {
+                        0
+                    };
+                    if sign != 0 {
+                        st.sign_samples[q] += 1;
+                        st.positive[q] += (sign > 0) as u64;
+                        st.sign_switches[q] += (*last == -sign) as u64;
+                        *last = sign;
+                    }
+                }
+            }
+        }
+        if let Some((plus, minus)) = self.bounds {
+            let out = &mut counts.outside;
+            for q in 0..4 {
+                out[2 * q] += !plus.contains(s.a_plus[q]) as u64;
+                out[2 * q + 1] += !minus.contains(s.a_minus[q]) as u64;
+            }
+        }
+        if !self.record_series {
+            return;
+        }
+        let p = self
+            .series
+            .entry((s.observer, s.subject))
+            .or_insert_with(|| {
+                let n = self.piece_len.get(&(s.observer, s.subject)).copied();
+                PairSeries::with_capacity(s.observer, s.subject, n.unwrap_or(0))
+            });
+        p.t_s.push(s.stamp);
+        self.buffered += 1;
+        for q in 0..4 {
+            p.a_plus[q].push(s.a_plus[q]);
+            p.a_minus[q].push(s.a_minus[q]);
+            p.s_plus[q].push(s.s_plus[q]);
+            p.s_minus[q].push(s.s_minus[q]);
+            p.residual[q].push(s.residual[q]);
+        }
+        p.switch_rate.push(s.switch_rate.unwrap_or(f64::NAN));
+        p.verdict.push(s.verdict);
+    }
+
+    fn no_residual(&mut self, _observer: RobotId, _subject: RobotId, reason: NoResidual) {
+        *self.no_residual.entry(reason).or_default() += 1;
+    }
+}

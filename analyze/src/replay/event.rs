@@ -1,0 +1,110 @@
+//! What a replay consumes: one decoded record of the log schema
+//! ([`LogEvent`], or [`OwnedEvent`] when a sweep keeps a log in memory), and
+//! the input profile the records are read in ([`Profile`]).
+
+use std::sync::Arc;
+
+use serde::Serialize;
+
+use super::Replay;
+use crate::schema::{Broadcast, Odometry, PoseStamped, Status};
+use crate::unused::Unused;
+
+/// One decoded record of the log schema, as the replay consumes it.
+#[derive(Clone, Copy, Debug)]
+pub enum LogEvent<'a> {
+    /// A broadcast on `/<robot>/received`.
+    Received { robot: &'a str, msg: &'a Broadcast },
+    /// `/<robot>/odom`.
+    Odometry { robot: &'a str, msg: &'a Odometry },
+    /// `/ground_truth/<robot>/pose`.
+    GroundTruth {
+        robot: &'a str,
+        msg: &'a PoseStamped,
+    },
+    /// `/<robot>/status`.
+    Status { robot: &'a str, msg: &'a Status },
+}
+
+/// A [`LogEvent`] that owns its message: what a sweep keeps in memory to
+/// replay one decoded log under many settings.
+// Odometry's covariances make that variant large; a box per message would
+// cost more than the space.
+#[allow(clippy::large_enum_variant)]
+#[derive(Clone, Debug)]
+pub enum OwnedEvent {
+    Received {
+        robot: Arc<str>,
+        msg: Broadcast,
+    },
+    Odometry {
+        robot: Arc<str>,
+        msg: Odometry,
+    },
+    GroundTruth {
+        robot: Arc<str>,
+        msg: PoseStamped,
+    },
+    Status {
+        robot: Arc<str>,
+        msg: Status,
+    },
+    /// A message the replay counts as skipped, with the reason.
+    Unusable {
+        reason: Unused,
+    },
+}
+
+impl OwnedEvent {
+    /// Copies a borrowed event.
+    pub fn from_event(e: &LogEvent<'_>, robot: &Arc<str>) -> Self {
+        match *e {
+            LogEvent::Received { msg, .. } => OwnedEvent::Received {
+                robot: robot.clone(),
+                msg: msg.clone(),
+            },
+            LogEvent::Odometry { msg, .. } => OwnedEvent::Odometry {
+                robot: robot.clone(),
+                msg: msg.clone(),
+            },
+            LogEvent::GroundTruth { msg, .. } => OwnedEvent::GroundTruth {
+                robot: robot.clone(),
+                msg: msg.clone(),
+            },
+            LogEvent::Status { msg, .. } => OwnedEvent::Status {
+                robot: robot.clone(),
+                msg: msg.clone(),
+            },
+        }
+    }
+
+    /// Feeds the event to a replay.
+    pub fn replay_into(&self, replay: &mut Replay) {
+        match self {
+            OwnedEvent::Received { robot, msg } => replay.push(LogEvent::Received { robot, msg }),
+            OwnedEvent::Odometry { robot, msg } => replay.push(LogEvent::Odometry { robot, msg }),
+            OwnedEvent::GroundTruth { robot, msg } => {
+                replay.push(LogEvent::GroundTruth { robot, msg })
+            }
+            OwnedEvent::Status { robot, msg } => replay.push(LogEvent::Status { robot, msg }),
+            OwnedEvent::Unusable { reason } => replay.skip(reason.clone()),
+        }
+    }
+}
+
+/// Which input profile a replay runs (DESIGN.md, "The log schema").
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Profile {
+    Received,
+    Odometry,
+}
+
+impl Profile {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Profile::Received => "received",
+            Profile::Odometry => "odometry",
+        }
+    }
+}

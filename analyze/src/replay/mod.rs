@@ -1,0 +1,582 @@
+//! The replay engine: every robot's received broadcasts, in log order,
+//! through its own [`Observer`] (section III), rebuilt offline.
+//!
+//! It consumes the decoded records of a log as a stream ([`LogEvent`]) and
+//! keeps only what the outputs need: the detectors' state, and (on request)
+//! the series a viewer draws. Two input profiles (DESIGN.md):
+//!
+//! - **received**: `/<r>/received` topics exist. Observer `r` runs on exactly
+//!   the broadcasts `r` received, its own broadcasts taken from `/<r>/odom`.
+//! - **odometry**: only `nav_msgs/Odometry` per robot. Every robot within
+//!   `delta_c` hears every odometry message as a broadcast; the sender's
+//!   neighbour set comes from the Gabriel rule on the latest broadcast
+//!   positions, its obstacles from the mission's map.
+//!
+//! Stamps are seconds from the log's first message.
+//!
+//! The engine is here; [`LogEvent`] and [`Profile`] are in `event`, the
+//! name table in `robots`, what the replay hands out in `output`, and what
+//! the observers emit is gathered by `collector`.
+
+mod collector;
+mod event;
+mod output;
+mod robots;
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+pub use event::{LogEvent, OwnedEvent, Profile};
+pub use output::{
+    Analysis, Disagreement, MessageUse, ObjectEstimate, PairSeries, RobotTracks, Track, WindowStats,
+};
+pub(crate) use robots::natural_cmp;
+pub use robots::RobotTable;
+
+use crate::model::gabriel::gabriel_neighbors;
+use crate::model::{State, Vec2};
+use crate::observer::{Evidence, Observer, Packet, RobotId, Transition, Verdict};
+use crate::schema::{Broadcast, Odometry, Status, Time};
+use crate::setup::DetectorSetup;
+use crate::unused::Unused;
+use collector::Collector;
+
+/// What the replay records beyond decisions.
+#[derive(Clone, Debug, Default)]
+pub struct ReplayOptions {
+    /// Keep every pair's detector series (alarm rates, test variables,
+    /// switch rate) for drawing.
+    pub series: bool,
+    /// Keep positions, velocities and neighbour sets over time for drawing.
+    pub trails: bool,
+    /// Accumulate the empirical statistics of the detectors over residuals
+    /// stamped in `[from, to]` s ([`WindowStats`]), for calibration.
+    pub window: Option<(f64, f64)>,
+}
+
+/// The replay of one log.
+pub struct Replay {
+    setup: Arc<DetectorSetup>,
+    options: ReplayOptions,
+    robots: RobotTable,
+    profile: Profile,
+    start_ns: u64,
+    end_s: f64,
+    observers: Vec<Observer>,
+    collector: Collector,
+    tracks: Vec<RobotTracks>,
+    /// Stamp of the last broadcast of each sender kept in its track.
+    last_track_stamp: Vec<f64>,
+    /// Odometry profile: the last two broadcast positions of each robot,
+    /// newest first (a robot's teammates used its previous one when the
+    /// current one shares their own stamp).
+    latest: Vec<[Option<(f64, Vec2)>; 2]>,
+    /// Each robot's odom origin (mission `[robots.<r>] odom_origin`), by id.
+    odom_origin: Vec<Option<[f64; 3]>>,
+    obstacles: Vec<Vec2>,
+    packet: Packet,
+    messages: MessageUse,
+    status_compared: u64,
+    disagreements: Vec<Disagreement>,
+}
+
+impl Replay {
+    /// A replay of a log whose first message was logged at `start_ns`, with
+    /// the robots known in advance (more are added as they appear).
+    pub fn new(
+        setup: Arc<DetectorSetup>,
+        profile: Profile,
+        robots: RobotTable,
+        start_ns: u64,
+        options: ReplayOptions,
+    ) -> Self {
+        let obstacles = setup
+            .mission
+            .map
+            .obstacles
+            .iter()
+            .map(|o| Vec2::new(o[0], o[1]))
+            .collect();
+        let mut r = Replay {
+            collector: Collector {
+                record_series: options.series,
+                bounds: Some((setup.bounds_plus, setup.bounds_minus)),
+                window: options.window,
+                settle: (3.0 * setup.mission.detector.ell) as u64,
+                ..Collector::default()
+            },
+            setup,
+            options,
+            robots: RobotTable::default(),
+            profile,
+            start_ns,
+            end_s: 0.0,
+            observers: Vec::new(),
+            tracks: Vec::new(),
+            last_track_stamp: Vec::new(),
+            latest: Vec::new(),
+            odom_origin: Vec::new(),
+            obstacles,
+            packet: Packet::default(),
+            messages: MessageUse::default(),
+            status_compared: 0,
+            disagreements: Vec::new(),
+        };
+        for name in robots.names() {
+            r.robot(name);
+        }
+        r
+    }
+
+    fn robot(&mut self, name: &str) -> RobotId {
+        let id = self.robots.id(name);
+        while self.observers.len() <= id as usize {
+            let mut o = Observer::new(self.observers.len() as RobotId, Arc::clone(&self.setup));
+            o.record_samples = true;
+            self.observers.push(o);
+            self.tracks.push(RobotTracks::default());
+            self.last_track_stamp.push(f64::NEG_INFINITY);
+            self.latest.push([None, None]);
+            let name = self.robots.name(self.odom_origin.len() as RobotId);
+            let origin = self
+                .setup
+                .mission
+                .robots
+                .get(name)
+                .and_then(|r| r.odom_origin);
+            self.odom_origin.push(origin);
+        }
+        id
+    }
+
+    fn seconds(&self, t: Time) -> f64 {
+        (t.as_nanos() - self.start_ns as i64) as f64 / 1e9
+    }
+
+    /// Feeds one record.
+    pub fn push(&mut self, event: LogEvent<'_>) {
+        match event {
+            LogEvent::Received { robot, msg } => self.received(robot, msg),
+            LogEvent::Odometry { robot, msg } => self.odometry(robot, msg),
+            LogEvent::GroundTruth { robot, msg } => {
+                let id = self.robot(robot);
+                let t = self.seconds(msg.header.stamp);
+                self.end_s = self.end_s.max(t);
+                if self.options.trails {
+                    let p = msg.pose.position;
+                    self.tracks[id as usize]
+                        .truth
+                        .push(t, &State::new(p[0], p[1], 0.0, 0.0));
+                }
+                self.messages.used += 1;
+            }
+            LogEvent::Status { robot, msg } => self.status(robot, msg),
+        }
+    }
+
+    /// A message the caller could not turn into a [`LogEvent`] (a schema
+    /// topic carrying another type): counted under `reason`.
+    pub fn skip(&mut self, reason: Unused) {
+        self.messages.skip(reason);
+    }
+
+    fn received(&mut self, robot: &str, msg: &Broadcast) {
+        if self.profile == Profile::Odometry {
+            self.messages.skip(Unused::ReceivedInOdometryProfile);
+            return;
+        }
+        if !msg.receiver.is_empty() && msg.receiver != robot {
+            self.messages.skip(Unused::ReceiverMismatch);
+            return;
+        }
+        if msg.sender.is_empty() || msg.sender == robot {
+            self.messages.skip(Unused::NoSender);
+            return;
+        }
+        let receiver = self.robot(robot);
+        let sender = self.robot(&msg.sender);
+        let t = self.seconds(msg.header.stamp);
+        self.end_s = self.end_s.max(t);
+        let mut packet = std::mem::take(&mut self.packet);
+        packet.sender = sender;
+        packet.stamp = t;
+        packet.state = State::new(
+            msg.position[0],
+            msg.position[1],
+            msg.velocity[0],
+            msg.velocity[1],
+        );
+        packet.obstacles.clear();
+        packet
+            .obstacles
+            .extend(msg.obstacles.iter().map(|o| Vec2::new(o[0], o[1])));
+        packet.neighbors.clear();
+        for n in &msg.neighbors {
+            let id = self.robot(n);
+            packet.neighbors.push(id);
+        }
+        if self.options.trails && t > self.last_track_stamp[sender as usize] {
+            self.last_track_stamp[sender as usize] = t;
+            let tr = &mut self.tracks[sender as usize];
+            tr.broadcast.push(t, &packet.state);
+            tr.neighbors.push(packet.neighbors.clone());
+        }
+        self.observers[receiver as usize].receive(&packet, &mut self.collector);
+        self.packet = packet;
+        self.messages.used += 1;
+    }
+
+    /// World-frame state of an odometry message: the pose through the
+    /// robot's odom origin (mission `[robots.<r>] odom_origin`), the REP 105
+    /// body twist rotated by the yaw.
+    fn world_state(&self, robot: RobotId, msg: &Odometry) -> State {
+        let p = msg.pose.position;
+        let yaw = msg.pose.yaw();
+        let (mut x, mut y, mut heading) = (p[0], p[1], yaw);
+        if let Some([ox, oy, oyaw]) = self.odom_origin[robot as usize] {
+            let (s, c) = oyaw.sin_cos();
+            x = ox + c * p[0] - s * p[1];
+            y = oy + s * p[0] + c * p[1];
+            heading += oyaw;
+        }
+        let [bx, by, _] = msg.twist_linear;
+        let (s, c) = heading.sin_cos();
+        State::new(x, y, c * bx - s * by, s * bx + c * by)
+    }
+
+    fn odometry(&mut self, robot: &str, msg: &Odometry) {
+        let id = self.robot(robot);
+        let t = self.seconds(msg.header.stamp);
+        self.end_s = self.end_s.max(t);
+        let state = self.world_state(id, msg);
+        if !state.iter().all(|v| v.is_finite()) && self.profile == Profile::Received {
+            self.messages.skip(Unused::NonFiniteOdometry);
+            return;
+        }
+        if self.options.trails {
+            self.tracks[id as usize].estimate.push(t, &state);
+        }
+        self.observers[id as usize].tick(t, &mut self.collector);
+        match self.profile {
+            Profile::Received => {
+                let mut packet = std::mem::take(&mut self.packet);
+                packet.sender = id;
+                packet.stamp = t;
+                packet.state = state;
+                packet.obstacles.clear();
+                packet.neighbors.clear();
+                self.observers[id as usize].own(&packet);
+                self.packet = packet;
+            }
+            Profile::Odometry => self.odometry_broadcast(id, t, state),
+        }
+        self.messages.used += 1;
+    }
+
+    /// The odometry profile: the broadcast `j` would have sent, heard by
+    /// every robot within `delta_c`. `j`'s neighbour set is the Gabriel rule
+    /// on the latest broadcast positions; as `j`'s own `R_j` is not in the
+    /// log, each observer assumes `j` distrusts whom it distrusts itself
+    /// (they heard the same broadcasts).
+    fn odometry_broadcast(&mut self, j: RobotId, t: f64, state: State) {
+        let model = &self.setup.mission.model;
+        let me = Vec2::new(state[0], state[1]);
+        let mut in_range: Vec<(RobotId, Vec2)> = Vec::new();
+        let fresh = 1.5 * model.dt;
+        for (h, latest) in self.latest.iter().enumerate() {
+            if h == j as usize {
+                continue;
+            }
+            let before = latest.iter().flatten().find(|(th, _)| *th < t);
+            if let Some((th, ph)) = before {
+                if t - th <= fresh && (ph - me).norm() <= model.delta_c {
+                    in_range.push((h as RobotId, *ph));
+                }
+            }
+        }
+        let mut packet = std::mem::take(&mut self.packet);
+        packet.sender = j;
+        packet.stamp = t;
+        packet.state = state;
+        packet.obstacles.clear();
+        packet.obstacles.extend(
+            self.obstacles
+                .iter()
+                .copied()
+                .filter(|o| (o - me).norm() <= model.delta_r),
+        );
+        packet.neighbors.clear();
+        packet
+            .neighbors
+            .extend(gabriel_neighbors(me, &in_range, &in_range));
+        if self.options.trails {
+            let tr = &mut self.tracks[j as usize];
+            tr.broadcast.push(t, &state);
+            tr.neighbors.push(packet.neighbors.clone());
+        }
+        self.observers[j as usize].own(&packet);
+        let mut candidates = Vec::with_capacity(in_range.len());
+        for &(i, _) in &in_range {
+            let observer = &self.observers[i as usize];
+            candidates.clear();
+            candidates.extend(
+                in_range
+                    .iter()
+                    .copied()
+                    .filter(|&(h, _)| h == i || observer.verdict(h) == Verdict::Trusted),
+            );
+            packet.neighbors.clear();
+            packet
+                .neighbors
+                .extend(gabriel_neighbors(me, &candidates, &in_range));
+            self.observers[i as usize].receive(&packet, &mut self.collector);
+        }
+        let latest = &mut self.latest[j as usize];
+        latest[1] = latest[0];
+        latest[0] = Some((t, me));
+        self.packet = packet;
+    }
+
+    fn status(&mut self, robot: &str, msg: &Status) {
+        let id = self.robot(robot);
+        let t = self.seconds(msg.header.stamp);
+        self.end_s = self.end_s.max(t);
+        self.messages.used += 1;
+        if self.profile != Profile::Received {
+            return;
+        }
+        let mut on_board: Vec<RobotId> = Vec::with_capacity(msg.compromised.len());
+        for n in &msg.compromised {
+            let rid = self.robot(n);
+            on_board.push(rid);
+        }
+        on_board.sort_unstable();
+        let mut replay = self.observers[id as usize].compromised_set();
+        replay.sort_unstable();
+        self.status_compared += 1;
+        if on_board != replay {
+            self.disagreements.push(Disagreement {
+                t_s: t,
+                robot: id,
+                on_board,
+                replay,
+            });
+        }
+    }
+
+    /// The robots seen so far.
+    pub fn robots(&self) -> &RobotTable {
+        &self.robots
+    }
+
+    /// Log time of the log's first message, ns since the epoch.
+    pub fn start_ns(&self) -> u64 {
+        self.start_ns
+    }
+
+    /// Detector samples recorded ([`ReplayOptions::series`]) since the series
+    /// were last taken.
+    pub fn buffered_samples(&self) -> usize {
+        self.collector.buffered
+    }
+
+    /// Takes the detector series recorded so far, each pair's in time order,
+    /// so that a caller can draw a long log in pieces instead of holding all
+    /// of it: the pieces of one pair, concatenated, are its whole series.
+    /// What is not taken ends up in [`Analysis::series`].
+    pub fn take_series(&mut self) -> Vec<PairSeries> {
+        let c = &mut self.collector;
+        c.buffered = 0;
+        for (pair, p) in &c.series {
+            c.piece_len.insert(*pair, p.t_s.len());
+        }
+        std::mem::take(&mut c.series).into_values().collect()
+    }
+
+    /// Stamp of the latest message so far, s (what [`Analysis::end_s`]
+    /// will be if nothing later comes).
+    pub fn latest_s(&self) -> f64 {
+        self.end_s
+    }
+
+    /// The verdict transitions so far, in the order they happened (what
+    /// [`Analysis::transitions`] begins with).
+    pub fn transitions(&self) -> &[Transition] {
+        &self.collector.transitions
+    }
+
+    /// Takes every robot's track points ([`ReplayOptions::trails`]) stamped
+    /// before `before_s`, by robot id, so that a caller can draw the map of
+    /// a long log in pieces: the pieces of one track, concatenated, are the
+    /// whole track. What is not taken ends up in [`Analysis::tracks`].
+    ///
+    /// Each track is appended in log order: a sender's broadcasts in the
+    /// received profile only with a stamp after its last one (so in stamp
+    /// order); estimates, true poses and the odometry profile's broadcasts
+    /// in the order of the log, which is their stamps' order unless the log
+    /// has them out of order. So what is taken is each track's longest
+    /// prefix stamped before `before_s`: a point out of order stays, with
+    /// everything after it, for a later piece.
+    pub fn take_tracks(&mut self, before_s: f64) -> Vec<RobotTracks> {
+        fn split(track: &mut Track, n: usize) -> Track {
+            Track {
+                t_s: track.t_s.drain(..n).collect(),
+                x: track.x.drain(..n).collect(),
+                y: track.y.drain(..n).collect(),
+                vx: track.vx.drain(..n).collect(),
+                vy: track.vy.drain(..n).collect(),
+            }
+        }
+        let before = |track: &Track| {
+            track
+                .t_s
+                .iter()
+                .position(|&t| !matches!(t.partial_cmp(&before_s), Some(std::cmp::Ordering::Less)))
+                .unwrap_or(track.len())
+        };
+        self.tracks
+            .iter_mut()
+            .map(|tr| {
+                let n = before(&tr.broadcast);
+                RobotTracks {
+                    neighbors: tr.neighbors.drain(..n).collect(),
+                    broadcast: split(&mut tr.broadcast, n),
+                    estimate: {
+                        let n = before(&tr.estimate);
+                        split(&mut tr.estimate, n)
+                    },
+                    truth: {
+                        let n = before(&tr.truth);
+                        split(&mut tr.truth, n)
+                    },
+                }
+            })
+            .collect()
+    }
+
+    /// Ends the replay.
+    pub fn finish(self) -> Analysis {
+        let mut final_verdicts = BTreeMap::new();
+        for &(i, j) in self.collector.pairs.keys() {
+            final_verdicts.insert((i, j), self.observers[i as usize].verdict(j));
+        }
+        for t in &self.collector.transitions {
+            final_verdicts.insert(
+                (t.observer, t.subject),
+                self.observers[t.observer as usize].verdict(t.subject),
+            );
+        }
+        let pairs = &self.collector.pairs;
+        let monitored = pairs.iter().map(|(&k, c)| (k, c.monitored)).collect();
+        let outside_bounds = match self.collector.bounds {
+            Some(_) => pairs.iter().map(|(&k, c)| (k, c.outside)).collect(),
+            None => BTreeMap::new(),
+        };
+        let object_estimates = self
+            .collector
+            .transitions
+            .iter()
+            .filter_map(|t| match t.evidence {
+                Evidence::Signature {
+                    object: Some([x, y]),
+                    ..
+                } => Some(ObjectEstimate {
+                    t_s: t.stamp,
+                    observer: t.observer,
+                    source: t.subject,
+                    x,
+                    y,
+                }),
+                _ => None,
+            })
+            .collect();
+        Analysis {
+            robots: self.robots,
+            profile: self.profile,
+            start_ns: self.start_ns,
+            end_s: self.end_s,
+            transitions: self.collector.transitions,
+            object_estimates,
+            series: self.collector.series.into_values().collect(),
+            tracks: self.tracks,
+            final_verdicts,
+            monitored,
+            outside_bounds,
+            window_stats: self.collector.window.map(|_| self.collector.stats.clone()),
+            status_compared: self.status_compared,
+            disagreements: self.disagreements,
+            messages: self.messages,
+            no_residual: self.collector.no_residual,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::schema::Header;
+
+    fn broadcast(sender: &str, receiver: &str, ns: i64) -> Broadcast {
+        Broadcast {
+            header: Header {
+                stamp: Time::from_nanos(ns),
+                frame_id: "world".into(),
+            },
+            sender: sender.into(),
+            receiver: receiver.into(),
+            position: [1.0, 2.0, 0.0],
+            ..Broadcast::default()
+        }
+    }
+
+    fn replay(profile: Profile) -> Replay {
+        let setup = Arc::new(DetectorSetup::new(&crate::mission::Mission::default()));
+        Replay::new(
+            setup,
+            profile,
+            RobotTable::new(&["r1", "r2"]),
+            0,
+            ReplayOptions::default(),
+        )
+    }
+
+    #[test]
+    fn broadcasts_the_replay_cannot_attribute_are_counted_by_why() {
+        let mut r = replay(Profile::Received);
+        // On r2's topic: r1's broadcast to r2 (used), one addressed to r1, one
+        // without a sender, one from r2 itself.
+        for msg in [
+            broadcast("r1", "r2", 100_000_000),
+            broadcast("r1", "r1", 200_000_000),
+            broadcast("", "r2", 300_000_000),
+            broadcast("r2", "r2", 400_000_000),
+        ] {
+            r.push(LogEvent::Received {
+                robot: "r2",
+                msg: &msg,
+            });
+        }
+        let a = r.finish();
+        assert_eq!(a.messages.used, 1);
+        assert_eq!(
+            a.messages.skipped,
+            BTreeMap::from([(Unused::ReceiverMismatch, 1), (Unused::NoSender, 2)])
+        );
+        assert!(!a.messages.is_complete());
+    }
+
+    #[test]
+    fn the_odometry_profile_leaves_received_broadcasts_out() {
+        let mut r = replay(Profile::Odometry);
+        r.push(LogEvent::Received {
+            robot: "r2",
+            msg: &broadcast("r1", "r2", 100_000_000),
+        });
+        let a = r.finish();
+        assert_eq!(
+            a.messages.skipped,
+            BTreeMap::from([(Unused::ReceivedInOdometryProfile, 1)])
+        );
+        assert_eq!(a.end_s, 0.0, "a skipped broadcast moves no clock");
+    }
+}

@@ -1,0 +1,193 @@
+//! What a replay hands out: the [`Analysis`] at its end (decisions,
+//! object estimates, message accounting, the fidelity of on-board
+//! decisions), and the detector series and tracks a viewer draws, whole or
+//! taken in pieces.
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+
+use super::Profile;
+use super::RobotTable;
+use crate::model::State;
+use crate::observer::{NoResidual, RobotId, Transition, Verdict};
+use crate::unused::Unused;
+
+/// Empirical statistics of the detectors over a time window, pooled over
+/// pairs, per element `q` and sign (index `2 q + (0 for +, 1 for -)`). Only
+/// samples of pairs that have run for at least `3 ell` samples count, so that
+/// the MRE has forgotten its start at `E[A]`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct WindowStats {
+    pub samples: [u64; 8],
+    pub alarms: [u64; 8],
+    /// Sum and sum of squares of `A_hat`.
+    pub sum: [f64; 8],
+    pub sum_sq: [f64; 8],
+    /// Residual signs per element, and how often they switched
+    /// (eq:Sign_Switch applied to the inter-vehicle residual).
+    pub sign_samples: [u64; 4],
+    pub sign_switches: [u64; 4],
+    pub positive: [u64; 4],
+}
+
+/// One pair's detector series, columnar.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct PairSeries {
+    pub observer: RobotId,
+    pub subject: RobotId,
+    pub t_s: Vec<f64>,
+    /// `A_hat+` and `A_hat-` per element `[px, py, vx, vy]`.
+    pub a_plus: [Vec<f64>; 4],
+    pub a_minus: [Vec<f64>; 4],
+    pub s_plus: [Vec<i32>; 4],
+    pub s_minus: [Vec<i32>; 4],
+    pub residual: [Vec<f64>; 4],
+    /// `H_hat`, NaN while the sign-switch detector does not run.
+    pub switch_rate: Vec<f64>,
+    pub verdict: Vec<Verdict>,
+}
+
+impl PairSeries {
+    /// An empty series of `observer` watching `subject`, with room for `n`
+    /// samples in every column.
+    pub fn with_capacity(observer: RobotId, subject: RobotId, n: usize) -> Self {
+        let col = || Vec::with_capacity(n);
+        PairSeries {
+            observer,
+            subject,
+            t_s: col(),
+            a_plus: std::array::from_fn(|_| col()),
+            a_minus: std::array::from_fn(|_| col()),
+            s_plus: std::array::from_fn(|_| Vec::with_capacity(n)),
+            s_minus: std::array::from_fn(|_| Vec::with_capacity(n)),
+            residual: std::array::from_fn(|_| col()),
+            switch_rate: col(),
+            verdict: Vec::with_capacity(n),
+        }
+    }
+}
+
+/// One robot's positions over time, columnar.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Track {
+    pub t_s: Vec<f64>,
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
+    pub vx: Vec<f64>,
+    pub vy: Vec<f64>,
+}
+
+impl Track {
+    pub(super) fn push(&mut self, t: f64, s: &State) {
+        self.t_s.push(t);
+        self.x.push(s[0]);
+        self.y.push(s[1]);
+        self.vx.push(s[2]);
+        self.vy.push(s[3]);
+    }
+
+    pub fn len(&self) -> usize {
+        self.t_s.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.t_s.is_empty()
+    }
+}
+
+/// What the log shows of one robot's motion.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct RobotTracks {
+    /// Its broadcasts as received (after any tampering), one per stamp.
+    pub broadcast: Track,
+    /// Its broadcast neighbour set at each broadcast stamp.
+    pub neighbors: Vec<Vec<RobotId>>,
+    /// Its own estimate (`/<r>/odom`), world frame.
+    pub estimate: Track,
+    /// Its true pose, when the log has it.
+    pub truth: Track,
+}
+
+/// An object estimate (eq:object_estimate) an observer made from a
+/// recognised signature.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ObjectEstimate {
+    pub t_s: f64,
+    pub observer: RobotId,
+    /// The vehicle whose signature it read.
+    pub source: RobotId,
+    pub x: f64,
+    pub y: f64,
+}
+
+/// An on-board decision (`/<r>/status`) the replay did not reproduce.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Disagreement {
+    pub t_s: f64,
+    pub robot: RobotId,
+    /// `R_i` as the robot logged it.
+    pub on_board: Vec<RobotId>,
+    /// `R_i` as the replay has it at that time.
+    pub replay: Vec<RobotId>,
+}
+
+/// Messages given to the replay (or read by its caller) and what became of
+/// them.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct MessageUse {
+    /// Messages the replay used.
+    pub used: u64,
+    /// Messages not used, by why.
+    pub skipped: BTreeMap<Unused, u64>,
+}
+
+impl MessageUse {
+    /// Counts one message not used for `reason`.
+    pub fn skip(&mut self, reason: Unused) {
+        self.count(reason, 1);
+    }
+
+    /// Counts `n` messages not used for `reason`; with `n = 0` the reason
+    /// is still listed (a warning loses nothing but is reported).
+    pub fn count(&mut self, reason: Unused, n: u64) {
+        *self.skipped.entry(reason).or_default() += n;
+    }
+
+    /// Whether every message not used lies outside the log schema
+    /// ([`Unused::is_expected`]): the run is complete.
+    pub fn is_complete(&self) -> bool {
+        self.skipped.keys().all(Unused::is_expected)
+    }
+}
+
+/// The result of a replay.
+#[derive(Clone, Debug)]
+pub struct Analysis {
+    pub robots: RobotTable,
+    pub profile: Profile,
+    /// Log time of the first message, ns since the epoch.
+    pub start_ns: u64,
+    /// Stamp of the last message, s.
+    pub end_s: f64,
+    pub transitions: Vec<Transition>,
+    pub object_estimates: Vec<ObjectEstimate>,
+    pub series: Vec<PairSeries>,
+    pub tracks: Vec<RobotTracks>,
+    /// The final verdict of every pair that was monitored.
+    pub final_verdicts: BTreeMap<(RobotId, RobotId), Verdict>,
+    /// Pairs whose detectors produced at least one residual, with the number
+    /// of residuals.
+    pub monitored: BTreeMap<(RobotId, RobotId), u64>,
+    /// Per pair, residual samples with each alarm rate outside its bounds,
+    /// indexed `2 q + (0 for A_hat+, 1 for A_hat-)`, `q` over `[px, py, vx, vy]`.
+    pub outside_bounds: BTreeMap<(RobotId, RobotId), [u64; 8]>,
+    /// With [`ReplayOptions::window`]: the detectors' empirical statistics.
+    pub window_stats: Option<WindowStats>,
+    pub status_compared: u64,
+    pub disagreements: Vec<Disagreement>,
+    pub messages: MessageUse,
+    /// Broadcasts that gave no residual, by reason (not lost: a broadcast
+    /// still updates what the observer heard).
+    pub no_residual: BTreeMap<NoResidual, u64>,
+}

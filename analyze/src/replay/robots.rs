@@ -1,0 +1,276 @@
+//! The robots of a log by id ([`RobotTable`]): every broadcast names its
+//! sender, receiver and neighbours, so a name is looked up several times per
+//! message, by hash rather than by comparing.
+
+use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
+
+use crate::observer::RobotId;
+
+/// The names of the robots, by id.
+#[derive(Clone, Debug, Default)]
+pub struct RobotTable {
+    names: Vec<String>,
+    /// Every broadcast names its sender, receiver and neighbours: this is
+    /// looked up several times per message, so by hash, not by comparing.
+    /// Names of up to 15 bytes (every name a fleet has in practice) are
+    /// found in `short`; longer ones in `index`.
+    short: ShortNames,
+    index: HashMap<Box<str>, RobotId, BuildHasherDefault<NameHasher>>,
+}
+
+/// An open-addressing table of names of up to 16 bytes, each read as a
+/// `u128` and its length ([`ShortNames::key`]): a lookup is a few loads, a
+/// multiply and whole-key compares, where a byte-wise hash and `memcmp`
+/// cost about a tenth of `analyze --report` (callgrind, BENCHMARKS.md).
+#[derive(Clone, Debug, Default)]
+struct ShortNames {
+    /// Keys, with `lens`; the length is a power of two, at least twice the
+    /// entries.
+    keys: Vec<u128>,
+    /// Each slot's name length, [`ShortNames::EMPTY`] for an empty slot.
+    lens: Vec<u8>,
+    ids: Vec<RobotId>,
+    len: usize,
+}
+
+impl ShortNames {
+    const EMPTY: u8 = u8::MAX;
+
+    /// The name as two overlapping little-endian words, the first and the
+    /// last bytes of it: with the length, that fixes every byte. `None` past
+    /// 16 bytes.
+    fn key(name: &str) -> Option<(u128, u8)> {
+        let b = name.as_bytes();
+        let n = b.len();
+        let word = |at: usize, w: usize| -> u64 {
+            let mut x = 0u64;
+            for (k, &byte) in b[at..at + w].iter().enumerate() {
+                x |= u64::from(byte) << (8 * k);
+            }
+            x
+        };
+        let (lo, hi) = match n {
+            0..=3 => (word(0, n), 0),
+            4..=7 => {
+                let first = u32::from_le_bytes(b[..4].try_into().expect("4 bytes"));
+                let last = u32::from_le_bytes(b[n - 4..].try_into().expect("4 bytes"));
+                (u64::from(first) | u64::from(last) << 32, 0)
+            }
+            8..=16 => (
+                u64::from_le_bytes(b[..8].try_into().expect("8 bytes")),
+                u64::from_le_bytes(b[n - 8..].try_into().expect("8 bytes")),
+            ),
+            _ => return None,
+        };
+        Some((u128::from(lo) | u128::from(hi) << 64, n as u8))
+    }
+
+    /// The slot of `key`, or of the empty slot where it would go.
+    fn slot(&self, (key, len): (u128, u8)) -> usize {
+        let mask = self.keys.len() - 1;
+        let h = ((key as u64) ^ ((key >> 64) as u64).rotate_left(29) ^ u64::from(len))
+            .wrapping_mul(0x9e37_79b9_7f4a_7c15);
+        // The top bits: a product's low bits see only the key's low bits.
+        let mut i = (h >> (64 - self.keys.len().trailing_zeros())) as usize & mask;
+        while self.lens[i] != Self::EMPTY && (self.keys[i] != key || self.lens[i] != len) {
+            i = (i + 1) & mask;
+        }
+        i
+    }
+
+    fn get(&self, key: (u128, u8)) -> Option<RobotId> {
+        if self.keys.is_empty() {
+            return None;
+        }
+        let i = self.slot(key);
+        (self.lens[i] != Self::EMPTY).then(|| self.ids[i])
+    }
+
+    fn insert(&mut self, key: (u128, u8), id: RobotId) {
+        if 2 * (self.len + 1) > self.keys.len() {
+            let old: Vec<((u128, u8), RobotId)> = (0..self.keys.len())
+                .filter(|&i| self.lens[i] != Self::EMPTY)
+                .map(|i| ((self.keys[i], self.lens[i]), self.ids[i]))
+                .collect();
+            let size = (2 * (self.len + 1)).next_power_of_two().max(16);
+            self.keys = vec![0; size];
+            self.lens = vec![Self::EMPTY; size];
+            self.ids = vec![0; size];
+            for (k, id) in old {
+                let i = self.slot(k);
+                (self.keys[i], self.lens[i], self.ids[i]) = (k.0, k.1, id);
+            }
+        }
+        let i = self.slot(key);
+        if self.lens[i] == Self::EMPTY {
+            self.len += 1;
+        }
+        (self.keys[i], self.lens[i], self.ids[i]) = (key.0, key.1, id);
+    }
+}
+
+/// FNV-1a: robot names are short, and a table holds a few hundred at most,
+/// so a simple hash beats SipHash's set-up (names come from logs, but a
+/// log that collides them on purpose only slows its own replay).
+pub(crate) struct NameHasher(u64);
+
+impl Default for NameHasher {
+    fn default() -> Self {
+        NameHasher(0xcbf2_9ce4_8422_2325)
+    }
+}
+
+impl Hasher for NameHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+
+    fn write(&mut self, bytes: &[u8]) {
+        let mut h = self.0;
+        for &b in bytes {
+            h ^= u64::from(b);
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+        self.0 = h;
+    }
+}
+
+impl RobotTable {
+    /// A table with `names` in natural order (`robot2` before `robot10`).
+    pub fn new<S: AsRef<str>>(names: &[S]) -> Self {
+        let mut sorted: Vec<String> = names.iter().map(|s| s.as_ref().to_string()).collect();
+        sorted.sort_by(|a, b| natural_cmp(a, b));
+        sorted.dedup();
+        let mut t = RobotTable::default();
+        for n in sorted {
+            t.id(&n);
+        }
+        t
+    }
+
+    /// The id of `name`, adding it when new.
+    pub fn id(&mut self, name: &str) -> RobotId {
+        let key = ShortNames::key(name);
+        let known = match key {
+            Some(k) => self.short.get(k),
+            None => self.index.get(name).copied(),
+        };
+        if let Some(id) = known {
+            return id;
+        }
+        let id = self.names.len() as RobotId;
+        self.names.push(name.to_string());
+        match key {
+            Some(k) => self.short.insert(k, id),
+            None => {
+                self.index.insert(name.into(), id);
+            }
+        }
+        id
+    }
+
+    pub fn get(&self, name: &str) -> Option<RobotId> {
+        match ShortNames::key(name) {
+            Some(k) => self.short.get(k),
+            None => self.index.get(name).copied(),
+        }
+    }
+
+    pub fn name(&self, id: RobotId) -> &str {
+        &self.names[id as usize]
+    }
+
+    pub fn names(&self) -> &[String] {
+        &self.names
+    }
+
+    pub fn len(&self) -> usize {
+        self.names.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.names.is_empty()
+    }
+}
+
+/// Compares names with their digit runs as numbers: `robot2 < robot10`.
+pub(crate) fn natural_cmp(a: &str, b: &str) -> std::cmp::Ordering {
+    let key = |s: &str| -> Vec<(String, u64)> {
+        let mut out = Vec::new();
+        let mut text = String::new();
+        let mut chars = s.chars().peekable();
+        while let Some(c) = chars.next() {
+            if c.is_ascii_digit() {
+                let mut n = c.to_digit(10).unwrap_or(0) as u64;
+                while let Some(d) = chars.peek().and_then(|d| d.to_digit(10)) {
+                    n = n.saturating_mul(10).saturating_add(d as u64);
+                    chars.next();
+                }
+                out.push((std::mem::take(&mut text), n));
+            } else {
+                text.push(c);
+            }
+        }
+        out.push((text, 0));
+        out
+    };
+    key(a).cmp(&key(b)).then_with(|| a.cmp(b))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn robot_names_sort_naturally() {
+        let t = RobotTable::new(&["robot10", "robot2", "robot1", "tb3_4", "robot2"]);
+        assert_eq!(t.names(), ["robot1", "robot2", "robot10", "tb3_4"]);
+    }
+
+    #[test]
+    fn names_short_and_long_keep_their_ids_as_the_table_grows() {
+        let long = "a_robot_name_longer_than_fifteen_bytes";
+        let mut names: Vec<String> = (0..500).map(|i| format!("robot{i}")).collect();
+        names.extend(
+            [
+                "",
+                "x",
+                "abc",
+                "abcd",
+                "abcdefg",
+                "abcdefgh",
+                "fifteen_bytes__",
+                "sixteen_bytes___",
+            ]
+            .map(String::from),
+        );
+        names.extend(["seventeen_bytes__", long].map(String::from));
+        names.push(format!("{long}_2"));
+        let mut t = RobotTable::default();
+        for (i, n) in names.iter().enumerate() {
+            assert_eq!(t.id(n), i as RobotId, "{n:?} is new");
+        }
+        for (i, n) in names.iter().enumerate() {
+            assert_eq!(t.id(n), i as RobotId, "{n:?} again");
+            assert_eq!(t.get(n), Some(i as RobotId));
+            assert_eq!(t.name(i as RobotId), n);
+        }
+        assert_eq!(t.len(), names.len());
+        // A name that differs only in its length (a trailing NUL), or in
+        // one byte, is another name.
+        for absent in [
+            "robot",
+            "robot5000",
+            "robot1\0",
+            "ab",
+            "abce",
+            "abcdefh",
+            "fifteen_bytes_",
+            "sixteen_bytes__",
+            "sixteen_bytes___x",
+        ] {
+            assert_eq!(t.get(absent), None, "{absent:?}");
+        }
+    }
+}

@@ -1,0 +1,117 @@
+//! What one setting measured over every log: a [`Row`] of the sweep's
+//! table, from the reports of its replays.
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+
+use crate::report::Report;
+
+/// What one setting measured over every log.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct Row {
+    /// `key=value` per grid.
+    pub setting: BTreeMap<String, String>,
+    pub logs: usize,
+    pub attacked: usize,
+    pub detected: usize,
+    pub missed: usize,
+    pub false_isolations: u64,
+    pub honest_pair_hours: f64,
+    pub false_isolations_per_pair_hour: f64,
+    /// Over attacked robots and logs: first isolation after onset, s.
+    pub median_detection_delay_s: Option<f64>,
+    pub worst_detection_delay_s: Option<f64>,
+    /// On honest pairs: fraction of samples with any alarm rate outside its bounds.
+    pub time_outside_bounds: f64,
+    /// From a discovery to the first recognition of the discoverer's signature, s (median).
+    pub signature_delay_s: Option<f64>,
+    /// Mean distance of object estimates to the object, m.
+    pub object_error_m: Option<f64>,
+    /// Promised false isolations per pair-hour of the bounds in force.
+    pub promised_per_pair_hour: f64,
+    /// On the Pareto front of (median delay, false isolations per pair-hour).
+    pub pareto: bool,
+}
+
+fn median(mut v: Vec<f64>) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(|a, b| a.total_cmp(b));
+    let n = v.len();
+    Some(if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        (v[n / 2 - 1] + v[n / 2]) / 2.0
+    })
+}
+
+/// Combines the reports of one setting over every log (each with ground
+/// truth; logs without it count only for false alarms... they have no score
+/// and add nothing).
+pub fn measure(setting: &[(String, String)], reports: &[Report]) -> Row {
+    let mut row = Row {
+        setting: setting.iter().cloned().collect(),
+        logs: reports.len(),
+        ..Row::default()
+    };
+    let mut delays = Vec::new();
+    let mut signature = Vec::new();
+    let mut errors = Vec::new();
+    let (mut outside_weighted, mut hours) = (0.0, 0.0);
+    for r in reports {
+        row.promised_per_pair_hour = r.parameters.computed.false_isolations_per_pair_hour;
+        let Some(s) = &r.score else { continue };
+        row.attacked += s.attacked.len();
+        row.detected += s.detected.len();
+        row.missed += s.missed.len();
+        row.false_isolations += s.false_isolations;
+        row.honest_pair_hours += s.honest_pair_hours;
+        delays.extend(s.first_detection_delay_s.values().copied());
+        // A missed attack is an infinitely late detection.
+        delays.extend(std::iter::repeat_n(f64::INFINITY, s.missed.len()));
+        let any_outside = s
+            .honest_time_outside_bounds
+            .values()
+            .cloned()
+            .fold(0.0, f64::max);
+        outside_weighted += any_outside * s.honest_pair_hours;
+        hours += s.honest_pair_hours;
+        if let Some(e) = s.object_estimate_error_m {
+            errors.push(e);
+        }
+        signature.extend(s.signature_delay_s.values().copied());
+    }
+    row.false_isolations_per_pair_hour = if row.honest_pair_hours > 0.0 {
+        row.false_isolations as f64 / row.honest_pair_hours
+    } else {
+        0.0
+    };
+    row.time_outside_bounds = if hours > 0.0 {
+        outside_weighted / hours
+    } else {
+        0.0
+    };
+    row.worst_detection_delay_s = delays
+        .iter()
+        .cloned()
+        .fold(None, |m: Option<f64>, d| Some(m.map_or(d, |m| m.max(d))));
+    row.median_detection_delay_s = median(delays);
+    row.signature_delay_s = median(signature);
+    row.object_error_m =
+        (!errors.is_empty()).then(|| errors.iter().sum::<f64>() / errors.len() as f64);
+    row
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn median_of_even_and_odd_counts() {
+        assert_eq!(median(vec![3.0, 1.0, 2.0]), Some(2.0));
+        assert_eq!(median(vec![4.0, 1.0, 2.0, 3.0]), Some(2.5));
+        assert_eq!(median(vec![]), None);
+    }
+}
