@@ -1,12 +1,11 @@
 //! `meshwatch tune` and `meshwatch calibrate` on the sample logs.
 
-mod common;
-
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use common::{meshwatch, run_ok, scratch, venv_python};
 use serde_json::Value;
+
+use crate::common::{meshwatch, python, run_ok, scratch};
 
 fn sample_logs() -> Vec<PathBuf> {
     let samples = Path::new(env!("CARGO_MANIFEST_DIR")).join("sample_logs");
@@ -91,7 +90,7 @@ fn a_sweep_draws_its_trade_off_and_alarm_rates_into_an_rrd_and_pngs() {
         "one panel per setting (6 <= MAX_PANELS)"
     );
 
-    let Some(python) = venv_python() else { return };
+    let Some(python) = python() else { return };
     let checker = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/check_tune_rrd.py");
     let out = run_ok(
         Command::new(&python)

@@ -3,14 +3,13 @@
 //! mission, no meshwatch types), one robot's odometry carrying a stealthy
 //! drift; meshwatch finds that robot and no other.
 
-mod common;
-
-use common::{meshwatch, run_ok, scratch, venv_python};
 use serde_json::Value;
+
+use crate::common::{meshwatch, python, run_ok, scratch};
 
 #[test]
 fn a_rosbags_odometry_bag_with_a_drift_on_one_robot_finds_that_robot_and_no_other() {
-    let Some(python) = venv_python() else { return };
+    let Some(python) = python() else { return };
     let dir = scratch("odometry_profile");
 
     // A nominal run in which a man-in-the-middle drifts robot3's broadcasts

@@ -4,16 +4,15 @@
 //! Needs the venv of scripts/pyenv.sh (or MESHWATCH_PYTHON); fails without
 //! it unless MESHWATCH_SKIP_PYTHON=1.
 
-mod common;
-
-use common::*;
+use crate::common::*;
+use crate::fixtures::*;
 use meshwatch_ingest::Format;
 use serde_json::json;
 
 #[test]
 fn foxglove_mcap_reader_decodes_every_message_we_write() {
     let Some(python) = python() else { return };
-    let path = scratch("python_peer.mcap");
+    let path = scratch_path("python_peer.mcap");
     write_sample_log(&path, Format::Mcap);
     let report = run_python_json(
         &python,
@@ -54,7 +53,7 @@ fn foxglove_mcap_reader_decodes_every_message_we_write() {
 /// rosbags reads a bag we wrote, with only the definitions the bag embeds.
 fn check_rosbags_reads(format: Format, name: &str, plugin: &str) {
     let Some(python) = python() else { return };
-    let dir = scratch(name);
+    let dir = scratch_path(name);
     write_sample_log(&dir, format);
     let report = run_python_json(
         &python,
@@ -103,7 +102,7 @@ fn rosbags_reads_our_mcap_bag_field_for_field() {
 #[test]
 fn foxglove_mcap_reader_decodes_the_storage_file_of_our_mcap_bag() {
     let Some(python) = python() else { return };
-    let dir = scratch("peer_bag_mcap_foxglove");
+    let dir = scratch_path("peer_bag_mcap_foxglove");
     write_sample_log(&dir, Format::Rosbag2Mcap);
     let file = dir.join("peer_bag_mcap_foxglove_0.mcap");
     let report = run_python_json(&python, "tests/python/check_mcap.py", &[file.as_os_str()]);
@@ -130,7 +129,7 @@ fn check_we_read_rosbags(storage: &str, name: &str) {
 
 fn check_we_read_rosbags_version(storage: &str, name: &str, version: &str) {
     let Some(python) = python() else { return };
-    let dir = scratch(name);
+    let dir = scratch_path(name);
     let written = run_python_json(
         &python,
         "tests/python/write_rosbag2.py",

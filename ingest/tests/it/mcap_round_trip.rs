@@ -1,13 +1,12 @@
 //! MCAP written by `LogWriter` reads back through `open`, field for field.
 
-mod common;
-
-use common::*;
+use crate::common::*;
+use crate::fixtures::*;
 use meshwatch_ingest::{open, Format, Message};
 
 #[test]
 fn mcap_round_trip_yields_every_message_in_log_time_order() {
-    let path = scratch("round_trip.mcap");
+    let path = scratch_path("round_trip.mcap");
     let summary = write_sample_log(&path, Format::Mcap);
     assert_eq!(summary.message_count(), 4 * STEPS as u64);
 
@@ -68,8 +67,8 @@ fn mcap_round_trip_yields_every_message_in_log_time_order() {
 
 #[test]
 fn identical_inputs_write_byte_identical_mcap() {
-    let a = scratch("deterministic_a.mcap");
-    let b = scratch("deterministic_b.mcap");
+    let a = scratch_path("deterministic_a.mcap");
+    let b = scratch_path("deterministic_b.mcap");
     write_sample_log(&a, Format::Mcap);
     write_sample_log(&b, Format::Mcap);
     assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
@@ -77,10 +76,10 @@ fn identical_inputs_write_byte_identical_mcap() {
 
 #[test]
 fn a_cut_off_mcap_reads_linearly_and_reports_the_cut() {
-    let path = scratch("cut_source.mcap");
+    let path = scratch_path("cut_source.mcap");
     write_sample_log(&path, Format::Mcap);
     let bytes = std::fs::read(&path).unwrap();
-    let cut = scratch("cut.mcap");
+    let cut = scratch_path("cut.mcap");
     // Cutting off the summary and footer leaves the data section whole.
     std::fs::write(&cut, &bytes[..bytes.len() * 9 / 10]).unwrap();
     let mut reader = open(&cut).unwrap();
@@ -98,7 +97,7 @@ fn undecodable_messages_are_counted_with_topic_time_and_reason() {
     use meshwatch_ingest::RosMessage;
     use std::collections::BTreeMap;
 
-    let path = scratch("undecodable.mcap");
+    let path = scratch_path("undecodable.mcap");
     let mut w = mcap::Writer::new(std::io::BufWriter::new(
         std::fs::File::create(&path).unwrap(),
     ))
@@ -185,7 +184,7 @@ fn a_topic_keeps_the_type_it_was_first_written_with() {
         (Format::Rosbag2Sqlite3, "conflict_sqlite"),
         (Format::Rosbag2Mcap, "conflict_mcap"),
     ] {
-        let mut log = LogWriter::create(scratch(name), format).unwrap();
+        let mut log = LogWriter::create(scratch_path(name), format).unwrap();
         log.write("/robot1/odom", 1, &odometry(0)).unwrap();
         let err = log.write("/robot1/odom", 2, &pose(0)).unwrap_err();
         assert!(

@@ -4,11 +4,10 @@
 //! rest read; a chunk over the decompression cap likewise. Used + skipped +
 //! lost adds up to the file's statistics.
 
-mod common;
-
 use std::collections::BTreeMap;
 
-use common::*;
+use crate::common::*;
+use crate::fixtures::*;
 use meshwatch_ingest::{open, open_with, Message, OpenOptions, RosMessage};
 
 /// Writes `n` broadcasts in small zstd chunks; returns the bytes.
@@ -66,7 +65,7 @@ fn write_chunks(path: &std::path::Path, n: u32, log_time: impl Fn(u32) -> u64) -
 #[test]
 fn overlapping_chunks_past_the_held_cap_are_read_in_file_order_and_counted() {
     let n = 400;
-    let path = scratch("losses_overlap.mcap");
+    let path = scratch_path("losses_overlap.mcap");
     overlapping_chunks(&path, n);
     // Under the default cap: merged, in log-time order, nothing to say.
     let mut reader = open(&path).unwrap();
@@ -135,13 +134,13 @@ fn read_all(reader: &mut meshwatch_ingest::LogReader) -> Vec<u32> {
 #[test]
 fn a_cut_at_any_byte_yields_every_complete_chunk_and_counts_the_rest() {
     let n = 600;
-    let path = scratch("losses_source.mcap");
+    let path = scratch_path("losses_source.mcap");
     let bytes = many_chunks(&path, n);
     let ends = chunk_ends(&bytes);
     assert!(ends.len() >= 8, "{} chunks", ends.len());
     assert_eq!(ends.iter().map(|e| e.1).sum::<u64>(), n as u64);
     let data_end = ends.last().unwrap().0;
-    let cut_path = scratch("losses_cut.mcap");
+    let cut_path = scratch_path("losses_cut.mcap");
     let step = (bytes.len() / 211).max(1);
     let mut cuts: Vec<usize> = (8..bytes.len()).step_by(step).collect();
     // Exactly at chunk boundaries, and one byte either side.
@@ -176,7 +175,7 @@ fn a_cut_at_any_byte_yields_every_complete_chunk_and_counts_the_rest() {
 #[test]
 fn a_chunk_with_bad_data_is_skipped_counted_and_the_rest_read() {
     let n = 400;
-    let path = scratch("losses_crc_source.mcap");
+    let path = scratch_path("losses_crc_source.mcap");
     let mut bytes = many_chunks(&path, n);
     let ends = chunk_ends(&bytes);
     let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
@@ -188,7 +187,7 @@ fn a_chunk_with_bad_data_is_skipped_counted_and_the_rest_read() {
     let at =
         (victim.chunk_start_offset + victim.chunk_length - victim.compressed_size / 2) as usize;
     bytes[at] ^= 0x5a;
-    let bad = scratch("losses_crc.mcap");
+    let bad = scratch_path("losses_crc.mcap");
     std::fs::write(&bad, &bytes).unwrap();
 
     let mut reader = open(&bad).unwrap();
@@ -205,7 +204,7 @@ fn a_chunk_with_bad_data_is_skipped_counted_and_the_rest_read() {
 
     // The same file without its summary reads linearly; the message index
     // records after the bad chunk count it.
-    let linear = scratch("losses_crc_linear.mcap");
+    let linear = scratch_path("losses_crc_linear.mcap");
     std::fs::write(&linear, &bytes[..ends.last().unwrap().0 as usize]).unwrap();
     let mut reader = open(&linear).unwrap();
     assert!(!reader.is_time_ordered());
@@ -218,7 +217,7 @@ fn a_chunk_with_bad_data_is_skipped_counted_and_the_rest_read() {
 #[test]
 fn chunks_over_the_decompression_cap_are_losses_not_allocations() {
     let n = 100;
-    let path = scratch("losses_cap.mcap");
+    let path = scratch_path("losses_cap.mcap");
     many_chunks(&path, n);
     let options = OpenOptions {
         max_chunk_bytes: 1000,
@@ -237,7 +236,7 @@ fn chunks_over_the_decompression_cap_are_losses_not_allocations() {
 
 #[test]
 fn a_whole_file_balances_with_nothing_lost() {
-    let path = scratch("losses_whole.mcap");
+    let path = scratch_path("losses_whole.mcap");
     many_chunks(&path, 250);
     let mut reader = open(&path).unwrap();
     assert_eq!(read_all(&mut reader).len(), 250);
@@ -252,9 +251,9 @@ fn a_whole_file_balances_with_nothing_lost() {
 #[test]
 fn a_byte_flipped_anywhere_never_panics_and_never_invents_messages() {
     let n = 120;
-    let path = scratch("losses_flip_source.mcap");
+    let path = scratch_path("losses_flip_source.mcap");
     let bytes = many_chunks(&path, n);
-    let flipped = scratch("losses_flip.mcap");
+    let flipped = scratch_path("losses_flip.mcap");
     let step = (bytes.len() / 150).max(1);
     for at in (0..bytes.len()).step_by(step) {
         let mut b = bytes.clone();

@@ -2,11 +2,10 @@
 //! its three forms; the JSON shape `meshwatch info --json` prints; the
 //! odometry profile; dynamic decoding of a type outside the log schema.
 
-mod common;
-
 use std::path::PathBuf;
 
-use common::*;
+use crate::common::*;
+use crate::fixtures::*;
 use meshwatch_ingest::{describe, open_with, render, Format, LogWriter, Message, OpenOptions};
 
 #[test]
@@ -17,7 +16,7 @@ fn each_form_of_a_log_describes_the_same_robots_and_counts() {
         (Format::Rosbag2Sqlite3, "info_sqlite"),
         (Format::Rosbag2Mcap, "info_mcap_bag"),
     ] {
-        let path = scratch(name);
+        let path = scratch_path(name);
         write_sample_log(&path, format);
         let info = describe(&[path]).unwrap();
         assert_eq!(info.files[0].format, format.name());
@@ -72,7 +71,7 @@ fn each_form_of_a_log_describes_the_same_robots_and_counts() {
 fn odometry_only_logs_of_several_files_have_the_odometry_profile() {
     let mut paths: Vec<PathBuf> = Vec::new();
     for r in ["tb3_10", "tb3_2"] {
-        let path = scratch(&format!("info_{r}.mcap"));
+        let path = scratch_path(&format!("info_{r}.mcap"));
         let mut w = LogWriter::create(&path, Format::Mcap).unwrap();
         for k in 0..5 {
             w.write(&format!("/{r}/odom"), 1_000 + k, &odometry(k as u32))
@@ -92,7 +91,7 @@ fn odometry_only_logs_of_several_files_have_the_odometry_profile() {
 fn types_outside_the_log_schema_decode_to_values_on_request() {
     // A Status written under a topic whose schema we give another name:
     // the dynamic decoder reads it from the embedded definition.
-    let path = scratch("info_other.mcap");
+    let path = scratch_path("info_other.mcap");
     let mut w = mcap::Writer::new(std::io::BufWriter::new(
         std::fs::File::create(&path).unwrap(),
     ))
@@ -153,14 +152,14 @@ fn types_outside_the_log_schema_decode_to_values_on_request() {
 
 #[test]
 fn a_user_msg_path_supplies_definitions_a_recording_lacks() {
-    let dir = scratch("info_msgs");
+    let dir = scratch_path("info_msgs");
     std::fs::create_dir_all(dir.join("fleet_msgs/msg")).unwrap();
     std::fs::write(
         dir.join("fleet_msgs/msg/Beacon.msg"),
         "string robot\nfloat64 volts\n",
     )
     .unwrap();
-    let path = scratch("info_nodef.mcap");
+    let path = scratch_path("info_nodef.mcap");
     let mut w = mcap::Writer::new(std::io::BufWriter::new(
         std::fs::File::create(&path).unwrap(),
     ))

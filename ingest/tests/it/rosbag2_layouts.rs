@@ -6,11 +6,10 @@
 //! files, a missing piece, a storage that holds less than its metadata
 //! declares; and several recordings merged by `open_many`.
 
-mod common;
-
 use std::path::Path;
 
-use common::*;
+use crate::common::*;
+use crate::fixtures::*;
 use meshwatch_ingest::{
     open, open_many, DefinitionSource, Format, LogWriter, Message, OpenOptions, RosMessage,
 };
@@ -213,7 +212,7 @@ fn every_sqlite_layout_from_foxy_to_jazzy_reads_with_every_metadata_version() {
         ("iron", IRON, DefinitionSource::Embedded),
     ] {
         for version in 4..=7 {
-            let dir = scratch(&format!("layout_{layout}_v{version}"));
+            let dir = scratch_path(&format!("layout_{layout}_v{version}"));
             std::fs::create_dir_all(&dir).unwrap();
             write_db3(&dir.join("bag_0.db3"), ddl, 0..12);
             std::fs::write(
@@ -245,7 +244,7 @@ fn every_sqlite_layout_from_foxy_to_jazzy_reads_with_every_metadata_version() {
 
 #[test]
 fn a_bag_split_over_several_files_reads_in_order_and_a_missing_piece_is_a_loss() {
-    let dir = scratch("split_bag");
+    let dir = scratch_path("split_bag");
     std::fs::create_dir_all(&dir).unwrap();
     write_db3(&dir.join("split_bag_0.db3"), IRON, 0..5);
     write_db3(&dir.join("split_bag_1.db3"), IRON, 5..9);
@@ -274,7 +273,7 @@ fn a_bag_split_over_several_files_reads_in_order_and_a_missing_piece_is_a_loss()
 
 #[test]
 fn storage_holding_less_than_metadata_declares_is_a_counted_loss() {
-    let dir = scratch("short_bag");
+    let dir = scratch_path("short_bag");
     std::fs::create_dir_all(&dir).unwrap();
     write_db3(&dir.join("bag_0.db3"), HUMBLE, 0..10);
     std::fs::write(
@@ -292,8 +291,8 @@ fn storage_holding_less_than_metadata_declares_is_a_counted_loss() {
 #[test]
 fn recordings_opened_together_merge_into_one_time_ordered_stream() {
     // One file per robot, in two formats, with interleaved log times.
-    let a = scratch("merge_robot1.mcap");
-    let b = scratch("merge_robot2_bag");
+    let a = scratch_path("merge_robot1.mcap");
+    let b = scratch_path("merge_robot2_bag");
     let mut wa = LogWriter::create(&a, Format::Mcap).unwrap();
     let mut wb = LogWriter::create(&b, Format::Rosbag2Sqlite3).unwrap();
     for k in 0..50u32 {

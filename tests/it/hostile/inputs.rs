@@ -9,8 +9,8 @@ use meshwatch_analyze::{Broadcast, Header, Time};
 use meshwatch_ingest::CdrError;
 use meshwatch_ingest::{open, Format, LogWriter, Message, RosMessage};
 
+use super::harness::Built;
 use crate::common;
-use crate::harness::Built;
 use crate::mcap;
 
 // ------------------------------------------------------------------ base logs

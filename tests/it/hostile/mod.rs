@@ -1,7 +1,7 @@
 //! Hostile and broken inputs (issue 8): each case builds one bad recording,
 //! runs `meshwatch analyze` on it under a 10 s timeout and an address-space
 //! limit of 256 MiB beyond the binary's baseline, and checks what
-//! `tests/hostile/manifest.json` says it must produce: the exit code (0 ok, 2
+//! `tests/it/hostile/manifest.json` says it must produce: the exit code (0 ok, 2
 //! analysed but some input unusable, 1 failure) and the words its output
 //! must contain (the file, topic, log time and field where they apply). No
 //! case may panic (exit 101 or "panicked"), die of a signal (an abort on a
@@ -9,24 +9,22 @@
 //!
 //! Inputs are built at run time from a small simulated log (made once per
 //! test run by `meshwatch simulate`), from `sample_logs/turtlebot_exp_n5.mcap`,
-//! or byte by byte (`hostile/mcap.rs`). A case the current code fails is
-//! `#[ignore]`d with the reason; `cargo test --test hostile -- --ignored`
+//! or byte by byte (`tests/it/mcap.rs`). A case the current code fails is
+//! `#[ignore]`d with the reason; `cargo test --test it hostile -- --ignored`
 //! runs them. The manifest's `status` says the same for each.
 
-mod common;
-#[path = "hostile/harness.rs"]
 mod harness;
-#[path = "hostile/inputs.rs"]
 mod inputs;
-#[path = "hostile/mcap.rs"]
-mod mcap;
 
 use std::ffi::OsString;
 use std::path::Path;
 
 use meshwatch_analyze::Broadcast;
 use meshwatch_ingest::{open, Format, Message, RosMessage};
-use serde_json::Value;
+
+use crate::common;
+use crate::cut::{analyse, chunk_spans};
+use crate::mcap;
 
 use harness::{
     baseline_kib, check, manifest, run_with_limit, Built, Outcome, MEMORY_BEYOND_BASELINE,
@@ -895,7 +893,7 @@ fn a_failed_run_keeps_the_earlier_report() {
 /// Every case of the manifest has a test here, and every test a case.
 #[test]
 fn every_manifest_case_has_a_test() {
-    let source = include_str!("hostile.rs");
+    let source = include_str!("mod.rs");
     let cases = manifest()["cases"].as_object().expect("cases is a map");
     for name in cases.keys() {
         assert!(
@@ -914,42 +912,20 @@ fn every_manifest_case_has_a_test() {
 // A cut sample log: used + skipped + lost in the cut = what the whole file
 // holds.
 
-/// Per chunk record of the sample, in file order: where it starts, where
-/// its message index records end, and how many messages they list.
-fn sample_chunks() -> Vec<(usize, usize, u64)> {
-    let bytes = sample_bytes();
-    let mut out: Vec<(usize, usize, u64)> = Vec::new();
-    for r in mcap::walk(&bytes) {
-        match r.opcode {
-            mcap::op::CHUNK => out.push((r.offset, r.offset + 9 + r.len as usize, 0)),
-            0x07 => {
-                // message index: channel u16, u32 byte length, 16-byte entries
-                let last = out.last_mut().expect("message indexes follow a chunk");
-                let body = &bytes[r.body_range()];
-                let n = u32::from_le_bytes(body[2..6].try_into().expect("4 bytes"));
-                last.1 = r.offset + 9 + r.len as usize;
-                last.2 += u64::from(n) / 16;
-            }
-            _ => {}
-        }
-    }
-    out
-}
-
 /// Cuts of the sample: (name, offset, messages whose chunk lies wholly
 /// before the offset). At a chunk boundary, and inside a chunk.
 fn sample_cuts() -> Vec<(String, usize, u64)> {
-    let chunks = sample_chunks();
-    let total: u64 = chunks.iter().map(|c| c.2).sum();
+    let (chunks, _) = chunk_spans(&sample_bytes());
+    let total: u64 = chunks.iter().map(|c| c.messages).sum();
     assert_eq!(
         total, 28_000,
         "the sample's message indexes list every message"
     );
     let mut cuts = Vec::new();
     for k in [1, chunks.len() / 2, chunks.len() - 2] {
-        let before: u64 = chunks[..k].iter().map(|c| c.2).sum();
-        cuts.push((format!("after-chunk-{k}"), chunks[k].0, before));
-        let mid = (chunks[k].0 + chunks[k].1) / 2;
+        let before: u64 = chunks[..k].iter().map(|c| c.messages).sum();
+        cuts.push((format!("after-chunk-{k}"), chunks[k].start, before));
+        let mid = (chunks[k].start + chunks[k].indexes_end) / 2;
         cuts.push((format!("inside-chunk-{k}"), mid, before));
     }
     cuts
@@ -986,50 +962,20 @@ fn a_cut_sample_log_yields_every_message_that_survived_the_cut() {
     }
 }
 
-/// The sample cut at `at`, analysed: (used, skipped but not lost, lost,
-/// whether `lost` is only a lower bound). Losses are the report's
-/// `messages.skipped` entries `lost: FILE: why` (exact), `lost (at least):
-/// ...` and `lost (count unknown, N bytes): ...`.
+/// The sample cut at `at`, analysed (see [`crate::cut`]): (used, skipped
+/// but not lost, lost, whether `lost` is only a lower bound). Every loss
+/// names the file.
 fn analyse_cut(dir: &Path, name: &str, at: usize) -> (u64, u64, u64, bool) {
     let path = file(dir, &format!("{name}.mcap"), &sample_bytes()[..at]);
-    let report = dir.join(format!("{name}.json"));
-    let out = common::meshwatch()
-        .arg("analyze")
-        .arg(&path)
-        .arg("--report")
-        .arg(&report)
-        .arg("-q")
-        .output()
-        .expect("meshwatch runs");
-    assert!(
-        matches!(out.status.code(), Some(0 | 2)),
-        "{name}: {}\n{}",
-        out.status,
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let r: Value =
-        serde_json::from_str(&std::fs::read_to_string(&report).expect("a report")).expect("JSON");
-    let m = &r["messages"];
-    let (mut skipped, mut lost, mut bound) = (0, 0, false);
-    for (reason, n) in m["skipped"].as_object().expect("messages.skipped is a map") {
-        let n = n.as_u64().expect("a count");
-        if reason.starts_with("lost") {
-            assert!(
-                reason.contains(&path.display().to_string()),
-                "{name}: a loss names its file: {reason}"
-            );
-            lost += n;
-            bound |= !reason.starts_with("lost: ");
-        } else {
-            skipped += n;
-        }
+    let c = analyse(&path, &dir.join(format!("{name}.json")));
+    let shown = path.display().to_string();
+    for loss in &c.losses {
+        assert!(
+            loss.contains(&shown),
+            "{name}: a loss names its file: {loss}"
+        );
     }
-    (
-        m["used"].as_u64().expect("messages.used"),
-        skipped,
-        lost,
-        bound,
-    )
+    (c.used, c.skipped, c.lost, c.lost_is_bound)
 }
 
 #[test]

@@ -16,114 +16,22 @@
 //! - `read` = `used` + the non-loss skips, and the exit code is 2 whenever
 //!   something was lost, 0 when nothing was.
 
-mod common;
-#[allow(dead_code)]
-#[path = "hostile/mcap.rs"]
-mod mcap;
-
 use std::path::{Path, PathBuf};
 
-use serde_json::Value;
+use crate::common;
+use crate::cut::{analyse, chunk_spans, ChunkSpan};
 
 fn sample() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("sample_logs/paper_sim_n10.mcap")
 }
 
-/// One chunk of the whole file: where its record starts and ends, and how
-/// many messages its message index records list.
-struct Chunk {
-    start: usize,
-    end: usize,
-    messages: u64,
-}
-
-/// The chunks of the whole file, in file order, and where its data section
-/// ends (the data end record).
-fn layout(bytes: &[u8]) -> (Vec<Chunk>, usize) {
-    let mut chunks: Vec<Chunk> = Vec::new();
-    let mut data_end = None;
-    for r in mcap::walk(bytes) {
-        match r.opcode {
-            mcap::op::CHUNK => chunks.push(Chunk {
-                start: r.offset,
-                end: r.offset + 9 + r.len as usize,
-                messages: 0,
-            }),
-            0x07 => {
-                // A message index: channel u16, then a u32 byte length of
-                // 16-byte (log time, offset) entries.
-                let body = &bytes[r.body_range()];
-                let n = u32::from_le_bytes(body[2..6].try_into().expect("4 bytes"));
-                chunks.last_mut().expect("indexes follow a chunk").messages += u64::from(n) / 16;
-            }
-            mcap::op::DATA_END => data_end = Some(r.offset),
-            _ => {}
-        }
-    }
-    (chunks, data_end.expect("the sample has a data end record"))
-}
-
 /// The sample's bytes, chunks, data end offset and message count.
-fn sample_layout() -> (Vec<u8>, Vec<Chunk>, usize, u64) {
+fn sample_layout() -> (Vec<u8>, Vec<ChunkSpan>, usize, u64) {
     let bytes = std::fs::read(sample()).expect("the sample log is there");
-    let (chunks, data_end) = layout(&bytes);
+    let (chunks, data_end) = chunk_spans(&bytes);
     let total = chunks.iter().map(|c| c.messages).sum();
+    let data_end = data_end.expect("the sample has a data end record");
     (bytes, chunks, data_end, total)
-}
-
-/// What a report says of its messages.
-#[derive(Debug)]
-struct Counts {
-    code: i32,
-    read: u64,
-    used: u64,
-    /// Skipped but read (ignored, undecodable, warnings).
-    skipped: u64,
-    /// The report's losses, and whether their count is only a lower bound.
-    lost: u64,
-    lost_is_bound: bool,
-    losses: Vec<String>,
-}
-
-fn analyse(path: &Path, report: &Path) -> Counts {
-    let out = common::meshwatch()
-        .arg("analyze")
-        .arg(path)
-        .arg("--report")
-        .arg(report)
-        .arg("-q")
-        .output()
-        .expect("meshwatch runs");
-    let code = out.status.code().expect("meshwatch exits, not killed");
-    assert!(
-        matches!(code, 0 | 2),
-        "{}: exit {code}\n{}",
-        path.display(),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let text = std::fs::read_to_string(report).expect("a report was written");
-    let r: Value = serde_json::from_str(&text).expect("the report is JSON");
-    let m = &r["messages"];
-    let mut counts = Counts {
-        code,
-        read: m["read"].as_u64().expect("messages.read"),
-        used: m["used"].as_u64().expect("messages.used"),
-        skipped: 0,
-        lost: 0,
-        lost_is_bound: false,
-        losses: Vec::new(),
-    };
-    for (reason, n) in m["skipped"].as_object().expect("messages.skipped") {
-        let n = n.as_u64().expect("a count");
-        if reason.starts_with("lost") {
-            counts.lost += n;
-            counts.lost_is_bound |= !reason.starts_with("lost: ");
-            counts.losses.push(reason.clone());
-        } else {
-            counts.skipped += n;
-        }
-    }
-    counts
 }
 
 #[test]

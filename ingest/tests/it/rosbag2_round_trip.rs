@@ -1,13 +1,12 @@
 //! rosbag2 bags written by `LogWriter` read back through `open`, field for
 //! field, in both storages.
 
-mod common;
-
-use common::*;
+use crate::common::*;
+use crate::fixtures::*;
 use meshwatch_ingest::{open, Format, Message};
 
 fn check_reads_back(format: Format, name: &str) {
-    let dir = scratch(name);
+    let dir = scratch_path(name);
     let summary = write_sample_log(&dir, format);
     assert_eq!(summary.message_count(), 4 * STEPS as u64);
     assert!(dir.join("metadata.yaml").is_file());
@@ -87,7 +86,7 @@ fn rosbag2_mcap_bag_reads_back_field_for_field() {
 
 #[test]
 fn a_db3_given_alone_reads_with_its_topics_and_metadata() {
-    let dir = scratch("bag_alone");
+    let dir = scratch_path("bag_alone");
     write_sample_log(&dir, Format::Rosbag2Sqlite3);
     let mut reader = open(dir.join("bag_alone_0.db3")).unwrap();
     assert_eq!(reader.format(), Format::Rosbag2Sqlite3);
@@ -102,7 +101,7 @@ fn a_db3_given_alone_reads_with_its_topics_and_metadata() {
 
 #[test]
 fn an_existing_bag_directory_is_not_overwritten() {
-    let dir = scratch("bag_exists");
+    let dir = scratch_path("bag_exists");
     std::fs::create_dir_all(&dir).unwrap();
     let err = meshwatch_ingest::LogWriter::create(&dir, Format::Rosbag2Sqlite3)
         .err()
@@ -117,7 +116,7 @@ fn identical_inputs_write_byte_identical_bags() {
         (Format::Rosbag2Mcap, "bag_0.mcap"),
     ] {
         // Same bag name in two places: the name is part of the content.
-        let (da, db) = (scratch("det_a"), scratch("det_b"));
+        let (da, db) = (scratch_path("det_a"), scratch_path("det_b"));
         std::fs::create_dir_all(&da).unwrap();
         std::fs::create_dir_all(&db).unwrap();
         let (da, db) = (da.join("bag"), db.join("bag"));
@@ -145,7 +144,7 @@ fn count_records(reader: &mut meshwatch_ingest::LogReader) -> u64 {
 /// cut are read, the rest counted as lost from `metadata.yaml`, and the
 /// accounting balances (issue 8).
 fn cut_db3(name: &str, fraction: f64) {
-    let dir = scratch(name);
+    let dir = scratch_path(name);
     write_sample_log(&dir, Format::Rosbag2Sqlite3);
     let db = std::fs::read_dir(&dir)
         .unwrap()
@@ -185,7 +184,7 @@ fn a_bag_with_a_cut_db3_reads_up_to_the_cut_and_counts_the_rest() {
 
 #[test]
 fn a_metadata_yaml_declaring_fewer_messages_than_stored_is_a_warning() {
-    let dir = scratch("bag_surplus");
+    let dir = scratch_path("bag_surplus");
     write_sample_log(&dir, Format::Rosbag2Sqlite3);
     let yaml = dir.join("metadata.yaml");
     let text = std::fs::read_to_string(&yaml).unwrap();

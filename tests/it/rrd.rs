@@ -3,12 +3,10 @@
 //! checked against the JSON report and the log, and `rerun rrd verify` on the
 //! .rrd of every sample log.
 
-mod common;
-
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use common::{meshwatch, run_ok, scratch, venv_python};
+use crate::common::{meshwatch, python, run_ok, scratch};
 
 fn sample(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -67,7 +65,7 @@ fn paper_sim_rrd_reads_back_as_the_report_says() {
         .collect();
     assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
 
-    let Some(python) = venv_python() else { return };
+    let Some(python) = python() else { return };
     let summary = read_back(&python, &rrd, &report);
     assert_eq!(summary["robots"], 10, "{summary}");
     assert_eq!(summary["log_checked"], true, "{summary}");
@@ -89,7 +87,7 @@ fn the_same_log_gives_the_same_rrd_content() {
     let log = sample("paper_sim_n10");
     let (a, _) = analyze_to_rrd(&dir, "a", &log);
     let (b, _) = analyze_to_rrd(&dir, "b", &log);
-    let Some(python) = venv_python() else { return };
+    let Some(python) = python() else { return };
     let (da, db) = (digest(&python, &a), digest(&python, &b));
     assert!(!da.is_empty());
     assert_eq!(da, db, "two drawings of one log differ");
@@ -116,7 +114,7 @@ fn a_log_drawn_in_pieces_gives_the_same_content_as_in_one_go() {
             .arg(&pieces)
             .arg("--quiet"),
     );
-    let Some(python) = venv_python() else { return };
+    let Some(python) = python() else { return };
     let (a, b) = (digest(&python, &whole), digest(&python, &pieces));
     assert!(!a.is_empty());
     assert_eq!(a, b, "the drawing in pieces differs from the one in one go");
@@ -139,7 +137,7 @@ fn rerun_rrd_verify_accepts_the_rrd_of_every_sample_log() {
         .iter()
         .map(|(name, log)| analyze_to_rrd(&dir, name, log).0)
         .collect();
-    let Some(python) = venv_python() else { return };
+    let Some(python) = python() else { return };
     let rerun = python.with_file_name("rerun");
     assert!(
         rerun.exists(),

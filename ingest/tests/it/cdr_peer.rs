@@ -4,9 +4,7 @@
 //! trailing padding, bounded types, an empty message, Odometry), little- and
 //! big-endian, decodes to exactly the value rosbags serialized.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use meshwatch_ingest::decode_value;
 use meshwatch_ingest::{DefinitionSource, MsgRegistry};
 

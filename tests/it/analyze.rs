@@ -1,13 +1,12 @@
 //! `meshwatch analyze` on the sample logs, in each of their three forms: the
 //! forensic story DESIGN.md tells of each, from the JSON report.
 
-mod common;
-
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
-use common::{meshwatch, run_ok, scratch};
 use serde_json::Value;
+
+use crate::common::{meshwatch, run_ok, scratch};
 
 /// Writes `scenario` in all three forms into `dir`.
 fn three_forms(dir: &Path, scenario: &str, extra: &[&str]) -> Vec<PathBuf> {

@@ -13,20 +13,20 @@ use std::time::{Duration, Instant};
 
 use serde_json::Value;
 
+use super::inputs::base_mcap;
 use crate::common;
-use crate::inputs::base_mcap;
 
 /// How long one run may take.
 pub(crate) const TIME_LIMIT: Duration = Duration::from_secs(10);
 /// How much address space one run may take beyond the baseline.
 pub(crate) const MEMORY_BEYOND_BASELINE: u64 = 256 << 20;
 
-/// `tests/hostile/manifest.json`, read once.
+/// `tests/it/hostile/manifest.json`, read once.
 pub(crate) fn manifest() -> &'static Value {
     static MANIFEST: OnceLock<Value> = OnceLock::new();
     MANIFEST.get_or_init(|| {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/hostile/manifest.json");
-        let text = std::fs::read_to_string(&path).expect("tests/hostile/manifest.json is there");
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/it/hostile/manifest.json");
+        let text = std::fs::read_to_string(&path).expect("tests/it/hostile/manifest.json is there");
         serde_json::from_str(&text).expect("the manifest is JSON")
     })
 }
@@ -34,7 +34,7 @@ pub(crate) fn manifest() -> &'static Value {
 pub(crate) fn spec(case: &str) -> &'static Value {
     manifest()["cases"]
         .get(case)
-        .unwrap_or_else(|| panic!("case {case} is not in tests/hostile/manifest.json"))
+        .unwrap_or_else(|| panic!("case {case} is not in tests/it/hostile/manifest.json"))
 }
 
 // ------------------------------------------------------------------ running

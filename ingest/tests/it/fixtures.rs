@@ -1,10 +1,8 @@
-//! Shared by the ingest integration tests: a small recording holding every
-//! message type of the log schema, and the Python peer.
-
-#![allow(dead_code)] // each test binary uses part of it
+//! The ingest tests' fixtures: a small recording holding every message type
+//! of the log schema, and its messages as the Python peers print them.
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use meshwatch_analyze::{Broadcast, Header, Odometry, Pose, PoseStamped, Status, Time};
 use meshwatch_ingest::{Format, LogWriter, WriteSummary};
@@ -100,46 +98,6 @@ pub(crate) fn write_sample_log(path: &Path, format: Format) -> WriteSummary {
     log.finish().expect("finish log")
 }
 
-/// A fresh scratch path for one test.
-pub(crate) fn scratch(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("meshwatch-ingest");
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join(name);
-    if path.is_dir() {
-        std::fs::remove_dir_all(&path).unwrap();
-    } else if path.exists() {
-        std::fs::remove_file(&path).unwrap();
-    }
-    path
-}
-
-/// The venv's python, or `None` when `MESHWATCH_SKIP_PYTHON=1`. Panics with
-/// the fix when the venv is missing: CI runs scripts/pyenv.sh first.
-pub(crate) fn python() -> Option<PathBuf> {
-    if std::env::var("MESHWATCH_SKIP_PYTHON").as_deref() == Ok("1") {
-        eprintln!("MESHWATCH_SKIP_PYTHON=1: skipping the Python peer check");
-        return None;
-    }
-    let python = match std::env::var_os("MESHWATCH_PYTHON") {
-        Some(p) => PathBuf::from(p),
-        None => repo_root().join(".venv/bin/python"),
-    };
-    assert!(
-        python.exists(),
-        "no Python peer at {}: run scripts/pyenv.sh (or set MESHWATCH_PYTHON, \
-         or MESHWATCH_SKIP_PYTHON=1 to skip this check)",
-        python.display()
-    );
-    Some(python)
-}
-
-pub(crate) fn repo_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .expect("ingest/ sits in the repository root")
-        .to_owned()
-}
-
 // The messages as the Python peers decode them: nested objects named after
 // the ROS fields.
 
@@ -205,98 +163,6 @@ pub(crate) fn sample_log_json() -> Value {
         "/ground_truth/robot7/pose": all(&|k| pose_stamped_json(&pose(k))),
         "/robot7/status": all(&|k| status_json(&status(k))),
     })
-}
-
-/// Runs `python script args...`, panicking with its stderr when it fails,
-/// and parses its stdout as JSON.
-pub(crate) fn run_python_json(python: &Path, script: &str, args: &[&std::ffi::OsStr]) -> Value {
-    let script = repo_root().join(script);
-    let out = std::process::Command::new(python)
-        .arg(&script)
-        .args(args)
-        .output()
-        .expect("run the Python peer");
-    assert!(
-        out.status.success(),
-        "{} failed ({}):\n{}",
-        script.display(),
-        out.status,
-        String::from_utf8_lossy(&out.stderr)
-    );
-    parse_json_exact(&String::from_utf8_lossy(&out.stdout))
-}
-
-/// Parses JSON with every float read exactly (`str::parse::<f64>`, which
-/// rounds correctly), where `serde_json` without its `float_roundtrip`
-/// feature may be an ulp off. The peers print the shortest text that
-/// round-trips; a test that compares it with the values meshwatch decoded
-/// needs the same `f64` back. (Enabling `float_roundtrip` for the tests
-/// alone would build `serde_json`, and the Rerun crates above it, a second
-/// time: issue 14.)
-pub(crate) fn parse_json_exact(text: &str) -> serde_json::Value {
-    const FLOAT: &str = "~exact-f64~";
-    let mut marked = String::with_capacity(text.len() + text.len() / 4);
-    let mut chars = text.char_indices().peekable();
-    let mut in_string = false;
-    while let Some((i, c)) = chars.next() {
-        if in_string {
-            marked.push(c);
-            match c {
-                '\\' => {
-                    if let Some((_, e)) = chars.next() {
-                        marked.push(e);
-                    }
-                }
-                '"' => in_string = false,
-                _ => {}
-            }
-            continue;
-        }
-        if c == '"' {
-            in_string = true;
-            marked.push(c);
-            continue;
-        }
-        if c == '-' || c.is_ascii_digit() {
-            let mut end = i + c.len_utf8();
-            while let Some(&(j, d)) = chars.peek() {
-                if d.is_ascii_digit() || matches!(d, '.' | 'e' | 'E' | '+' | '-') {
-                    end = j + d.len_utf8();
-                    chars.next();
-                } else {
-                    break;
-                }
-            }
-            let number = &text[i..end];
-            if number.contains(['.', 'e', 'E']) {
-                marked.push('"');
-                marked.push_str(FLOAT);
-                marked.push_str(number);
-                marked.push('"');
-            } else {
-                marked.push_str(number);
-            }
-            continue;
-        }
-        marked.push(c);
-    }
-    fn restore(v: &mut serde_json::Value) {
-        match v {
-            serde_json::Value::String(s) => {
-                if let Some(number) = s.strip_prefix(FLOAT) {
-                    let x: f64 = number.parse().expect("a JSON number parses as f64");
-                    *v = serde_json::Number::from_f64(x)
-                        .map_or(serde_json::Value::Null, serde_json::Value::Number);
-                }
-            }
-            serde_json::Value::Array(a) => a.iter_mut().for_each(restore),
-            serde_json::Value::Object(o) => o.values_mut().for_each(restore),
-            _ => {}
-        }
-    }
-    let mut value = serde_json::from_str(&marked).expect("the peer prints JSON");
-    restore(&mut value);
-    value
 }
 
 /// A decoded message as the peers print it; `None` for types outside the schema.

@@ -1,13 +1,12 @@
 //! `meshwatch simulate`: the sample scenarios behave as the paper says,
 //! shown from what the log records (the robots' `/<r>/status` topics).
 
-mod common;
-
 use std::collections::{BTreeMap, BTreeSet};
 
-use common::{meshwatch, run_ok, scratch};
 use meshwatch_analyze::GroundTruth;
 use meshwatch_ingest::Message;
+
+use crate::common::{meshwatch, run_ok, scratch};
 
 /// (t_s, robot, mode, compromised, object estimate) of one status message.
 type StatusRow = (f64, String, String, Vec<String>, [f64; 2]);

@@ -2,17 +2,16 @@
 //! and decodes in Foxglove's Python `mcap` reader with `mcap-ros2-support`,
 //! every topic, schema and message, and agrees with what meshwatch reads.
 
-mod common;
-
 use std::collections::BTreeMap;
 
-use common::{meshwatch, run_ok, scratch, venv_python};
 use meshwatch_ingest::Message;
 use serde_json::Value;
 
+use crate::common::{meshwatch, python, run_ok, scratch};
+
 #[test]
 fn foxglove_reads_every_topic_schema_and_message_of_a_simulated_log() {
-    let Some(python) = venv_python() else { return };
+    let Some(python) = python() else { return };
     let dir = scratch("foxglove");
     let log = dir.join("x.mcap");
     run_ok(

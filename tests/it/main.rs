@@ -1,0 +1,19 @@
+//! meshwatch's end-to-end tests, in one binary (one link of the Rerun-linked
+//! test crate, not eight): each module runs the `meshwatch` binary on real
+//! and damaged recordings and checks its reports, files and exit codes,
+//! several against the Python peers (Foxglove's mcap, rosbags, Rerun's
+//! reader).
+
+#[path = "../common/mod.rs"]
+mod common;
+mod cut;
+mod mcap;
+
+mod analyze;
+mod foxglove;
+mod hostile;
+mod odometry_profile;
+mod rrd;
+mod simulate;
+mod truncated;
+mod tune;
