@@ -20,9 +20,12 @@ pub(crate) struct MissionArgs {
     /// Override a mission key, e.g. --set detector.tau=4 (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub(crate) sets: Vec<String>,
-    /// Input profile: received or odometry (default: received when the log
-    /// has /<r>/received topics).
-    #[arg(long)]
+    // The help is given as a string, not as this field's doc comment: its
+    // `/<r>/` would be an HTML tag to rustdoc.
+    #[arg(
+        long,
+        help = "Input profile: received or odometry (default: received when the log has /<r>/received topics)"
+    )]
     pub(crate) profile: Option<String>,
 }
 

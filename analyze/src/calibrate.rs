@@ -12,7 +12,9 @@ use serde::Serialize;
 /// lem:CUSIGN_exp_AR, Proposition pro:CUSIGN_distribution).
 #[derive(Clone, Debug, Serialize)]
 pub struct Calibration {
+    /// Start of the segment, s from the log's first message.
     pub from_s: f64,
+    /// End of the segment (the log's end when it ends first), s.
     pub to_s: f64,
     /// Per element and sign (`px+`, `px-`, ...), per sign over the elements
     /// (`pooled+`, `pooled-`) and over everything (`pooled`).
@@ -20,26 +22,33 @@ pub struct Calibration {
     /// The residual signs' switch rate per element (1/2 for independent fair
     /// signs) and the share of positive signs (`p+`, eq:binomial_probs).
     pub residual_switch_rate: BTreeMap<String, f64>,
+    /// The share of positive residual signs per element (`p+`, eq:binomial_probs; 1/2 for the paper's fair signs).
     pub residual_p_plus: BTreeMap<String, f64>,
     /// A mission fragment with the calibrated values, to paste in.
     pub fragment: String,
 }
 
+/// One alarm rate measured on the segment, next to what the Markov chain of CUSIGN gives.
 #[derive(Clone, Debug, Serialize)]
 pub struct EmpiricalRate {
+    /// Residual samples counted.
     pub samples: u64,
+    /// The share of them that raised an alarm, `A`.
     pub rate: f64,
     /// `E[A]` of the chain.
     pub expected: f64,
+    /// The variance of the MRE estimate `A_hat` over the samples.
     pub mre_variance: f64,
     /// `theta E (1 - E) / (2 ell - 1)` with the chain's `theta`.
     pub expected_variance: f64,
     /// The empirical `theta`: variance over `E (1 - E) / (2 ell - 1)`.
     pub theta: f64,
+    /// The chain's `theta` (fair signs, the mission's `tau` and `ell`).
     pub expected_theta: f64,
 }
 
 impl Calibration {
+    /// The calibration of window statistics gathered on `[from_s, to_s]` under `setup`.
     pub fn new(
         stats: &crate::replay::WindowStats,
         setup: &crate::setup::DetectorSetup,

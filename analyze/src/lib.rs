@@ -10,7 +10,7 @@
 //! parameterises it all.
 //!
 //! It does no I/O and knows no file format: it takes decoded log records
-//! ([`schema`]) and returns decisions, events and series. Everything in it is
+//! ([`Broadcast`] and the other schema types) and returns decisions, events and series. Everything in it is
 //! deterministic.
 //!
 //! ```

@@ -1,9 +1,9 @@
 //! The mission file: everything the model and the detectors need, as TOML.
 //!
-//! Sections and key names are fixed by DESIGN.md (users and scripts write
-//! them); every key has a default, documented on its field. A log embeds the
-//! mission it was recorded with; a mission file and `--set section.key=value`
-//! override it, in that order ([`Mission::layered`]).
+//! Sections and key names are fixed (README, "The mission file"; users and
+//! scripts write them); every key has a default, documented on its field. A
+//! log embeds the mission it was recorded with; a mission file and `--set
+//! section.key=value` override it, in that order ([`Mission::layered`]).
 //!
 //! ```
 //! use meshwatch_analyze::Mission;
@@ -23,11 +23,17 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Mission {
+    /// `[model]`.
     pub model: ModelParams,
+    /// `[hidden]`.
     pub hidden: HiddenParams,
+    /// `[noise]`.
     pub noise: NoiseParams,
+    /// `[detector]`.
     pub detector: DetectorParams,
+    /// `[signature]`.
     pub signature: SignatureParams,
+    /// `[map]`.
     pub map: MapParams,
     /// Per-robot settings, keyed by robot name (`[robots.robot4]`).
     pub robots: BTreeMap<String, RobotParams>,
@@ -46,7 +52,7 @@ pub struct ModelParams {
     /// Obstacle spring stiffness `kappa_o`, 1/s^2. Default 2.0.
     pub kappa_o: f64,
     /// Obstacle spring rest length `l0_o`, m: the spring only repels, inside
-    /// this distance (DESIGN.md's reading of eq:spring_force). Default 1.0.
+    /// this distance (docs/model.md, *The primary control*). Default 1.0.
     pub l0_o: f64,
     /// Goal spring stiffness `kappa_g`, 1/s^2 (force `kappa_g * l_ig`). Default 0.025.
     pub kappa_g: f64,
@@ -134,7 +140,9 @@ impl Default for NoiseParams {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
 pub enum Computed {
+    /// A number given in the mission.
     Value(f64),
+    /// How to compute it (`"renewal"`, `"calibrated"`, `"paper"`).
     Method(String),
 }
 
@@ -178,7 +186,8 @@ pub struct DetectorParams {
     /// over all its elements and signs. Default 0.01.
     pub false_isolations_per_hour: f64,
     /// `theta` of Proposition pro:CUSIGN_distribution: `"renewal"` computes it
-    /// from the renewal generating function (DESIGN.md, step 6); a number
+    /// from the renewal generating function (docs/model.md, *Corollary 2 and
+    /// theta*); a number
     /// overrides. Default `"renewal"`.
     pub theta: Computed,
     /// Samples after a (re)start of a pair's detectors before its bounds are
@@ -225,8 +234,9 @@ pub struct SignatureParams {
     /// Significance of the bounds `Psi-`, `Psi+`. Default 0.01.
     pub alpha: f64,
     /// Expected switch rate `E[H]`: `"calibrated"` simulates the hidden model
-    /// under the mission's noise (DESIGN.md's caution: the paper's 1/2 assumes
-    /// independent signs); `"paper"` takes 1/2; a number overrides.
+    /// under the mission's noise (docs/model.md, *Sign switching and the
+    /// hidden signature*: the paper's 1/2 assumes independent signs);
+    /// `"paper"` takes 1/2; a number overrides.
     pub switch_rate: Computed,
     /// Variance of `H_hat`: `"calibrated"`, `"paper"` (1/(4(2 ell - 1))) or a number.
     pub switch_variance: Computed,
@@ -272,6 +282,7 @@ pub struct RobotParams {
 pub struct MissionError {
     /// `section.key`, or empty when the problem is the file's syntax.
     pub key: String,
+    /// What is wrong with it.
     pub message: String,
 }
 

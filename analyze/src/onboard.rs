@@ -15,7 +15,9 @@ use crate::observer::{Evidence, RobotId, Transition, Verdict};
 /// The control mode of a vehicle.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Mode {
+    /// The primary model (eq:spring_force): the mesh toward the goal.
     Primary,
+    /// The hidden model (eq:signature_spring_force): toward an object.
     Hidden {
         /// Where the vehicle believes the object is.
         target: Vec2,
@@ -29,7 +31,9 @@ pub enum Mode {
 /// A change of mode, for the log and the report.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ModeChange {
+    /// When, s.
     pub stamp: f64,
+    /// The mode entered.
     pub mode: Mode,
 }
 
@@ -48,6 +52,7 @@ pub struct Autonomy {
 }
 
 impl Autonomy {
+    /// A vehicle on the primary model; objects within `same_object` of a finished task's are that task's.
     pub fn new(params: HiddenParams, same_object: f64) -> Self {
         Autonomy {
             mode: Mode::Primary,
@@ -59,6 +64,7 @@ impl Autonomy {
         }
     }
 
+    /// The current mode.
     pub fn mode(&self) -> Mode {
         self.mode
     }

@@ -1,4 +1,4 @@
-//! The log schema of DESIGN.md as plain Rust data: what a recording holds,
+//! The log schema as plain Rust data: what a recording holds,
 //! independent of the format it was stored in.
 //!
 //! `ingest` decodes CDR straight into these types (and encodes them); the rest
@@ -8,11 +8,14 @@
 /// `builtin_interfaces/msg/Time`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub struct Time {
+    /// Whole seconds since the epoch.
     pub sec: i32,
+    /// Nanoseconds past `sec`, below 1e9.
     pub nanosec: u32,
 }
 
 impl Time {
+    /// The time `ns` nanoseconds after the epoch (before it, when negative).
     pub fn from_nanos(ns: i64) -> Self {
         Time {
             sec: ns.div_euclid(1_000_000_000) as i32,
@@ -20,10 +23,12 @@ impl Time {
         }
     }
 
+    /// Nanoseconds since the epoch.
     pub fn as_nanos(self) -> i64 {
         self.sec as i64 * 1_000_000_000 + self.nanosec as i64
     }
 
+    /// Seconds since the epoch.
     pub fn as_secs_f64(self) -> f64 {
         self.sec as f64 + self.nanosec as f64 * 1e-9
     }
@@ -32,7 +37,9 @@ impl Time {
 /// `std_msgs/msg/Header`.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Header {
+    /// When the data is valid.
     pub stamp: Time,
+    /// The frame the data is in (`world`, `odom`, ...).
     pub frame_id: String,
 }
 
@@ -41,6 +48,7 @@ pub struct Header {
 /// was received; `header.stamp` is when the estimate is valid.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Broadcast {
+    /// When the estimate is valid, and its frame.
     pub header: Header,
     /// Broadcasting robot, e.g. `robot4`.
     pub sender: String,
@@ -59,6 +67,7 @@ pub struct Broadcast {
 /// `geometry_msgs/msg/Pose`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Pose {
+    /// Position, m.
     pub position: [f64; 3],
     /// Quaternion `[x, y, z, w]`.
     pub orientation: [f64; 4],
@@ -92,13 +101,19 @@ impl Pose {
 /// `nav_msgs/msg/Odometry` (REP 105: the twist is in `child_frame_id`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Odometry {
+    /// When the estimate is valid, and its frame (`header.frame_id`: the pose's).
     pub header: Header,
+    /// The body frame the twist is in.
     pub child_frame_id: String,
+    /// The robot's pose in `header.frame_id`.
     pub pose: Pose,
+    /// Row-major 6x6 covariance of the pose (x, y, z, rotations about x, y, z).
     pub pose_covariance: [f64; 36],
     /// Linear velocity in the body frame.
     pub twist_linear: [f64; 3],
+    /// Angular velocity in the body frame, rad/s.
     pub twist_angular: [f64; 3],
+    /// Row-major 6x6 covariance of the twist.
     pub twist_covariance: [f64; 36],
 }
 
@@ -119,14 +134,18 @@ impl Default for Odometry {
 /// `geometry_msgs/msg/PoseStamped`.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct PoseStamped {
+    /// When the pose is valid, and its frame.
     pub header: Header,
+    /// The pose.
     pub pose: Pose,
 }
 
 /// `meshwatch_msgs/msg/Status`: what one robot decided on board.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Status {
+    /// When the decision was made.
     pub header: Header,
+    /// The deciding robot.
     pub robot: String,
     /// `"primary"` or `"hidden"`.
     pub mode: String,
@@ -150,7 +169,7 @@ pub enum TopicRole {
 }
 
 impl TopicRole {
-    /// Reads a topic name of DESIGN.md's schema. Namespaces may be nested
+    /// Reads a topic name of the log schema. Namespaces may be nested
     /// (`/fleet/robot4/odom` names robot `fleet/robot4`).
     pub fn classify(topic: &str) -> Option<TopicRole> {
         let t = topic.strip_prefix('/').unwrap_or(topic);
@@ -171,6 +190,7 @@ impl TopicRole {
         }
     }
 
+    /// The robot the topic belongs to.
     pub fn robot(&self) -> &str {
         match self {
             TopicRole::Received(r)

@@ -18,9 +18,11 @@ use crate::switch_rate::{calibrate_switch_rate, SwitchCalibration};
 /// Everything the detectors need, computed from a [`Mission`].
 #[derive(Clone, Debug)]
 pub struct DetectorSetup {
+    /// The mission it was resolved from.
     pub mission: Mission,
     /// The model at the nominal period.
     pub dynamics: DoubleIntegrator,
+    /// The steady-state Kalman filter of every vehicle.
     pub kalman: SteadyKalman,
     /// `E[A+]` (Lemma lem:CUSIGN_exp_AR) at `p+ = 1/2`.
     pub expected_plus: f64,
@@ -60,26 +62,47 @@ pub struct DetectorSetup {
 /// The numbers of a [`DetectorSetup`] a report shows.
 #[derive(Clone, Debug, Serialize)]
 pub struct SetupSummary {
+    /// CUSIGN's threshold `tau`.
     pub tau: u32,
+    /// The MRE's pseudo-window `ell`.
     pub ell: f64,
+    /// The paper's per-sample significance `alpha`.
     pub alpha: f64,
+    /// `E[A+]`.
     pub expected_alarm_rate_plus: f64,
+    /// `E[A-]`.
     pub expected_alarm_rate_minus: f64,
+    /// `theta` used in the paper's bounds.
     pub theta: f64,
+    /// `"renewal"` or `"mission"`.
     pub theta_source: &'static str,
+    /// `[Omega-, Omega+]` for `A_hat+` in force.
     pub bounds_plus: AlarmBounds,
+    /// `[Omega-, Omega+]` for `A_hat-` in force.
     pub bounds_minus: AlarmBounds,
+    /// `"budget"` or `"paper"`.
     pub bounds_source: &'static str,
+    /// The paper's bounds, whichever are in force.
     pub paper_bounds: AlarmBounds,
+    /// Expected exits of an honest pair from the bounds in force, per pair-hour.
     pub false_isolations_per_pair_hour: f64,
+    /// The same for the paper's bounds.
     pub paper_false_isolations_per_pair_hour: f64,
+    /// Standard deviation of the residual per element, from the Kalman filter.
     pub residual_std: [f64; 4],
+    /// The Kalman gain `[k_p, k_v]` of each axis.
     pub kalman_gain: [f64; 2],
+    /// `E[H]` used.
     pub switch_rate: f64,
+    /// `Var[H_hat]` used.
     pub switch_variance: f64,
+    /// `"calibrated"`, `"paper"` or `"mission"`.
     pub switch_source: &'static str,
+    /// `[Psi-, Psi+]`.
     pub switch_bounds: AlarmBounds,
+    /// The switch rate MRE's pseudo-window.
     pub signature_ell: f64,
+    /// Samples a suspect is watched before the signature decision.
     pub signature_window: u32,
 }
 
@@ -161,6 +184,7 @@ impl DetectorSetup {
         }
     }
 
+    /// The numbers a report shows.
     pub fn summary(&self) -> SetupSummary {
         let d = &self.mission.detector;
         SetupSummary {

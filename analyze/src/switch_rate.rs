@@ -1,5 +1,6 @@
-//! Calibration of the sign-switch detector by simulation (DESIGN.md's
-//! caution on Lemma lem:RoR_expected_AR): the paper's `E[H] = 1/2` assumes
+//! Calibration of the sign-switch detector by simulation (docs/model.md,
+//! *Sign switching and the hidden signature*, on the caution of Lemma
+//! lem:RoR_expected_AR): the paper's `E[H] = 1/2` assumes
 //! independent residual signs, but the hidden velocity residual
 //! (eq:velocity_residual) is made from Kalman estimates, which are
 //! correlated. So `E[H]` and `Var[H_hat]` are measured on simulated vehicles
@@ -29,6 +30,7 @@ pub struct SwitchCalibration {
     pub samples: u64,
     /// Simulated hidden-model vehicles.
     pub runs: u32,
+    /// The seed of the simulation (`signature.calibration_seed`).
     pub seed: u64,
 }
 

@@ -11,17 +11,22 @@ use serde::{Deserialize, Serialize};
 pub struct GroundTruth {
     /// The robots of the run, in id order.
     pub robots: Vec<String>,
+    /// The man-in-the-middle attacks of the run.
     pub attacks: Vec<AttackWindow>,
+    /// The objects of interest placed in the map.
     pub objects: Vec<ObjectTruth>,
+    /// Which robot found which object, and when.
     pub discoveries: Vec<Discovery>,
 }
 
 /// A man-in-the-middle attack on one robot's broadcasts (eq:spoofed_information).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct AttackWindow {
+    /// The robot whose broadcasts were falsified.
     pub robot: String,
     /// `drift`, `offset`, `obstacles` or `neighbors`.
     pub kind: String,
+    /// When the attack began, s.
     pub start_s: f64,
     /// None: until the end of the run.
     pub end_s: Option<f64>,
@@ -30,23 +35,30 @@ pub struct AttackWindow {
 /// An object of interest.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ObjectTruth {
+    /// The object's name, e.g. `object1`.
     pub name: String,
+    /// Where it is, m.
     pub position: [f64; 2],
 }
 
 /// A robot sensing an object and switching to the hidden model.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Discovery {
+    /// The robot that sensed the object.
     pub robot: String,
+    /// The object's name.
     pub object: String,
+    /// When it sensed it, s.
     pub t_s: f64,
 }
 
 impl GroundTruth {
+    /// As the JSON a log embeds (metadata `meshwatch/ground_truth`).
     pub fn to_json(&self) -> String {
         serde_json::to_string(self).expect("ground truth always serialises")
     }
 
+    /// Reads the JSON a log embeds; a part it leaves out is empty.
     pub fn from_json(text: &str) -> Result<Self, serde_json::Error> {
         serde_json::from_str(text)
     }

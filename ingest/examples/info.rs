@@ -1,4 +1,5 @@
-//! `describe` from the command line, until `meshwatch info` wires it:
+//! `describe` from the command line, without the rest of meshwatch (what
+//! `meshwatch info` prints, from this crate alone):
 //!
 //! ```text
 //! cargo run -p meshwatch-ingest --example info -- LOG... [--json]

@@ -11,7 +11,9 @@ use crate::registry::DefinitionSource;
 /// A topic as the recording declares it.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct TopicInfo {
+    /// The topic's name.
     pub topic: String,
+    /// Its type, as the recording names it.
     pub type_name: String,
     /// From the recording's index; `None` when it has none.
     pub message_count: Option<u64>,
@@ -24,7 +26,9 @@ pub struct TopicInfo {
 /// messages than its index declares.
 #[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
 pub struct Loss {
+    /// The file that was damaged.
     pub file: PathBuf,
+    /// What the damage was.
     pub reason: String,
     /// Messages lost, when that can be known (from a message index, or by
     /// counting the whole records of a cut-off chunk: then `at_least`).
@@ -42,9 +46,11 @@ pub struct Loss {
 /// log-time order.
 #[derive(Clone, Debug, PartialEq, Eq, Hash, serde::Serialize)]
 pub struct Warning {
+    /// The file read.
     pub file: PathBuf,
     /// The topic it concerns, when it concerns one.
     pub topic: Option<String>,
+    /// What is not right.
     pub message: String,
 }
 
@@ -56,9 +62,9 @@ pub struct Accounting {
     pub declared: Option<u64>,
     /// Records handed out.
     pub yielded: u64,
-    /// Messages read but not decodable ([`LogReader::skipped`]).
+    /// Messages read but not decodable ([`LogReader::skipped`](crate::LogReader::skipped)).
     pub skipped: u64,
-    /// Messages known lost ([`LogReader::losses`]).
+    /// Messages known lost ([`LogReader::losses`](crate::LogReader::losses)).
     pub lost: u64,
     /// Some loss has no known message count.
     pub lost_unknown: bool,
@@ -87,13 +93,17 @@ impl Accounting {
 pub struct Skipped {
     /// The file the first of them was read from.
     pub file: PathBuf,
+    /// Their topic.
     pub topic: String,
+    /// Their type, as the recording names it (empty when it names none).
     pub type_name: String,
     /// What went wrong, without offsets, so that equal failures group.
     pub reason: String,
     /// The first failure in full, with its offset.
     pub first_error: String,
+    /// Log time of the first of them, ns since the epoch.
     pub first_log_time_ns: u64,
+    /// How many.
     pub count: u64,
 }
 

@@ -91,7 +91,8 @@ string child_frame_id
 geometry_msgs/Transform transform
 ";
 
-// `/tf` and `/tf_static`: a robot's odom-to-world transform (DESIGN.md).
+// `/tf` and `/tf_static`: how a log another tool wrote gives a robot's
+// odom-to-world transform.
 const TF_MESSAGE: &str = "\
 geometry_msgs/TransformStamped[] transforms
 ";
@@ -109,7 +110,7 @@ geometry_msgs/PoseWithCovariance pose
 geometry_msgs/TwistWithCovariance twist
 ";
 
-// As DESIGN.md ("The log schema") gives it.
+// The log schema's own type: this text is its definition.
 const BROADCAST: &str = "\
 # meshwatch_msgs/msg/Broadcast: one vehicle's broadcast as one vehicle received it (eq:spoofed_information)
 std_msgs/Header header           # stamp: when the estimate is valid (sender's clock); frame_id: world frame
@@ -122,7 +123,7 @@ geometry_msgs/Point[] obstacles  # obstacle positions the sender observed
 string[] neighbors               # the sender's control neighbour set S_j
 ";
 
-// As DESIGN.md ("The log schema") gives it.
+// The log schema's own type: this text is its definition.
 const STATUS: &str = "\
 # meshwatch_msgs/msg/Status: what one robot decided on board
 std_msgs/Header header
@@ -244,12 +245,16 @@ pub(crate) fn field_types(text: &str) -> impl Iterator<Item = &str> {
 /// Why a schema text could not be produced.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum SchemaTextError {
+    /// No bundled definition of the type or of one it uses.
     #[error("no bundled definition for message type {name:?}")]
-    Unknown { name: String },
+    Unknown {
+        /// The type.
+        name: String,
+    },
 }
 
 /// The full ros2msg schema of `name`: its text, then every dependency (depth
-/// first, each once) as a section opened by [`SECTION_SEPARATOR`] and
+/// first, each once) as a section opened by `SECTION_SEPARATOR` and
 /// `MSG: pkg/Type`.
 pub fn schema_text(name: &str) -> Result<String, SchemaTextError> {
     let unknown = |n: &str| SchemaTextError::Unknown { name: n.to_owned() };

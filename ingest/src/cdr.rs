@@ -59,47 +59,86 @@ impl Encapsulation {
 /// payload (encapsulation header included); `field` is the field path.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
 pub enum CdrError {
+    /// Shorter than the encapsulation header.
     #[error("payload of {len} bytes is shorter than the 4-byte encapsulation header")]
-    NoHeader { len: usize },
+    NoHeader {
+        /// The payload's length.
+        len: usize,
+    },
+    /// An encapsulation the decoder does not read.
     #[error("unsupported encapsulation {id:02x?} (expected 00 00, 00 01, 00 06 or 00 07)")]
-    BadEncapsulation { id: [u8; 2] },
+    BadEncapsulation {
+        /// The two bytes of the encapsulation identifier.
+        id: [u8; 2],
+    },
+    /// The payload ended inside a field.
     #[error("payload ends in {field} at offset {offset}: {needed} bytes needed, {remaining} left")]
     UnexpectedEnd {
+        /// The field path where it failed (`pose.pose.orientation.w`).
         field: Cow<'static, str>,
+        /// Offset in the payload, header included.
         offset: usize,
+        /// Bytes the field needs.
         needed: usize,
+        /// Bytes left in the payload.
         remaining: usize,
     },
+    /// A string or sequence claims more bytes than remain.
     #[error("{field} at offset {offset} claims length {len}, but only {remaining} bytes remain")]
     LengthTooLarge {
+        /// The field path where it failed (`pose.pose.orientation.w`).
         field: Cow<'static, str>,
+        /// Offset in the payload, header included.
         offset: usize,
+        /// The length it claims.
         len: u64,
+        /// Bytes left in the payload.
         remaining: usize,
     },
+    /// A string without its NUL.
     #[error("string {field} at offset {offset} does not end with NUL")]
     StringNotTerminated {
+        /// The field path where it failed (`pose.pose.orientation.w`).
         field: Cow<'static, str>,
+        /// Offset in the payload, header included.
         offset: usize,
     },
+    /// A string that is not UTF-8.
     #[error("string {field} at offset {offset} is not UTF-8")]
     InvalidUtf8 {
+        /// The field path where it failed (`pose.pose.orientation.w`).
         field: Cow<'static, str>,
+        /// Offset in the payload, header included.
         offset: usize,
     },
+    /// Bytes left after the last field.
     #[error("{remaining} bytes left over after the message at offset {offset} (the definition does not match the payload)")]
-    TrailingBytes { offset: usize, remaining: usize },
+    TrailingBytes {
+        /// Offset in the payload, header included.
+        offset: usize,
+        /// Bytes left in the payload.
+        remaining: usize,
+    },
+    /// Something the decoder does not read.
     #[error("{field} at offset {offset}: {what} is not supported")]
     Unsupported {
+        /// The field path where it failed (`pose.pose.orientation.w`).
         field: Cow<'static, str>,
+        /// Offset in the payload, header included.
         offset: usize,
+        /// What is not supported.
         what: &'static str,
     },
+    /// The decoded value would exceed its bound ([`decoded_budget`](crate::decoded_budget)).
     #[error("{field} at offset {offset}: the decoded value would take more than {limit} bytes, the bound for a payload of {len} bytes")]
     TooLarge {
+        /// The field path where it failed (`pose.pose.orientation.w`).
         field: Cow<'static, str>,
+        /// Offset in the payload, header included.
         offset: usize,
+        /// The payload's length.
         len: usize,
+        /// The bound on the decoded size.
         limit: usize,
     },
 }

@@ -27,17 +27,29 @@ use crate::registry::{FieldKind, LayoutField, MsgLayout};
 /// A decoded message or field.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Value {
+    /// `bool`.
     Bool(bool),
+    /// `int8`.
     I8(i8),
+    /// `uint8`, `byte` and `char`.
     U8(u8),
+    /// `int16`.
     I16(i16),
+    /// `uint16`.
     U16(u16),
+    /// `int32`.
     I32(i32),
+    /// `uint32`.
     U32(u32),
+    /// `int64`.
     I64(i64),
+    /// `uint64`.
     U64(u64),
+    /// `float32`.
     F32(f32),
+    /// `float64`.
     F64(f64),
+    /// `string` and `wstring`.
     String(String),
     /// An array or sequence of `uint8`, `byte` or `char`, kept as bytes.
     Bytes(Vec<u8>),
@@ -116,7 +128,7 @@ impl serde::Serialize for Value {
 pub(crate) const AMPLIFICATION: usize = 128;
 
 /// The most heap bytes the [`Value`] tree of a payload of `len` bytes may
-/// take: [`AMPLIFICATION`] times `len`, and 64 KiB more for small payloads.
+/// take: `AMPLIFICATION` times `len`, and 64 KiB more for small payloads.
 /// (A `bool[]` takes 32 times its bytes, an array of one-`bool` messages
 /// 80 times.)
 pub fn decoded_budget(len: usize) -> usize {

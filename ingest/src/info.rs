@@ -1,6 +1,6 @@
 //! [`describe`]: what a recording holds, for `meshwatch info`: its format,
 //! storage and distro, start and duration, the robots its topic namespaces
-//! name, the input profile (DESIGN.md), and per topic its type, message
+//! name, the input profile (`meshwatch_analyze::Profile`), and per topic its type, message
 //! count and where its definition came from. [`render`] prints it for people;
 //! `serde_json` prints it for scripts.
 //!
@@ -25,6 +25,7 @@ use crate::registry::DefinitionSource;
 /// A recording (or several, merged), described.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Info {
+    /// Each file given.
     pub files: Vec<FileInfo>,
     /// Robots found from topic namespaces, in natural order (`robot2`
     /// before `robot10`).
@@ -34,29 +35,38 @@ pub struct Info {
     pub profile: Option<&'static str>,
     /// Log time of the first message, ns.
     pub start_ns: Option<u64>,
+    /// From the first message to the last, s.
     pub duration_s: f64,
+    /// Messages read (decoded or skipped as undecodable).
     pub message_count: u64,
+    /// Every topic, sorted by name.
     pub topics: Vec<TopicSummary>,
+    /// What could not be read at all.
     pub losses: Vec<Loss>,
+    /// Read, skipped and lost messages against what the recordings declare.
     pub accounting: Accounting,
 }
 
 /// One file given to [`describe`].
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct FileInfo {
+    /// The path given.
     pub path: PathBuf,
     /// `mcap`, `rosbag2-sqlite3` or `rosbag2-mcap`.
     pub format: &'static str,
     /// `mcap` or `sqlite3`.
     pub storage: &'static str,
+    /// The ROS distribution that wrote a rosbag2 bag, when it says.
     pub distro: Option<String>,
 }
 
 /// One topic of the recording.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct TopicSummary {
+    /// The topic's name.
     pub name: String,
     #[serde(rename = "type")]
+    /// Its type, as the recording names it.
     pub type_name: String,
     /// Messages read (decoded or skipped as undecodable).
     pub count: u64,

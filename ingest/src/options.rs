@@ -12,8 +12,8 @@ use crate::registry::MsgRegistry;
 pub struct OpenOptions {
     /// Directories of a user's `.msg` files ([`MsgRegistry::add_dir`]).
     pub msg_paths: Vec<PathBuf>,
-    /// Decode types outside the log schema into [`Message::Value`] (off:
-    /// they pass as [`Message::Other`] without decoding).
+    /// Decode types outside the log schema into [`Message::Value`](crate::Message::Value) (off:
+    /// they pass as [`Message::Other`](crate::Message::Other) without decoding).
     pub decode_other: bool,
     /// The largest decompressed MCAP chunk accepted, in bytes; a larger one
     /// is skipped as a loss. Also the largest schema, channel, metadata or

@@ -16,18 +16,25 @@ use crate::message::RosMessage;
 #[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug, PartialEq)]
 pub enum Message {
+    /// `meshwatch_msgs/msg/Broadcast`.
     Broadcast(Broadcast),
+    /// `nav_msgs/msg/Odometry`.
     Odometry(Odometry),
+    /// `geometry_msgs/msg/PoseStamped`.
     Pose(PoseStamped),
+    /// `meshwatch_msgs/msg/Status`.
     Status(Status),
     /// A type outside the log schema; its payload was not decoded.
     Other {
+        /// Its type, as the recording names it.
         type_name: Arc<str>,
     },
     /// A type outside the log schema, decoded from its definition (with
-    /// [`OpenOptions::decode_other`]).
+    /// [`OpenOptions::decode_other`](crate::OpenOptions::decode_other)).
     Value {
+        /// Its type, as the recording names it.
         type_name: Arc<str>,
+        /// The message, decoded from its definition.
         value: Value,
     },
 }
@@ -49,9 +56,13 @@ impl Message {
 /// The log-schema types a reader decodes, found from a schema name.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum KnownType {
+    /// `meshwatch_msgs/msg/Broadcast`.
     Broadcast,
+    /// `nav_msgs/msg/Odometry`.
     Odometry,
+    /// `geometry_msgs/msg/PoseStamped`.
     Pose,
+    /// `meshwatch_msgs/msg/Status`.
     Status,
 }
 
@@ -127,8 +138,11 @@ impl KnownType {
 /// One message of a recording.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Record {
+    /// The topic it was published on.
     pub topic: Arc<str>,
+    /// When it was logged, ns since the epoch.
     pub log_time_ns: u64,
+    /// The message.
     pub message: Message,
     /// The messages of the other log-schema types this record held before.
     spares: Spares,

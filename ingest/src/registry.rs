@@ -35,6 +35,7 @@ pub enum DefinitionSource {
 }
 
 impl DefinitionSource {
+    /// The source's name, as `meshwatch info` prints it.
     pub fn name(self) -> &'static str {
         match self {
             DefinitionSource::Embedded => "embedded",
@@ -48,7 +49,9 @@ impl DefinitionSource {
 /// A message type resolved for decoding: every nested type in place.
 #[derive(Debug, PartialEq)]
 pub struct MsgLayout {
+    /// Full name, `pkg/msg/Type`.
     pub name: String,
+    /// The fields, in wire order.
     pub fields: Vec<LayoutField>,
     /// The fewest bytes one value takes on the wire (alignment aside).
     pub min_size: usize,
@@ -59,16 +62,28 @@ pub struct MsgLayout {
 pub struct LayoutField {
     /// Shared with every decoded value, so decoding does not copy names.
     pub name: Arc<str>,
+    /// One element's type.
     pub kind: FieldKind,
+    /// One element, or an array of them.
     pub array: ArrayKind,
 }
 
 /// The element type of a [`LayoutField`].
 #[derive(Debug, PartialEq)]
 pub enum FieldKind {
+    /// A primitive.
     Primitive(Primitive),
-    String { bound: Option<usize> },
-    WString { bound: Option<usize> },
+    /// `string` or `string<=N`.
+    String {
+        /// The bound `N`, when there is one.
+        bound: Option<usize>,
+    },
+    /// `wstring` or `wstring<=N`.
+    WString {
+        /// The bound `N`, when there is one.
+        bound: Option<usize>,
+    },
+    /// A nested message, resolved.
     Message(Arc<MsgLayout>),
 }
 

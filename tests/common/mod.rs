@@ -47,8 +47,10 @@ pub(crate) fn scratch_path(name: &str) -> PathBuf {
 
 /// The `meshwatch` binary under test (the root package's tests only).
 pub(crate) fn meshwatch() -> Command {
-    let binary = option_env!("CARGO_BIN_EXE_meshwatch")
-        .expect("only the meshwatch package's tests run the binary");
+    // Cargo sets it for the root package's tests only; ingest's never call this.
+    let Some(binary) = option_env!("CARGO_BIN_EXE_meshwatch") else {
+        panic!("only the meshwatch package's tests run the binary");
+    };
     Command::new(binary)
 }
 

@@ -1,5 +1,5 @@
 //! `meshwatch analyze` on the sample logs, in each of their three forms: the
-//! forensic story DESIGN.md tells of each, from the JSON report.
+//! forensic story sample_logs/README.md tells of each, from the JSON report.
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};

@@ -19,7 +19,8 @@ import numpy as np
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-# DESIGN.md's definitions, kept apart from meshwatch's bundled copy on purpose.
+# The log schema's definitions, written out here apart from meshwatch's
+# bundled copy on purpose.
 BROADCAST = """
 std_msgs/Header header
 string sender

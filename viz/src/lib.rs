@@ -110,8 +110,11 @@ pub use sweep_plots::{draw_sweep, Sweep, SweepStats};
 /// Everything one drawing shows.
 #[derive(Clone, Copy)]
 pub struct DrawInput<'a> {
+    /// The replay's result.
     pub analysis: &'a Analysis,
+    /// The report built from it.
     pub report: &'a Report,
+    /// The numbers the detectors ran on.
     pub setup: &'a DetectorSetup,
     /// The log's ground truth, when it has one.
     pub truth: Option<&'a GroundTruth>,
@@ -142,6 +145,7 @@ pub struct DrawStats {
     pub rows: u64,
     /// Size of the `.rrd` file, for [`Sink::Rrd`].
     pub bytes: Option<u64>,
+    /// How long drawing took.
     pub elapsed: Duration,
 }
 
@@ -152,28 +156,55 @@ pub enum VizError {
         "no Rerun viewer found on PATH (looked for `rerun`); install the matching one with \
          `pip install rerun-sdk==0.36.3`, or write a file with --rrd FILE instead"
     )]
+    /// No `rerun` on PATH for `--spawn`.
     ViewerNotFound,
     #[error(
         "the Rerun viewer did not start listening at {url} (no display? its own messages \
          are above; write a file with --rrd FILE and open it with `rerun FILE` where there is one)"
     )]
-    ViewerDidNotStart { url: String },
+    /// A spawned viewer did not start listening.
+    ViewerDidNotStart {
+        /// The viewer's URL.
+        url: String,
+    },
+    /// Nothing listens where `--connect` points.
     #[error("no Rerun viewer is listening at {url} (start one with `rerun`)")]
-    NoViewerAt { url: String },
+    NoViewerAt {
+        /// The viewer's URL.
+        url: String,
+    },
+    /// `--observer` names no robot of the log.
     #[error("--observer {name}: no such robot in the log (robots: {known})")]
-    UnknownObserver { name: String, known: String },
+    UnknownObserver {
+        /// The name given.
+        name: String,
+        /// The robots the log has.
+        known: String,
+    },
+    /// A file could not be written.
     #[error("{what}: {source}")]
     Io {
+        /// What was being done, and to which file.
         what: String,
+        /// What the file system said.
         #[source]
         source: std::io::Error,
     },
+    /// The Rerun SDK failed.
     #[error("rerun: {0}")]
     Rerun(#[from] rerun::RecordingStreamError),
+    /// The Rerun SDK could not serialise a component.
     #[error("rerun could not serialise a component: {0}")]
     Serialization(#[from] rerun::SerializationError),
+    /// The data could not be sent.
     #[error("sending to {sink}: {message}")]
-    Flush { sink: String, message: String },
+    Flush {
+        /// Where the drawing went.
+        sink: String,
+        /// What went wrong.
+        message: String,
+    },
+    /// The output file could not be put in place.
     #[error(transparent)]
     Output(#[from] meshwatch_ingest::AtomicWriteError),
 }

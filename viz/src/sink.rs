@@ -35,6 +35,7 @@ pub enum Sink {
 }
 
 impl Sink {
+    /// Where the drawing goes, for a message.
     pub fn describe(&self) -> String {
         match self {
             Sink::Rrd(p) => p.display().to_string(),

@@ -4,10 +4,10 @@
 //! sign-switching rate, and the standard normal functions they need.
 //!
 //! Both corollaries rest on a normal approximation of the MRE's output
-//! (`pro:CUSIGN_distribution`, `lem:RoR_variance_AR`). DESIGN.md cautions that
-//! this approximation is poor in the lower tail of the CUSIGN rate; the exact
-//! distribution, and bounds taken from it, are in
-//! [`super::chain::MreDistribution`]. This module only does the arithmetic of
+//! (`pro:CUSIGN_distribution`, `lem:RoR_variance_AR`). That approximation
+//! is poor in the lower tail of the CUSIGN rate (docs/model.md, *Budget
+//! bounds*); the exact distribution, and bounds taken from it, are
+//! [`super::mre_distribution::MreDistribution`]'s. This module only does the arithmetic of
 //! the corollaries: it does not decide what `theta`, the variance or `alpha`
 //! should be.
 
@@ -30,6 +30,9 @@ impl AlarmBounds {
     }
 }
 
+// Wichura's coefficients for AS241 (PPND16), highest degree first, as
+// published (and as CPython's `statistics.NormalDist.inv_cdf` carries them).
+#[allow(clippy::excessive_precision)]
 const CENTRAL_NUM: [f64; 8] = [
     2.50908_09287_30122_6727e+3,
     3.34305_75583_58812_8105e+4,
@@ -166,8 +169,8 @@ pub(crate) fn corollary2_bounds(expected: f64, theta: f64, ell: f64, alpha: f64)
 /// `1 - alpha` normal confidence interval of the sign-switching rate `H_hat`
 /// from its mean and variance, clamped to `[0, 1]`. With the paper's values
 /// these are [`super::sign_switch::paper_switch_rate`] and
-/// [`super::sign_switch::paper_switch_variance`]; DESIGN.md asks for
-/// calibrated ones.
+/// [`super::sign_switch::paper_switch_variance`]; docs/model.md, *Sign
+/// switching and the hidden signature*, asks for calibrated ones.
 pub(crate) fn switch_bounds(expected: f64, variance: f64, alpha: f64) -> AlarmBounds {
     normal_bounds(expected, variance, alpha)
 }
@@ -247,10 +250,6 @@ mod tests {
             0.5 * two_over_sqrt_pi * (-z * z).exp() / f
         }
     }
-
-    // Wichura's coefficients for AS241 (PPND16), highest degree first, as
-    // published (and as CPython's `statistics.NormalDist.inv_cdf` carries them).
-    #[allow(clippy::excessive_precision)]
 
     fn assert_rel(actual: f64, expected: f64, tol: f64) {
         let err = ((actual - expected) / expected).abs();

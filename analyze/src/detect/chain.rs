@@ -5,7 +5,7 @@
 //!
 //! # The chain
 //!
-//! Take `S+` of `pro:CUSIGN` with the reset of DESIGN.md (the alarm fires in
+//! Take `S+` of `pro:CUSIGN` with the reset of docs/model.md, *CUSIGN* (the alarm fires in
 //! the sample `S+` reaches `tau`, which resets it to 0). If each residual sign
 //! is `+1` with probability `p` and `-1` otherwise, independently (a zero
 //! residual has probability 0), `S+` is a Markov chain on `0..tau`: from `s`
@@ -22,7 +22,7 @@
 //!
 //! The paper leaves `theta` as a "scaling constant". For the MRE's
 //! exponentially weighted average of renewal alarms it is exact
-//! (DESIGN.md, step 6): with `p = E[A]`, `b = 1 - 1/ell` and
+//! (docs/model.md, *Corollary 2 and theta*): with `p = E[A]`, `b = 1 - 1/ell` and
 //! `F(b) = E[b^T] = [(I - b Q)^-1 b R]_1`,
 //!
 //! ```text
@@ -127,7 +127,7 @@ impl AlarmChain {
         self.resolvent_solve(s, &(&self.absorption * s))[0]
     }
 
-    /// `theta(ell)` of DESIGN.md step 6 (the paper's `theta` of
+    /// `theta(ell)` of docs/model.md, *Corollary 2 and theta* (the paper's `theta` of
     /// `pro:CUSIGN_distribution`): the variance of the stationary MRE over
     /// the Bernoulli formula `E (1 - E) / (2 ell - 1)`. `ell = inf` gives
     /// [`AlarmChain::theta_limit`].
@@ -236,7 +236,7 @@ pub(crate) fn expected_alarm_rate(tau: u32, p_plus: f64) -> f64 {
     AlarmChain::new(tau, p_plus).expected_alarm_rate()
 }
 
-/// `theta(ell)` for the `S+` alarms (DESIGN.md step 6; see
+/// `theta(ell)` for the `S+` alarms (docs/model.md, *Corollary 2 and theta*; see
 /// [`AlarmChain::theta`]): the stationary MRE's variance is
 /// `theta E (1 - E) / (2 ell - 1)`.
 pub(crate) fn theta(tau: u32, p_plus: f64, ell: f64) -> f64 {
@@ -251,7 +251,8 @@ pub(crate) mod tests {
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
-    /// DESIGN.md, "Reference numbers": tau, theta(50), theta(100), theta_inf.
+    /// The reference numbers of docs/model.md, *Corollary 2 and theta*: tau,
+    /// theta(50), theta(100), theta_inf.
     const DESIGN_THETA: [(u32, f64, f64, f64); 8] = [
         (1, 1.0000, 1.0000, 1.0000),
         (2, 0.7369, 0.7351, 0.7333),

@@ -9,7 +9,7 @@
 //! S-(k) = min(0, S-(k-1) + sgn r(k))      alarm zeta- = 1 when S-(k) = -tau, then S-(k) = 0
 //! ```
 //!
-//! *Resolved ambiguity (DESIGN.md, "The detectors", step 3):* the paper
+//! *Resolved ambiguity (docs/model.md, *Resolved ambiguities*):* the paper
 //! writes the reset as "if `S(k-1) = tau`", which would hold the variable at
 //! `tau` for one sample and raise the alarm a sample late. We raise the alarm
 //! at the sample where the variable reaches the threshold and reset it in that

@@ -1,5 +1,6 @@
 //! The detectors of the paper's section III, each a small state machine or a
-//! closed-form computation. See DESIGN.md, "The detectors".
+//! closed-form computation. See docs/model.md, from *CUSIGN* to *Sign
+//! switching and the hidden signature*.
 
 pub(crate) mod bounds;
 pub(crate) mod chain;

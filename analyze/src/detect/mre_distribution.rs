@@ -3,7 +3,7 @@
 //! [`super::chain`].
 //!
 //! The normal approximation of `pro:CUSIGN_distribution` is poor in the lower
-//! tail (DESIGN.md, caution of step 8). [`MreDistribution`] computes the
+//! tail (docs/model.md, *Budget bounds*). [`MreDistribution`] computes the
 //! stationary distribution of `(S+, A_hat)` on a grid, and from it quantiles,
 //! the rate at which `A_hat` leaves a band (false isolations per sample) and
 //! bounds calibrated to a budget of that rate.
@@ -28,7 +28,7 @@ const MIN_TAIL: f64 = 1e-300;
 /// point's mass to `b x_i + w zeta`, split linearly between the two
 /// neighbouring points (which keeps the mean exact). The joint distribution of
 /// `(S+, A_hat)` is started from normal distributions with the exact
-/// conditional means and variances ([`AlarmChain::mre_moments`]), so what is
+/// conditional means and variances (from the chain), so what is
 /// left to converge decays like `b^3` per step, and is power-iterated until
 /// one step changes it by less than `1e-12 / ell` in L1 norm (what is left
 /// is then about `3e-13` for `ell = 100`). Quantiles and band masses read each
@@ -86,7 +86,7 @@ pub struct ExitRateBounds {
 impl MreDistribution {
     /// The stationary distribution of `A_hat+` for threshold `tau`,
     /// `P(sgn r = +1) = p_plus` and pseudo-window `ell`, on
-    /// [`DEFAULT_BINS`] grid points. For `A_hat-` pass `1 - p_plus`.
+    /// `DEFAULT_BINS` (4000) grid points. For `A_hat-` pass `1 - p_plus`.
     ///
     /// # Panics
     /// If `tau` is 0, `p_plus` is not in `(0, 1)`, or `ell` is not a finite
@@ -635,7 +635,7 @@ mod tests {
 
     #[test]
     fn normal_approximation_overstates_the_lower_tail_of_the_mre() {
-        // DESIGN.md's caution: the normal law of pro:CUSIGN_distribution is
+        // docs/model.md, *Budget bounds*: the normal law of pro:CUSIGN_distribution is
         // poor at the lower bound. Its 0.1% point holds far less than 0.1%.
         let (tau, ell) = (3, 100.0);
         let d = MreDistribution::new(tau, 0.5, ell);

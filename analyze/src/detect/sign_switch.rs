@@ -11,11 +11,12 @@
 //! (Corollary `cor:RoR_bounds`, [`super::bounds::switch_bounds`]).
 //!
 //! The paper's expected rate and variance ([`paper_switch_rate`],
-//! [`paper_switch_variance`]) assume independent residual signs. DESIGN.md
-//! ("The detectors", step 8) cautions that real residuals are correlated: for
-//! differenced white noise the switch rate is 2/3, and Kalman estimates are
-//! correlated too. The rate used must be calibrated from the hidden and
-//! noise models; that calibration is not done here.
+//! [`paper_switch_variance`]) assume independent residual signs. Real
+//! residuals are correlated (docs/model.md, *Sign switching and the hidden
+//! signature*): for differenced white noise the switch rate is 2/3, and
+//! Kalman estimates are correlated too. The rate used must be calibrated
+//! from the hidden and noise models; `crate::switch_rate` does that, not
+//! this module.
 
 use super::cusign::sgn;
 use super::mre::Mre;
@@ -83,17 +84,20 @@ impl SignSwitch {
 
 /// The paper's expected switch rate `E[H] = 2 p+ p- = 1/2`
 /// (Lemma `lem:RoR_expected_AR`), which assumes independent residual signs
-/// with `p+ = p- = 1/2`. DESIGN.md cautions that the real rate must be
-/// calibrated; this is what the paper assumes.
+/// with `p+ = p- = 1/2`. The real rate must be calibrated (docs/model.md,
+/// *Sign switching and the hidden signature*); this is what the paper
+/// assumes.
 pub(crate) fn paper_switch_rate() -> f64 {
     0.5
 }
 
 /// The paper's variance of `H_hat`, `E[H] (1 - E[H]) / (2 ell - 1) =
 /// 1 / (4 (2 ell - 1))` (Lemma `lem:RoR_variance_AR`): the Bernoulli
-/// formula, which assumes independent switches. Consecutive switches are not
-/// independent even for independent signs (they share a sign), so this is
-/// what the paper assumes, not a calibrated value.
+/// formula, which assumes independent switches. For independent fair signs
+/// it is exact: whatever the signs before, the next one switches with
+/// probability 1/2, so the switch indicators are independent too. Real
+/// residual signs are correlated, so this is what the paper assumes, not a
+/// calibrated value.
 pub(crate) fn paper_switch_variance(ell: f64) -> f64 {
     1.0 / (4.0 * (2.0 * ell - 1.0))
 }

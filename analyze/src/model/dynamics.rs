@@ -8,12 +8,16 @@ use super::{State, Vec2};
 /// `A` and `B` for one period.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DoubleIntegrator {
+    /// The period, s.
     pub dt: f64,
+    /// `A`: the state one period on, without control.
     pub a: Matrix4<f64>,
+    /// `B`: what the control adds over one period.
     pub b: Matrix4x2<f64>,
 }
 
 impl DoubleIntegrator {
+    /// The model with period `dt`.
     pub fn new(dt: f64) -> Self {
         let h = dt * dt / 2.0;
         #[rustfmt::skip]

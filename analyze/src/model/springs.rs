@@ -9,8 +9,8 @@ use crate::mission::{HiddenParams, ModelParams};
 ///
 /// - a spring `kappa_v (l_ij - l0_v)` toward each neighbour in `S_i`,
 /// - for each obstacle within sensing range `delta_r`, a spring that only
-///   repels: `kappa_o max(0, l0_o - l_io)` away from it (DESIGN.md's reading
-///   of the paper's `-kappa_o (l_io - l0_o) d_io`),
+///   repels: `kappa_o max(0, l0_o - l_io)` away from it (docs/model.md, *The
+///   primary control*, on the paper's `-kappa_o (l_io - l0_o) d_io`),
 /// - a goal spring `kappa_g l_ig` toward the goal,
 /// - damping `-gamma_v v`.
 ///

@@ -18,7 +18,8 @@
 //!    broadcasts `i` received from them *before* `j`'s (what `j` itself had
 //!    when it computed its control), `j`'s broadcast obstacles and the goal.
 //!
-//! The verdict of each pair is the state machine of DESIGN.md:
+//! The verdict of each pair is the state machine of docs/model.md, *The
+//! verdict state machine*:
 //! `trusted -> suspect` (an alarm rate left its bounds), `suspect -> hidden`
 //! (signature recognised), `suspect -> compromised` (no signature at the end
 //! of the window), `hidden | compromised -> trusted` (consistent again for
@@ -53,10 +54,15 @@ pub type RobotId = u16;
 /// time the estimate is valid (s, on the log's clock).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Packet {
+    /// The vehicle that sent it.
     pub sender: RobotId,
+    /// When its estimate is valid, s on the log's clock.
     pub stamp: f64,
+    /// Its state estimate `[px, py, vx, vy]`.
     pub state: State,
+    /// The obstacles it sensed (`O_j`).
     pub obstacles: Vec<Vec2>,
+    /// Its control neighbour set `S_j`.
     pub neighbors: Vec<RobotId>,
 }
 
@@ -73,6 +79,7 @@ pub struct Observer {
 }
 
 impl Observer {
+    /// The detector bank of vehicle `me` under `setup`, hearing no one yet.
     pub fn new(me: RobotId, setup: Arc<DetectorSetup>) -> Self {
         Observer {
             me,
@@ -84,10 +91,12 @@ impl Observer {
         }
     }
 
+    /// The observing vehicle.
     pub fn id(&self) -> RobotId {
         self.me
     }
 
+    /// The numbers its detectors run on.
     pub fn setup(&self) -> &DetectorSetup {
         &self.setup
     }

@@ -9,27 +9,39 @@ use super::{RobotId, Transition, Verdict};
 /// The detector state of one pair after one sample, for series.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PairSample {
+    /// The broadcast's stamp, s.
     pub stamp: f64,
+    /// The observing vehicle `i`.
     pub observer: RobotId,
+    /// The vehicle observed, `j`.
     pub subject: RobotId,
+    /// The residual `r_ij` (eq:prediction_residual) per element.
     pub residual: [f64; 4],
+    /// The CUSIGN test variables `S+` per element.
     pub s_plus: [i32; 4],
+    /// The CUSIGN test variables `S-` per element.
     pub s_minus: [i32; 4],
+    /// The alarm rates `A_hat+` per element (the MRE).
     pub a_plus: [f64; 4],
+    /// The alarm rates `A_hat-` per element.
     pub a_minus: [f64; 4],
     /// CUSIGN alarms `zeta+`, `zeta-` of this sample.
     pub alarm_plus: [bool; 4],
+    /// Per element, whether `S-` raised an alarm in this sample.
     pub alarm_minus: [bool; 4],
     /// `H_hat`, while the pair's sign-switch detector runs.
     pub switch_rate: Option<f64>,
     /// The per-step object estimate, while it is being made.
     pub object: Option<[f64; 2]>,
+    /// The pair's verdict after the sample.
     pub verdict: Verdict,
 }
 
 /// Where an observer's outputs go. Every method has a no-op default.
 pub trait ObserverSink {
+    /// A verdict changed.
     fn transition(&mut self, _t: &Transition) {}
+    /// A residual was formed and fed to the detectors.
     fn sample(&mut self, _s: &PairSample) {}
     /// A broadcast that could not be used, with the reason.
     fn no_residual(&mut self, _observer: RobotId, _subject: RobotId, _reason: NoResidual) {}

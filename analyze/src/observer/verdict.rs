@@ -9,13 +9,18 @@ use super::RobotId;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Verdict {
+    /// Used in `i`'s control graph.
     Trusted,
+    /// An alarm rate left its bounds: in `R_i`, watched for the hidden signature.
     Suspect,
+    /// Showed the hidden signature: following the hidden model, not in `R_i`.
     Hidden,
+    /// No signature at the end of the window: in `R_i`.
     Compromised,
 }
 
 impl Verdict {
+    /// The verdict's name, as the report writes it.
     pub fn as_str(self) -> &'static str {
         match self {
             Verdict::Trusted => "trusted",
@@ -40,29 +45,52 @@ pub const ELEMENTS: [&str; 4] = ["px", "py", "vx", "vy"];
 pub enum Evidence {
     /// An alarm rate left `[Omega-, Omega+]`.
     AlarmRate {
+        /// The residual element, one of [`ELEMENTS`].
         element: &'static str,
+        /// `+` for `A_hat+`, `-` for `A_hat-`.
         sign: &'static str,
+        /// The alarm rate.
         rate: f64,
+        /// `Omega-`.
         lower: f64,
+        /// `Omega+`.
         upper: f64,
     },
     /// A broadcast carried NaN or infinite values.
     NonFinite,
     /// `H_hat` inside `[Psi-, Psi+]` at the end of the window.
     Signature {
+        /// `H_hat`.
         rate: f64,
+        /// `Psi-`.
         lower: f64,
+        /// `Psi+`.
         upper: f64,
+        /// The object estimate (eq:object_estimate) made over the window,
+        /// when the vehicle moved.
         object: Option<[f64; 2]>,
     },
     /// `H_hat` outside `[Psi-, Psi+]` at the end of the window.
-    NoSignature { rate: f64, lower: f64, upper: f64 },
+    NoSignature {
+        /// `H_hat`.
+        rate: f64,
+        /// `Psi-`.
+        lower: f64,
+        /// `Psi+`.
+        upper: f64,
+    },
     /// Every alarm rate inside its bounds for this many samples.
-    Consistent { samples: u32 },
+    Consistent {
+        /// The consistent samples in a row (`detector.recovery`).
+        samples: u32,
+    },
     /// The pair's broadcasts stopped for longer than `detector.restart_gap`
     /// (out of range, or silent): an undecided suspicion is dropped, and the
     /// detectors restart when broadcasts resume.
-    LostContact { silent_s: f64 },
+    LostContact {
+        /// How long the broadcasts had stopped, s.
+        silent_s: f64,
+    },
 }
 
 /// A verdict transition of one pair.
@@ -70,9 +98,14 @@ pub enum Evidence {
 pub struct Transition {
     /// Stamp of the broadcast that caused it, s.
     pub stamp: f64,
+    /// The observing vehicle `i`.
     pub observer: RobotId,
+    /// The vehicle observed, `j`.
     pub subject: RobotId,
+    /// The verdict left.
     pub from: Verdict,
+    /// The verdict entered.
     pub to: Verdict,
+    /// Why.
     pub evidence: Evidence,
 }

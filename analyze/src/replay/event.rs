@@ -14,16 +14,33 @@ use crate::unused::Unused;
 #[derive(Clone, Copy, Debug)]
 pub enum LogEvent<'a> {
     /// A broadcast on `/<robot>/received`.
-    Received { robot: &'a str, msg: &'a Broadcast },
+    Received {
+        /// The receiving robot, from the topic.
+        robot: &'a str,
+        /// The broadcast as it was received.
+        msg: &'a Broadcast,
+    },
     /// `/<robot>/odom`.
-    Odometry { robot: &'a str, msg: &'a Odometry },
+    Odometry {
+        /// The robot, from the topic.
+        robot: &'a str,
+        /// Its own estimate.
+        msg: &'a Odometry,
+    },
     /// `/ground_truth/<robot>/pose`.
     GroundTruth {
+        /// The robot, from the topic.
         robot: &'a str,
+        /// Its true pose.
         msg: &'a PoseStamped,
     },
     /// `/<robot>/status`.
-    Status { robot: &'a str, msg: &'a Status },
+    Status {
+        /// The robot, from the topic.
+        robot: &'a str,
+        /// What it decided on board.
+        msg: &'a Status,
+    },
 }
 
 /// A [`LogEvent`] that owns its message: what a sweep keeps in memory to
@@ -33,24 +50,37 @@ pub enum LogEvent<'a> {
 #[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug)]
 pub enum OwnedEvent {
+    /// [`LogEvent::Received`].
     Received {
+        /// The receiving robot.
         robot: Arc<str>,
+        /// The broadcast.
         msg: Broadcast,
     },
+    /// [`LogEvent::Odometry`].
     Odometry {
+        /// The robot.
         robot: Arc<str>,
+        /// Its own estimate.
         msg: Odometry,
     },
+    /// [`LogEvent::GroundTruth`].
     GroundTruth {
+        /// The robot.
         robot: Arc<str>,
+        /// Its true pose.
         msg: PoseStamped,
     },
+    /// [`LogEvent::Status`].
     Status {
+        /// The robot.
         robot: Arc<str>,
+        /// What it decided on board.
         msg: Status,
     },
-    /// A message the replay counts as skipped, with the reason.
+    /// A message the replay counts as skipped ([`Replay::skip`]).
     Unusable {
+        /// Why it is not used.
         reason: Unused,
     },
 }
@@ -92,15 +122,20 @@ impl OwnedEvent {
     }
 }
 
-/// Which input profile a replay runs (DESIGN.md, "The log schema").
+/// Which input profile a replay runs (see [`crate::Replay`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Profile {
+    /// `/<r>/received` topics exist: each observer runs on exactly the
+    /// broadcasts it received.
     Received,
+    /// Only odometry: every robot within `delta_c` hears every odometry
+    /// message as a broadcast.
     Odometry,
 }
 
 impl Profile {
+    /// The profile's name, as `--profile` and the report give it.
     pub fn as_str(self) -> &'static str {
         match self {
             Profile::Received => "received",

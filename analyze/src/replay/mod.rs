@@ -3,7 +3,7 @@
 //!
 //! It consumes the decoded records of a log as a stream ([`LogEvent`]) and
 //! keeps only what the outputs need: the detectors' state, and (on request)
-//! the series a viewer draws. Two input profiles (DESIGN.md):
+//! the series a viewer draws. Two input profiles:
 //!
 //! - **received**: `/<r>/received` topics exist. Observer `r` runs on exactly
 //!   the broadcasts `r` received, its own broadcasts taken from `/<r>/odom`.

@@ -19,32 +19,45 @@ use crate::unused::Unused;
 /// the MRE has forgotten its start at `E[A]`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct WindowStats {
+    /// Samples counted.
     pub samples: [u64; 8],
+    /// Samples with a CUSIGN alarm.
     pub alarms: [u64; 8],
     /// Sum and sum of squares of `A_hat`.
     pub sum: [f64; 8],
+    /// Sum of squares of `A_hat`.
     pub sum_sq: [f64; 8],
     /// Residual signs per element, and how often they switched
     /// (eq:Sign_Switch applied to the inter-vehicle residual).
     pub sign_samples: [u64; 4],
+    /// Residual signs that switched from the element's previous sign.
     pub sign_switches: [u64; 4],
+    /// Positive residual signs.
     pub positive: [u64; 4],
 }
 
 /// One pair's detector series, columnar.
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct PairSeries {
+    /// The observing vehicle.
     pub observer: RobotId,
+    /// The vehicle observed.
     pub subject: RobotId,
+    /// Stamps of the samples, s.
     pub t_s: Vec<f64>,
     /// `A_hat+` and `A_hat-` per element `[px, py, vx, vy]`.
     pub a_plus: [Vec<f64>; 4],
+    /// `A_hat-` per element.
     pub a_minus: [Vec<f64>; 4],
+    /// `S+` per element.
     pub s_plus: [Vec<i32>; 4],
+    /// `S-` per element.
     pub s_minus: [Vec<i32>; 4],
+    /// The residual `r_ij` per element.
     pub residual: [Vec<f64>; 4],
     /// `H_hat`, NaN while the sign-switch detector does not run.
     pub switch_rate: Vec<f64>,
+    /// The pair's verdict after each sample.
     pub verdict: Vec<Verdict>,
 }
 
@@ -71,10 +84,15 @@ impl PairSeries {
 /// One robot's positions over time, columnar.
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct Track {
+    /// Stamps, s.
     pub t_s: Vec<f64>,
+    /// Positions x, m.
     pub x: Vec<f64>,
+    /// Positions y, m.
     pub y: Vec<f64>,
+    /// Velocities x, m/s.
     pub vx: Vec<f64>,
+    /// Velocities y, m/s.
     pub vy: Vec<f64>,
 }
 
@@ -87,10 +105,12 @@ impl Track {
         self.vy.push(s[3]);
     }
 
+    /// The number of points.
     pub fn len(&self) -> usize {
         self.t_s.len()
     }
 
+    /// Whether the track has no point.
     pub fn is_empty(&self) -> bool {
         self.t_s.is_empty()
     }
@@ -113,18 +133,24 @@ pub struct RobotTracks {
 /// recognised signature.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ObjectEstimate {
+    /// When the signature was recognised, s.
     pub t_s: f64,
+    /// Who made the estimate.
     pub observer: RobotId,
     /// The vehicle whose signature it read.
     pub source: RobotId,
+    /// The estimated object position x, m.
     pub x: f64,
+    /// The estimated object position y, m.
     pub y: f64,
 }
 
 /// An on-board decision (`/<r>/status`) the replay did not reproduce.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Disagreement {
+    /// The stamp of the status message, s.
     pub t_s: f64,
+    /// The robot that logged it.
     pub robot: RobotId,
     /// `R_i` as the robot logged it.
     pub on_board: Vec<RobotId>,
@@ -164,15 +190,21 @@ impl MessageUse {
 /// The result of a replay.
 #[derive(Clone, Debug)]
 pub struct Analysis {
+    /// The robots of the log, by id.
     pub robots: RobotTable,
+    /// The input profile it ran.
     pub profile: Profile,
     /// Log time of the first message, ns since the epoch.
     pub start_ns: u64,
     /// Stamp of the last message, s.
     pub end_s: f64,
+    /// Every verdict transition, in the order they happened.
     pub transitions: Vec<Transition>,
+    /// The object estimates of recognised signatures.
     pub object_estimates: Vec<ObjectEstimate>,
+    /// The detector series not yet taken ([`crate::Replay::take_series`]).
     pub series: Vec<PairSeries>,
+    /// The tracks not yet taken ([`crate::Replay::take_tracks`]), by robot id.
     pub tracks: Vec<RobotTracks>,
     /// The final verdict of every pair that was monitored.
     pub final_verdicts: BTreeMap<(RobotId, RobotId), Verdict>,
@@ -182,10 +214,13 @@ pub struct Analysis {
     /// Per pair, residual samples with each alarm rate outside its bounds,
     /// indexed `2 q + (0 for A_hat+, 1 for A_hat-)`, `q` over `[px, py, vx, vy]`.
     pub outside_bounds: BTreeMap<(RobotId, RobotId), [u64; 8]>,
-    /// With [`ReplayOptions::window`]: the detectors' empirical statistics.
+    /// With [`crate::ReplayOptions::window`]: the detectors' empirical statistics.
     pub window_stats: Option<WindowStats>,
+    /// On-board status messages compared with the replay.
     pub status_compared: u64,
+    /// The on-board decisions the replay did not reproduce.
     pub disagreements: Vec<Disagreement>,
+    /// Messages used and not used by the replay itself.
     pub messages: MessageUse,
     /// Broadcasts that gave no residual, by reason (not lost: a broadcast
     /// still updates what the observer heard).

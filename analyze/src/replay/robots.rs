@@ -13,7 +13,7 @@ pub struct RobotTable {
     names: Vec<String>,
     /// Every broadcast names its sender, receiver and neighbours: this is
     /// looked up several times per message, so by hash, not by comparing.
-    /// Names of up to 15 bytes (every name a fleet has in practice) are
+    /// Names of up to 16 bytes (every name a fleet has in practice) are
     /// found in `short`; longer ones in `index`.
     short: ShortNames,
     index: HashMap<Box<str>, RobotId, BuildHasherDefault<NameHasher>>,
@@ -170,6 +170,7 @@ impl RobotTable {
         id
     }
 
+    /// The id of `name`, if the table has it.
     pub fn get(&self, name: &str) -> Option<RobotId> {
         match ShortNames::key(name) {
             Some(k) => self.short.get(k),
@@ -177,18 +178,22 @@ impl RobotTable {
         }
     }
 
+    /// The name of `id` (which the table gave out).
     pub fn name(&self, id: RobotId) -> &str {
         &self.names[id as usize]
     }
 
+    /// Every name, by id.
     pub fn names(&self) -> &[String] {
         &self.names
     }
 
+    /// How many robots the table holds.
     pub fn len(&self) -> usize {
         self.names.len()
     }
 
+    /// Whether the table is empty.
     pub fn is_empty(&self) -> bool {
         self.names.is_empty()
     }

@@ -23,17 +23,28 @@ use crate::truth::GroundTruth;
 /// The JSON report of `meshwatch analyze`.
 #[derive(Clone, Debug, Serialize)]
 pub struct Report {
+    /// meshwatch's version.
     pub meshwatch: &'static str,
+    /// The recordings read.
     pub logs: Vec<String>,
+    /// The input profile replayed (`received` or `odometry`).
     pub profile: &'static str,
+    /// The stamp of the last message, s.
     pub duration_s: f64,
+    /// Per robot, across its observers.
     pub robots: BTreeMap<String, RobotReport>,
+    /// Every verdict transition.
     pub events: Vec<EventReport>,
+    /// The object estimates of recognised signatures.
     pub object_estimates: Vec<ObjectReport>,
+    /// What became of the messages read.
     pub messages: MessageReport,
+    /// The mission in force and what was computed from it.
     pub parameters: Parameters,
+    /// On-board decisions compared with the replay's.
     pub fidelity: Fidelity,
     #[serde(skip_serializing_if = "Option::is_none")]
+    /// The score against ground truth, when the log has it.
     pub score: Option<Score>,
 }
 
@@ -56,29 +67,42 @@ pub struct RobotReport {
     pub observers: BTreeMap<String, Verdict>,
 }
 
+/// One verdict transition of the report.
 #[derive(Clone, Debug, Serialize)]
 pub struct EventReport {
+    /// The stamp of the broadcast that caused it, s.
     pub t_s: f64,
+    /// The observing robot.
     pub observer: String,
+    /// The robot observed.
     pub subject: String,
     /// The verdict entered: `suspect`, `hidden`, `compromised` or `trusted`.
     pub kind: Verdict,
+    /// The verdict left.
     pub from: Verdict,
+    /// Why: the alarm rate that left its bounds, the switch rate, ...
     pub evidence: Evidence,
 }
 
+/// One object estimate of the report.
 #[derive(Clone, Debug, Serialize)]
 pub struct ObjectReport {
+    /// When the signature was recognised, s.
     pub t_s: f64,
+    /// The robot that made the estimate.
     pub observer: String,
+    /// The robot whose signature it read.
     pub source: String,
+    /// The estimated position x, m.
     pub x: f64,
+    /// The estimated position y, m.
     pub y: f64,
     /// Distance to the nearest true object, when the log knows them, m.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub error_m: Option<f64>,
 }
 
+/// The report's message accounting.
 #[derive(Clone, Debug, Serialize)]
 pub struct MessageReport {
     /// Messages read from the files.
@@ -91,34 +115,47 @@ pub struct MessageReport {
     pub no_residual: BTreeMap<String, u64>,
 }
 
+/// The mission in force and what was computed from it.
 #[derive(Clone, Debug, Serialize)]
 pub struct Parameters {
+    /// The mission, every key.
     pub mission: crate::mission::Mission,
+    /// `E[A]`, `theta`, the bounds and what they promise.
     pub computed: SetupSummary,
 }
 
+/// On-board decisions (`/<r>/status`) compared with the replay's.
 #[derive(Clone, Debug, Serialize)]
 pub struct Fidelity {
     /// On-board status messages compared with the replay.
     pub compared: u64,
+    /// Status messages whose `R_i` the replay did not reproduce.
     pub disagreements: u64,
     /// The first disagreements, in full.
     pub first: Vec<DisagreementReport>,
 }
 
+/// One on-board decision the replay did not reproduce.
 #[derive(Clone, Debug, Serialize)]
 pub struct DisagreementReport {
+    /// The stamp of the status message, s.
     pub t_s: f64,
+    /// The robot that logged it.
     pub robot: String,
+    /// `R_i` as the robot logged it.
     pub on_board: Vec<String>,
+    /// `R_i` as the replay has it at that time.
     pub replay: Vec<String>,
 }
 
 /// How right the replay was, against the log's ground truth.
 #[derive(Clone, Debug, Serialize)]
 pub struct Score {
+    /// The robots the ground truth says were attacked.
     pub attacked: Vec<String>,
+    /// Attacked robots an honest observer isolated after the attack began.
     pub detected: Vec<String>,
+    /// Attacked robots no honest observer isolated.
     pub missed: Vec<String>,
     /// Honest robots moved to `compromised` by honest observers.
     pub false_isolations: u64,
@@ -139,15 +176,19 @@ pub struct Score {
     pub signature_delay_s: BTreeMap<String, f64>,
     /// Mean distance of the object estimates to the object, m.
     pub object_estimate_error_m: Option<f64>,
+    /// Largest distance of an object estimate to the object, m.
     pub object_estimate_max_error_m: Option<f64>,
 }
 
 /// The inputs of a report beyond the analysis.
 pub struct ReportInput<'a> {
+    /// The recordings read, as the report names them.
     pub logs: Vec<String>,
+    /// Messages read from them.
     pub read: u64,
     /// Messages the reader could not decode or that are outside the schema.
     pub unread: &'a MessageUse,
+    /// The log's ground truth, when it has one.
     pub truth: Option<&'a GroundTruth>,
 }
 
@@ -197,6 +238,7 @@ pub fn overall_verdicts_of(
 }
 
 impl Report {
+    /// The report of analysis `a`, replayed under `setup`.
     pub fn build(a: &Analysis, setup: &DetectorSetup, input: ReportInput<'_>) -> Report {
         let name = |id: RobotId| a.robots.name(id).to_string();
         let overall = overall_verdicts(a);

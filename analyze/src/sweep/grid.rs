@@ -3,6 +3,7 @@
 /// One `--grid KEY=V1,V2,...` or `--grid KEY=A..B:STEP`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Grid {
+    /// The mission key, `section.key`.
     pub key: String,
     /// Values as they go into `Mission::set`.
     pub values: Vec<String>,

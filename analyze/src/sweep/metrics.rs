@@ -12,15 +12,23 @@ use crate::report::Report;
 pub struct Row {
     /// `key=value` per grid.
     pub setting: BTreeMap<String, String>,
+    /// Logs replayed.
     pub logs: usize,
+    /// Attacked robots, over the logs.
     pub attacked: usize,
+    /// Attacked robots detected.
     pub detected: usize,
+    /// Attacked robots missed.
     pub missed: usize,
+    /// Honest robots found compromised by honest observers.
     pub false_isolations: u64,
+    /// Hours of honest pairs monitored.
     pub honest_pair_hours: f64,
+    /// False isolations per pair-hour of honest monitoring.
     pub false_isolations_per_pair_hour: f64,
     /// Over attacked robots and logs: first isolation after onset, s.
     pub median_detection_delay_s: Option<f64>,
+    /// The latest first isolation after onset, s (infinite when one was missed).
     pub worst_detection_delay_s: Option<f64>,
     /// On honest pairs: fraction of samples with any alarm rate outside its bounds.
     pub time_outside_bounds: f64,

@@ -24,7 +24,7 @@ fn mark_pareto(rows: &mut [Row]) {
     }
 }
 
-/// Marks the Pareto front ([`mark_pareto`]) and orders the rows for the
+/// Marks the Pareto front (`mark_pareto`) and orders the rows for the
 /// table: the front first, then fewer missed attacks, fewer false
 /// isolations per pair-hour, a shorter median detection delay (a row with
 /// no attack to detect counts its delay as 0). The sort is stable: rows

@@ -16,7 +16,8 @@ use crate::truth::GroundTruth;
 pub const RATE_BINS: usize = 1000;
 
 /// The bounds one setting put on the alarm rates of one or more logs
-/// (eq:bounds, Corollary 2; or the budget bounds, DESIGN.md): logs with the
+/// (cor:CUSIGN_bounds, docs/model.md *Corollary 2 and theta*; or the budget
+/// bounds, *Budget bounds*): logs with the
 /// same mission share them.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct RateBounds {
@@ -39,20 +40,23 @@ pub struct RateBounds {
 /// long to forget it.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct RateDistribution {
-    /// `key=value` per grid, as in [`Row::setting`].
+    /// `key=value` per grid, as in [`crate::Row::setting`].
     pub setting: BTreeMap<String, String>,
     /// Counts of `A_hat+` and of `A_hat-` per bin, over the four elements:
     /// bin `k` holds rates in `[k, k + 1) / RATE_BINS` (1 in the last).
     pub plus: Vec<u64>,
+    /// Counts of `A_hat-` per bin.
     pub minus: Vec<u64>,
     /// Pair samples counted (each gives four rates of each sign).
     pub samples: u64,
     /// Nominal pairs counted, over the logs.
     pub pairs: usize,
+    /// The bounds in force, one entry per distinct set over the logs.
     pub bounds: Vec<RateBounds>,
 }
 
 impl RateDistribution {
+    /// An empty distribution of `setting`.
     pub fn new(setting: &[(String, String)]) -> Self {
         RateDistribution {
             setting: setting.iter().cloned().collect(),

@@ -22,20 +22,31 @@ pub(crate) const MAX_FIXED_ARRAY: usize = 1 << 24;
 /// A primitive type of the wire format.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Primitive {
+    /// `bool`.
     Bool,
     /// `byte` (IDL `octet`).
     Byte,
     /// `char`: one byte, decoded as `u8` (as rosbags does).
     Char,
+    /// `int8`.
     I8,
+    /// `uint8`.
     U8,
+    /// `int16`.
     I16,
+    /// `uint16`.
     U16,
+    /// `int32`.
     I32,
+    /// `uint32`.
     U32,
+    /// `int64`.
     I64,
+    /// `uint64`.
     U64,
+    /// `float32`.
     F32,
+    /// `float64`.
     F64,
 }
 
@@ -94,13 +105,16 @@ impl Primitive {
 /// What one element of a field is.
 #[derive(Clone, Debug, PartialEq, Eq, Hash)]
 pub enum BaseType {
+    /// A primitive type.
     Primitive(Primitive),
     /// `string` or `string<=N`.
     String {
+        /// The bound `N`, when there is one.
         bound: Option<usize>,
     },
     /// `wstring` or `wstring<=N`.
     WString {
+        /// The bound `N`, when there is one.
         bound: Option<usize>,
     },
     /// A nested message, by full name `pkg/msg/Type`.
@@ -110,6 +124,7 @@ pub enum BaseType {
 /// Whether a field is one element or an array of them.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum ArrayKind {
+    /// One element.
     Single,
     /// `T[N]`: exactly `N`, no length on the wire.
     Fixed(usize),
@@ -122,14 +137,18 @@ pub enum ArrayKind {
 /// A field's type.
 #[derive(Clone, Debug, PartialEq, Eq, Hash)]
 pub struct FieldType {
+    /// One element's type.
     pub base: BaseType,
+    /// One element, or an array of them.
     pub array: ArrayKind,
 }
 
 /// One field, in wire order.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Field {
+    /// The field's name.
     pub name: String,
+    /// Its type.
     pub ty: FieldType,
     /// The default value as written (ros2msg `float64 w 1`, IDL `@default`).
     pub default: Option<String>,
@@ -138,8 +157,11 @@ pub struct Field {
 /// A constant of a message (`int32 X=3`); not on the wire.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Constant {
+    /// The constant's name.
     pub name: String,
+    /// Its type.
     pub ty: BaseType,
+    /// Its value as written.
     pub value: String,
 }
 
@@ -148,38 +170,79 @@ pub struct Constant {
 pub struct MsgSpec {
     /// Full name, `pkg/msg/Type`.
     pub name: String,
+    /// The fields, in wire order.
     pub fields: Vec<Field>,
+    /// The constants (not on the wire).
     pub constants: Vec<Constant>,
 }
 
 /// Why a definition could not be parsed or resolved.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
 pub enum DefError {
+    /// A ros2msg line that does not parse.
     #[error("{type_name}, line {line}: {why}: {text:?}")]
     BadLine {
+        /// The type being parsed.
         type_name: String,
+        /// The line, from 1.
         line: usize,
+        /// The line as written.
         text: String,
+        /// What is wrong.
         why: &'static str,
     },
+    /// ros2idl text that does not parse.
     #[error("ros2idl, line {line}: {why} (at {near:?})")]
     BadIdl {
+        /// The line, from 1.
         line: usize,
+        /// The text where it failed.
         near: String,
+        /// What is wrong.
         why: String,
     },
+    /// Not a message type name.
     #[error("{name:?} is not a message type name (expected pkg/Type or pkg/msg/Type)")]
-    BadTypeName { name: String },
+    BadTypeName {
+        /// The name as written.
+        name: String,
+    },
+    /// A type no definition is known for.
     #[error("no definition for message type {name} (needed by {needed_by})")]
-    Unknown { name: String, needed_by: String },
+    Unknown {
+        /// The type.
+        name: String,
+        /// The type whose field refers to it.
+        needed_by: String,
+    },
+    /// A type that contains itself.
     #[error("message type {chain} refers to itself")]
-    Recursive { chain: String },
+    Recursive {
+        /// The chain of types back to itself.
+        chain: String,
+    },
+    /// Nesting past `MAX_DEPTH`.
     #[error("message type {name} nests deeper than {max} levels")]
-    TooDeep { name: String, max: usize },
+    TooDeep {
+        /// The type.
+        name: String,
+        /// The bound on nesting.
+        max: usize,
+    },
+    /// A schema encoding other than ros2msg and ros2idl.
     #[error("message definition encoding {encoding:?} is not supported (ros2msg and ros2idl are)")]
-    UnsupportedEncoding { encoding: String },
+    UnsupportedEncoding {
+        /// The encoding the recording names.
+        encoding: String,
+    },
+    /// A `.msg` file or directory could not be read.
     #[error("{path}: {why}")]
-    Io { path: String, why: String },
+    Io {
+        /// The file or directory.
+        path: String,
+        /// What the file system said.
+        why: String,
+    },
 }
 
 /// `pkg/Type` as `pkg/msg/Type`; `pkg/msg/Type`, `pkg/srv/Type`,

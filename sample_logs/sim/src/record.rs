@@ -1,4 +1,4 @@
-//! Writing a run as a log of DESIGN.md's schema through `meshwatch-ingest`:
+//! Writing a run as a log of the log schema through `meshwatch-ingest`:
 //! `/<r>/received`, `/<r>/odom`, `/<r>/status`, `/ground_truth/<r>/pose`,
 //! and a `meshwatch` metadata record with the mission and the ground truth.
 

@@ -37,8 +37,11 @@ use crate::scenario::{AttackSpec, Scenario};
 /// Overrides of `meshwatch simulate`.
 #[derive(Clone, Debug, Default)]
 pub struct SimOptions {
+    /// The noise seed (default: the scenario's).
     pub seed: Option<u64>,
+    /// The simulated duration, s (default: the scenario's).
     pub duration: Option<f64>,
+    /// The number of robots: the scenario's first N, or more on a grid.
     pub robots: Option<usize>,
     /// Broadcast and control rate, Hz (sets `model.dt`).
     pub rate: Option<f64>,
@@ -47,15 +50,21 @@ pub struct SimOptions {
 /// One vehicle's state at one step, as the simulator hands it to a recorder.
 #[derive(Clone, Debug)]
 pub struct VehicleStep<'a> {
+    /// The vehicle.
     pub id: RobotId,
+    /// Its true state.
     pub truth: &'a State,
+    /// Its Kalman estimate (what it broadcasts, before any attack).
     pub estimate: &'a State,
+    /// Its control mode.
     pub mode: Mode,
+    /// Its compromised set `R_i`.
     pub compromised: &'a [RobotId],
 }
 
 /// Where a run goes: a log writer, or a test that inspects it in memory.
 pub trait Recorder {
+    /// Why recording failed.
     type Error;
     /// Called once before the first step.
     fn begin(&mut self, run: &Run) -> Result<(), Self::Error>;
@@ -81,16 +90,21 @@ pub trait Recorder {
 /// What a recorder needs to know of the run.
 #[derive(Clone, Debug)]
 pub struct Run {
+    /// The scenario being run (resized to the robots asked for).
     pub scenario: Scenario,
     /// The mission as the log embeds it (with odom origins filled in).
     pub mission: Mission,
+    /// The robots' names, by id.
     pub names: Vec<String>,
+    /// The noise seed in force.
     pub seed: u64,
     /// Period in ns (exact, so that stamps are exact).
     pub dt_ns: u64,
     /// Log clock of step 0, ns since the Unix epoch.
     pub start_ns: u64,
+    /// Steps simulated.
     pub steps: u64,
+    /// What really happened: attacks, objects, discoveries.
     pub truth: GroundTruth,
 }
 

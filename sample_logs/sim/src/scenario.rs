@@ -1,4 +1,5 @@
-//! Scenario files: a mission (the sections of DESIGN.md) plus what the
+//! Scenario files: a mission (the sections of a mission file, README's "The
+//! mission file") plus what the
 //! simulator needs to stage a run: robots and their starts, attacks, objects.
 //!
 //! ```toml
@@ -26,10 +27,15 @@ use serde::Deserialize;
 /// A parsed scenario.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Scenario {
+    /// `[scenario]`.
     pub meta: ScenarioMeta,
+    /// `[[robot]]`, in file order.
     pub robots: Vec<RobotSpec>,
+    /// `[[attack]]`.
     pub attacks: Vec<AttackSpec>,
+    /// `[[object]]`.
     pub objects: Vec<ObjectSpec>,
+    /// Every mission section of the file, over the defaults.
     pub mission: Mission,
 }
 
@@ -37,8 +43,10 @@ pub struct Scenario {
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ScenarioMeta {
+    /// The scenario's name (the log's).
     pub name: String,
     #[serde(default)]
+    /// What it stages, in a sentence or two.
     pub description: String,
     /// Simulated duration, s.
     pub duration: f64,
@@ -82,6 +90,7 @@ pub struct RobotSpec {
     /// Default `robot<N>`, N counting from 1 in file order.
     #[serde(default)]
     pub name: Option<String>,
+    /// Start position, m.
     pub start: [f64; 2],
     /// Initial heading, rad (for odometry frames). Default 0.
     #[serde(default)]
@@ -93,6 +102,7 @@ pub struct RobotSpec {
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AttackSpec {
+    /// The robot whose broadcasts are falsified.
     pub robot: String,
     /// `drift`: a position ramp matched by a velocity offset (kinematically
     /// consistent, stealthy), capped at `max_offset`; `offset`: a constant
@@ -102,6 +112,7 @@ pub struct AttackSpec {
     /// s from the start.
     pub start: f64,
     #[serde(default)]
+    /// s from the start; none: until the end.
     pub end: Option<f64>,
     /// Drift rate, m/s.
     #[serde(default)]
@@ -113,8 +124,10 @@ pub struct AttackSpec {
     #[serde(default)]
     pub offset: [f64; 4],
     #[serde(default)]
+    /// `neighbors`: ids removed from the broadcast neighbour set.
     pub remove: Vec<String>,
     #[serde(default)]
+    /// `neighbors`: ids added to it.
     pub add: Vec<String>,
 }
 
@@ -127,7 +140,9 @@ fn default_max_offset() -> f64 {
 #[serde(deny_unknown_fields)]
 pub struct ObjectSpec {
     #[serde(default)]
+    /// Default `object<N>`, N counting from 1 in file order.
     pub name: Option<String>,
+    /// Position, m.
     pub position: [f64; 2],
 }
 
@@ -145,16 +160,31 @@ struct Staging {
 /// What was wrong with a scenario file.
 #[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
+    /// The file could not be read, or is not a scenario.
     #[error("{path}: {message}")]
-    Read { path: String, message: String },
+    Read {
+        /// The file, or the bundled name.
+        path: String,
+        /// What went wrong.
+        message: String,
+    },
+    /// Its mission sections are not a valid mission.
     #[error("scenario {name}: {source}")]
     Mission {
+        /// The scenario's name.
         name: String,
+        /// What is wrong with the mission, naming the key.
         #[source]
         source: MissionError,
     },
+    /// A part of the scenario is not valid.
     #[error("scenario {name}: {message}")]
-    Invalid { name: String, message: String },
+    Invalid {
+        /// The scenario's name.
+        name: String,
+        /// What went wrong.
+        message: String,
+    },
 }
 
 /// The bundled scenarios, by name.
