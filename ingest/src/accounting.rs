@@ -1,7 +1,8 @@
-//! What a reader says of what it read: the topics a recording declares,
-//! messages it could not decode ([`Skipped`]), parts it could not read at
-//! all ([`Loss`]), what is not right but lost nothing ([`Warning`]), and the
-//! sum of it all against what the recording declares ([`Accounting`]).
+//! The counts of messages: what a reader says of what it read (the topics a
+//! recording declares, messages it could not decode ([`Skipped`]), parts it
+//! could not read at all ([`Loss`]), what is not right but lost nothing
+//! ([`Warning`]), and the sum of it all against what the recording declares
+//! ([`Accounting`])), and what a finished writer wrote ([`WriteSummary`]).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -166,5 +167,30 @@ impl SkipCounter {
 
     pub(crate) fn values(&self) -> impl Iterator<Item = &Skipped> {
         self.entries.values()
+    }
+}
+
+/// How many messages one topic received.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct TopicCount {
+    /// The topic.
+    pub topic: String,
+    /// Its type, `pkg/msg/Type`.
+    pub type_name: String,
+    /// Messages written on it.
+    pub count: u64,
+}
+
+/// What a finished writer wrote, topics sorted by name.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct WriteSummary {
+    /// Every topic written, sorted by name.
+    pub topics: Vec<TopicCount>,
+}
+
+impl WriteSummary {
+    /// Messages written, over every topic.
+    pub fn message_count(&self) -> u64 {
+        self.topics.iter().map(|t| t.count).sum()
     }
 }

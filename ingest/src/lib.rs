@@ -40,10 +40,11 @@
 //! `mcap_records` (sans-io MCAP framing) with `mcap_read` and `mcap_write`,
 //! `rosbag2` (bag directories, sqlite3 and MCAP storage); the reading front
 //! `read` over `record` (what it yields), `decoder` (one channel's
-//! payloads), `accounting` (what it counts), `merge` (several recordings as
-//! one) and `options`; the writing front `write` with `written`; `format`
-//! and `error`, which both fronts share; `info`; `atomic`, the one way an
-//! output file is written (whole or not at all), for every crate.
+//! payloads), `accounting` (the counts of messages read, and written),
+//! `merge` (several recordings as one) and `options`; the writing front
+//! `write`; `format` and `error`, which both fronts share; `info`; `atomic`,
+//! the one way an output file is written (whole or not at all), for every
+//! crate.
 //!
 //! Everything written is a pure function of the calls made: no clock is read.
 //!
@@ -91,9 +92,8 @@ mod record;
 mod registry;
 mod rosbag2;
 mod write;
-mod written;
 
-pub use accounting::{Accounting, Loss, Skipped, TopicInfo, Warning};
+pub use accounting::{Accounting, Loss, Skipped, TopicCount, TopicInfo, Warning, WriteSummary};
 pub use atomic::{write_atomically, AtomicFile, AtomicWriteError};
 pub use bundled::{schema_text, SchemaTextError};
 pub use cdr::CdrError;
@@ -111,4 +111,3 @@ pub use read::{open, open_many, open_with, LogReader};
 pub use record::{KnownType, Message, Record};
 pub use registry::{DefinitionSource, FieldKind, LayoutField, MsgLayout, MsgRegistry};
 pub use write::LogWriter;
-pub use written::{TopicCount, WriteSummary};

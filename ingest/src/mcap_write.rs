@@ -12,10 +12,10 @@ use std::io::{Seek, Write};
 use ::mcap::records::{MessageHeader, Metadata};
 use ::mcap::{Compression, WriteOptions};
 
+use crate::accounting::{TopicCount, WriteSummary};
 use crate::bundled;
 use crate::error::WriteError;
 use crate::message::RosMessage;
-use crate::written::{TopicCount, WriteSummary};
 
 /// What the writer puts in the MCAP header's `library` field.
 pub(crate) const LIBRARY: &str = concat!("meshwatch-ingest ", env!("CARGO_PKG_VERSION"));

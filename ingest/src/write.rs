@@ -8,12 +8,12 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
+use crate::accounting::WriteSummary;
 use crate::error::WriteError;
 use crate::format::Format;
 use crate::mcap_write::McapLogWriter;
 use crate::message::RosMessage;
 use crate::rosbag2::Rosbag2Writer;
-use crate::written::WriteSummary;
 
 enum Backend {
     Mcap(Box<McapLogWriter<BufWriter<File>>>),

@@ -7,6 +7,7 @@ use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
+use crate::accounting::{TopicCount, WriteSummary};
 use crate::error::WriteError;
 use crate::format::Format;
 use crate::mcap_write::McapLogWriter;
@@ -16,7 +17,6 @@ use crate::rosbag2::metadata::{
     DISTRO, WRITE_VERSION,
 };
 use crate::rosbag2::sqlite::SqliteWriter;
-use crate::written::{TopicCount, WriteSummary};
 
 enum Storage {
     Sqlite(SqliteWriter),
