@@ -7,3 +7,7 @@ pub(crate) const FAILURE: u8 = 1;
 /// The analysis ran, but some input could not be used (see the report's
 /// `messages.skipped`).
 pub(crate) const INCOMPLETE: u8 = 2;
+/// The analysis ran, with doubts: the model did not fit some robot from
+/// the start (see the report's `model_fit`), so what its observers decided
+/// of it is not an accusation. It outranks `INCOMPLETE`.
+pub(crate) const DOUBTS: u8 = 3;

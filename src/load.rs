@@ -1,5 +1,7 @@
 //! Opening a recording and turning its records into replay events: shared
-//! by `analyze` (streaming) and `tune` (decoded once, replayed many times).
+//! by `analyze` (streaming) and `tune` (decoded once, replayed many times);
+//! and what a replay must know of a log before it starts ([`Opening`]): each
+//! robot's clock, and the timing rule when the mission says `auto`.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -7,7 +9,10 @@ use std::sync::Arc;
 use anyhow::{Context, Result};
 use meshwatch_analyze::GroundTruth;
 use meshwatch_analyze::TopicRole;
-use meshwatch_analyze::{LogEvent, LostCount, MessageUse, OwnedEvent, Profile, Unused};
+use meshwatch_analyze::{
+    ClockMap, ClockProbe, DetectorSetup, LogEvent, LostCount, MessageUse, OwnedEvent, Profile,
+    RobotTable, TimingFit, TimingProbe, Unused,
+};
 use meshwatch_ingest::{KnownType, LogReader, Message, OpenOptions};
 
 /// What a recording says about itself before its messages are read.
@@ -197,6 +202,8 @@ pub(crate) struct Loaded {
     pub info: LogInfo,
     pub start_ns: u64,
     pub events: Vec<OwnedEvent>,
+    /// The log time of each event, ns.
+    pub log_times: Vec<u64>,
     pub read: u64,
     /// Ignored and undecodable messages, by reason.
     pub unread: MessageUse,
@@ -206,6 +213,7 @@ pub(crate) struct Loaded {
 pub(crate) fn load(path: &Path) -> Result<Loaded> {
     let (mut reader, info) = open_log(&[path.to_path_buf()], &[])?;
     let mut events = Vec::new();
+    let mut log_times = Vec::new();
     let mut unread = MessageUse::default();
     let mut read = 0u64;
     let mut start_ns = None;
@@ -222,16 +230,129 @@ pub(crate) fn load(path: &Path) -> Result<Loaded> {
         });
         match classify(role, &record.topic, &record.message) {
             Classified::Event(e) => events.push(OwnedEvent::from_event(&e, robot)),
-            Classified::Ignored(reason) => unread.skip(reason),
+            Classified::Ignored(reason) => {
+                unread.skip(reason);
+                continue;
+            }
             Classified::Unusable(reason) => events.push(OwnedEvent::Unusable { reason }),
         }
+        log_times.push(record.log_time_ns);
     }
     reader_losses(&reader, &mut unread);
     Ok(Loaded {
         info,
         start_ns: start_ns.unwrap_or(0),
         events,
+        log_times,
         read,
         unread,
     })
+}
+
+/// What a replay must know of a log before it starts: each robot's clock on
+/// the log's time base, and, when the mission leaves the timing rule to the
+/// log (`model.timing = "auto"`), the rule found in its opening.
+pub(crate) struct Opening {
+    pub clocks: ClockMap,
+    pub timing: Option<TimingFit>,
+}
+
+impl Opening {
+    /// `setup` with the timing rule found, when one was.
+    pub(crate) fn apply(&self, setup: &mut DetectorSetup) {
+        if let Some(fit) = &self.timing {
+            setup.timing = fit.chosen;
+        }
+    }
+}
+
+/// Schema messages the clock probe reads at least, if the log has them.
+const CLOCK_MESSAGES: usize = 2000;
+
+/// The opening of recordings read from their files: one short pass for the
+/// clocks, one for the timing rule (each stops as soon as it knows).
+pub(crate) fn opening_of_files(
+    paths: &[PathBuf],
+    msg_paths: &[PathBuf],
+    setup: &DetectorSetup,
+    profile: Profile,
+    info: &LogInfo,
+) -> Result<Opening> {
+    let mut probe = ClockProbe::default();
+    let mut start_ns = None;
+    each_event(paths, msg_paths, |log_time_ns, event| {
+        start_ns.get_or_insert(log_time_ns);
+        Ok(match event.clock() {
+            Some((owner, stamp)) => {
+                probe.push(owner, stamp.as_nanos(), log_time_ns, CLOCK_MESSAGES)
+            }
+            None => true,
+        })
+    })?;
+    let clocks = probe.finish();
+    let timing = match setup.mission.model.timing.rule() {
+        Some(_) => None,
+        None => {
+            let robots = RobotTable::new(&info.robots);
+            let mut probe =
+                start_ns.map(|start| TimingProbe::new(setup, profile, &robots, start, &clocks));
+            if let Some(p) = probe.as_mut() {
+                each_event(paths, msg_paths, |_, event| Ok(p.push(event)))?;
+            }
+            probe.map(TimingProbe::finish)
+        }
+    };
+    Ok(Opening { clocks, timing })
+}
+
+/// The opening of a recording decoded into memory.
+pub(crate) fn opening_in_memory(log: &Loaded, setup: &DetectorSetup, profile: Profile) -> Opening {
+    let mut probe = ClockProbe::default();
+    for (e, &t) in log.events.iter().zip(&log.log_times) {
+        if let Some((owner, stamp)) = e.event().as_ref().and_then(|e| e.clock()) {
+            if !probe.push(owner, stamp.as_nanos(), t, CLOCK_MESSAGES) {
+                break;
+            }
+        }
+    }
+    let clocks = probe.finish();
+    let timing = setup.mission.model.timing.rule().is_none().then(|| {
+        let robots = RobotTable::new(&log.info.robots);
+        let mut probe = TimingProbe::new(setup, profile, &robots, log.start_ns, &clocks);
+        for e in log.events.iter().filter_map(OwnedEvent::event) {
+            if !probe.push(e) {
+                break;
+            }
+        }
+        probe.finish()
+    });
+    Opening { clocks, timing }
+}
+
+/// Calls `f` on the log time and replay event of each record of the
+/// recordings, in order, until it returns false.
+fn each_event(
+    paths: &[PathBuf],
+    msg_paths: &[PathBuf],
+    mut f: impl FnMut(u64, LogEvent<'_>) -> Result<bool>,
+) -> Result<()> {
+    let (mut reader, _) = open_log(paths, msg_paths)?;
+    let mut roles: std::collections::HashMap<Arc<str>, Option<TopicRole>> = Default::default();
+    let mut record = meshwatch_ingest::Record::default();
+    while let Some(item) = reader.next_into(&mut record) {
+        if item.is_err() {
+            // The main pass reports what cannot be read; the opening only
+            // needs what comes before.
+            break;
+        }
+        let role = roles
+            .entry(record.topic.clone())
+            .or_insert_with(|| TopicRole::classify(&record.topic));
+        if let Classified::Event(e) = classify(role, &record.topic, &record.message) {
+            if !f(record.log_time_ns, e)? {
+                break;
+            }
+        }
+    }
+    Ok(())
 }

@@ -23,11 +23,16 @@
 #![warn(missing_docs)]
 
 mod calibrate;
+mod clock;
 mod detect;
+mod fit;
 mod mission;
 mod model;
+mod motion;
+mod neighbor_fit;
 mod observer;
 mod onboard;
+mod probe;
 mod replay;
 mod report;
 mod schema;
@@ -40,30 +45,37 @@ mod truth;
 mod unused;
 
 pub use calibrate::{Calibration, EmpiricalRate};
+pub use clock::{ClockMap, ClockOffset, ClockProbe};
 pub use detect::bounds::AlarmBounds;
 pub use detect::mre_distribution::{ExitRateBounds, MreDistribution};
+pub use fit::{ElementFit, Misfit, OpeningStats, PairFit};
 pub use mission::{
     Computed, DetectorParams, HiddenParams, MapParams, Mission, MissionError, ModelParams,
-    NoiseParams, RobotParams, SignatureParams,
+    NoiseParams, RobotParams, SignatureParams, TimingSetting,
 };
 pub use model::dynamics::DoubleIntegrator;
 pub use model::gabriel::gabriel_neighbors;
 pub use model::hidden::HiddenProfile;
 pub use model::kalman::SteadyKalman;
 pub use model::springs::{hidden_control, primary_control};
+pub use model::timing::{History, Timing};
 pub use model::{State, Vec2};
+pub use motion::Motion;
+pub use neighbor_fit::NeighborSpan;
 pub use observer::{
     Evidence, NoResidual, Observer, ObserverSink, Packet, PairSample, RobotId, Transition, Verdict,
     ELEMENTS,
 };
 pub use onboard::{Autonomy, Mode, ModeChange};
+pub use probe::{RuleFit, TimingFit, TimingProbe};
 pub use replay::{
     Analysis, Disagreement, LogEvent, MessageUse, ObjectEstimate, OwnedEvent, PairSeries, Profile,
     Replay, ReplayOptions, RobotTable, RobotTracks, Track, WindowStats,
 };
 pub use report::{
-    overall_verdicts, overall_verdicts_of, DisagreementReport, EventReport, Fidelity,
-    MessageReport, ObjectReport, Parameters, Report, ReportInput, RobotReport, Score,
+    overall_verdicts, overall_verdicts_of, Accusation, DisagreementReport, EventReport, Fidelity,
+    MessageReport, ModelFitReport, NeighborSetReport, ObjectReport, PairFitReport, Parameters,
+    Report, ReportInput, RobotReport, RobotVerdict, Score, ScoreDefinitions, TimingReport,
 };
 pub use schema::{Broadcast, Header, Odometry, Pose, PoseStamped, Status, Time, TopicRole};
 pub use setup::{DetectorSetup, SetupSummary};
@@ -71,5 +83,5 @@ pub use sweep::{
     measure, rank, settings, to_csv, Grid, RateBounds, RateDistribution, Row, RATE_BINS,
 };
 pub use switch_rate::SwitchCalibration;
-pub use truth::{AttackWindow, Discovery, GroundTruth, ObjectTruth};
+pub use truth::{AttackWindow, Discovery, GroundTruth, ObjectTruth, TaskTruth};
 pub use unused::{LostCount, Unused};

@@ -18,6 +18,8 @@ use std::fmt;
 
 use serde::{Deserialize, Serialize};
 
+use crate::model::timing::Timing;
+
 /// A mission file, deserialised. `#[serde(default)]` everywhere: a key the
 /// file leaves out takes its default.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -64,6 +66,60 @@ pub struct ModelParams {
     pub delta_r: f64,
     /// Goal position, m. Default `[25, 0]`.
     pub goal: [f64; 2],
+    /// Which teammate broadcasts a vehicle's control used at its step:
+    /// `"same_step"` (the paper's synchronous model), `"latest_before"`
+    /// (robots ticking at their own phases), `"one_step_late"` (a step of
+    /// latency), or `"auto"` (default): found in each log from the residuals
+    /// of its opening, and reported.
+    pub timing: TimingSetting,
+}
+
+/// `model.timing`: a rule, or `auto`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum TimingSetting {
+    /// Found in each log from the residuals of its opening.
+    #[default]
+    Auto,
+    /// This rule.
+    Rule(Timing),
+}
+
+impl TimingSetting {
+    /// The rule, unless it is to be found.
+    pub fn rule(self) -> Option<Timing> {
+        match self {
+            TimingSetting::Auto => None,
+            TimingSetting::Rule(t) => Some(t),
+        }
+    }
+
+    /// The name in mission files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            TimingSetting::Auto => "auto",
+            TimingSetting::Rule(t) => t.as_str(),
+        }
+    }
+}
+
+impl Serialize for TimingSetting {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.as_str())
+    }
+}
+
+impl<'de> Deserialize<'de> for TimingSetting {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let text = String::deserialize(d)?;
+        if text == "auto" {
+            return Ok(TimingSetting::Auto);
+        }
+        Timing::parse(&text).map(TimingSetting::Rule).ok_or_else(|| {
+            serde::de::Error::custom(format!(
+                "`{text}`: expected auto, same_step, latest_before, one_step_late, two_steps_late or three_steps_late"
+            ))
+        })
+    }
 }
 
 impl Default for ModelParams {
@@ -79,6 +135,7 @@ impl Default for ModelParams {
             delta_c: 4.0,
             delta_r: 1.5,
             goal: [25.0, 0.0],
+            timing: TimingSetting::Auto,
         }
     }
 }
@@ -194,10 +251,14 @@ pub struct DetectorParams {
     /// enforced, so that the MRE reflects data rather than its initial value.
     /// Default 0: the MRE starts at `E[A]` as the paper says.
     pub warmup: u32,
-    /// The paper's semantics: a vehicle once placed in `R_i` never comes back
-    /// unless it shows the hidden signature. Default false: a compromised
-    /// vehicle whose alarm rates stay inside their bounds for `recovery`
-    /// samples is trusted again.
+    /// The paper's semantics, and the default (true): a vehicle found
+    /// compromised is never trusted again, and a suspect whose broadcasts
+    /// stop stays suspect (its signature window decides when they resume). A
+    /// forensic review should not see an accusation silently withdrawn.
+    /// False: a compromised vehicle whose alarm rates stay inside their
+    /// bounds for `recovery` samples is trusted again, and a suspect that
+    /// falls silent for `restart_gap` is dropped. A hidden vehicle returns to
+    /// trusted either way when it is consistent again (its task is over).
     pub no_way_back: bool,
     /// Samples of consistent behaviour (all alarm rates inside their bounds)
     /// after which a compromised or hidden vehicle is trusted again. Default 100.
@@ -217,7 +278,7 @@ impl Default for DetectorParams {
             false_isolations_per_hour: 0.01,
             theta: Computed::method("renewal"),
             warmup: 0,
-            no_way_back: false,
+            no_way_back: true,
             recovery: 100,
             restart_gap: 1.0,
         }
@@ -492,9 +553,11 @@ impl Mission {
         if d.tau > 64 {
             return Err(err("detector.tau", "must be at most 64"));
         }
-        // The MRE's exact distribution needs ell > 1, and its cost grows
-        // with ell: bound it where a mission stays sensible.
-        bounded("detector.ell", d.ell, 2.0, 100_000.0)?;
+        // eq:MRE_algorithm asks ell >= 10: below it the MRE is a few
+        // samples' average and its bounds (Corollary 2, or the budget
+        // quantiles) say little. Its cost grows with ell: bound it where a
+        // mission stays sensible.
+        bounded("detector.ell", d.ell, 10.0, 100_000.0)?;
         probability("detector.alpha", d.alpha)?;
         if !["budget", "paper"].contains(&d.bounds.as_str()) {
             return Err(err(
@@ -508,7 +571,7 @@ impl Mission {
         )?;
         computed("detector.theta", &d.theta, &["renewal"], |v| v > 0.0)?;
         let s = &self.signature;
-        bounded("signature.ell", s.ell, 2.0, 100_000.0)?;
+        bounded("signature.ell", s.ell, 10.0, 100_000.0)?;
         probability("signature.alpha", s.alpha)?;
         computed(
             "signature.switch_rate",

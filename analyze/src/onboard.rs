@@ -174,6 +174,14 @@ mod tests {
                 lower: 0.2,
                 upper: 0.8,
                 object,
+                motion: crate::motion::Motion {
+                    mean_speed: 0.3,
+                    speed_floor: 0.01,
+                    decay_excess: 0.0,
+                    decay_margin: 0.01,
+                    travel_excess: 0.0,
+                    travel_margin: 0.05,
+                },
             },
             _ => Evidence::NonFinite,
         };

@@ -54,7 +54,7 @@ pub(crate) const MISSION: &str = "
     set detector.bounds=paper
     set detector.alpha=0.05
     set detector.recovery=5
-    set signature.ell=5
+    set signature.ell=10
     set signature.window=5
     set signature.switch_rate=0.5
     set signature.switch_variance=1.0
@@ -374,6 +374,7 @@ fn render(robots: &RobotTable, transitions: &[Transition]) -> String {
             Evidence::NoSignature { .. } => "no_signature".into(),
             Evidence::Consistent { .. } => "consistent".into(),
             Evidence::LostContact { .. } => "lost_contact".into(),
+            Evidence::TaskOverdue { .. } => "task_overdue".into(),
         };
         let _ = writeln!(
             out,

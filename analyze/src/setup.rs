@@ -13,6 +13,8 @@ use crate::mission::{Computed, Mission};
 use crate::model::dynamics::DoubleIntegrator;
 use crate::model::hidden::HiddenProfile;
 use crate::model::kalman::SteadyKalman;
+use crate::model::timing::Timing;
+use crate::motion::at_rest_speed_floor;
 use crate::switch_rate::{calibrate_switch_rate, SwitchCalibration};
 
 /// Everything the detectors need, computed from a [`Mission`].
@@ -57,6 +59,22 @@ pub struct DetectorSetup {
     pub calibration: Option<SwitchCalibration>,
     /// `[Psi-, Psi+]` (Corollary cor:RoR_bounds).
     pub switch_bounds: AlarmBounds,
+    /// Below this mean speed over its window a suspect is at rest, and its
+    /// switch rate is noise, not a signature: the 99.9th percentile of what
+    /// vehicles holding still broadcast, by simulation (docs/model.md,
+    /// *Sign switching and the hidden signature*), m/s.
+    pub signature_speed_floor: f64,
+    /// How much slower than `h` a signature's speed may decay over its
+    /// window, m/s (calibrated; unbounded when the switch rate is not).
+    pub decay_margin: f64,
+    /// How much farther than `f` allows a signature may travel over its
+    /// window, m (calibrated; unbounded when the switch rate is not).
+    pub travel_margin: f64,
+    /// Which teammate broadcasts a vehicle's control used
+    /// (docs/model.md, *Prediction and residual*): the mission's rule, or
+    /// the one a replay found in the log when the mission says `auto`
+    /// (then [`Timing::SameStep`] until it is found).
+    pub timing: Timing,
 }
 
 /// The numbers of a [`DetectorSetup`] a report shows.
@@ -161,6 +179,12 @@ impl DetectorSetup {
             _ => paper_switch_variance(s.ell),
         };
         let switch_bounds = switch_bounds(switch_rate, switch_variance, s.alpha);
+        let decay_margin = calibration
+            .as_ref()
+            .map_or(f64::INFINITY, |c| c.decay_margin);
+        let travel_margin = calibration
+            .as_ref()
+            .map_or(f64::INFINITY, |c| c.travel_margin);
         DetectorSetup {
             mission: mission.clone(),
             dynamics: DoubleIntegrator::new(m.dt),
@@ -181,6 +205,10 @@ impl DetectorSetup {
             switch_source: rate_source,
             calibration,
             switch_bounds,
+            signature_speed_floor: at_rest_speed_floor(mission, &kalman),
+            decay_margin,
+            travel_margin,
+            timing: mission.model.timing.rule().unwrap_or(Timing::SameStep),
         }
     }
 

@@ -4,7 +4,9 @@
 //! independent residual signs, but the hidden velocity residual
 //! (eq:velocity_residual) is made from Kalman estimates, which are
 //! correlated. So `E[H]` and `Var[H_hat]` are measured on simulated vehicles
-//! that follow the hidden model under the mission's own noise and filter.
+//! that follow the hidden model under the mission's own noise and filter,
+//! where an observer's decision reads them; so are the margins of the
+//! motion checks ([`crate::motion`]).
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -18,27 +20,53 @@ use crate::model::hidden::HiddenProfile;
 use crate::model::kalman::SteadyKalman;
 use crate::model::springs::hidden_control;
 use crate::model::{State, Vec2};
+use crate::motion::{decay_excess, motion_record, travel_excess, MotionSample};
 
 /// What the calibration measured.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct SwitchCalibration {
-    /// Empirical `E[H]`: switches per sample.
+    /// Empirical `E[H]`: the switch rate over the decision window.
     pub rate: f64,
-    /// Empirical variance of `H_hat` after the decision window, around `rate`.
+    /// Empirical variance of `H_hat` where the decision reads it.
     pub variance: f64,
-    /// Hidden velocity residuals used.
-    pub samples: u64,
+    /// How much slower than `h` predicts a hidden-model vehicle's speed may
+    /// decay over its motion record, m/s: the 99.9th percentile over the
+    /// simulated vehicles (`motion::decay_excess`).
+    pub decay_margin: f64,
+    /// How much farther than `f` allows it may travel, m: the same
+    /// percentile of `motion::travel_excess`.
+    pub travel_margin: f64,
+    /// Decision windows simulated.
+    pub windows: u64,
     /// Simulated hidden-model vehicles.
     pub runs: u32,
     /// The seed of the simulation (`signature.calibration_seed`).
     pub seed: u64,
 }
 
-/// Runs of the calibration, and the period each skips at its start: the
-/// hidden model's fast transient, during which an observer has not yet
-/// flagged the vehicle (CUSIGN needs a few samples).
-const RUNS: u32 = 120;
-const SKIP_S: f64 = 1.5;
+/// Runs of the calibration.
+const RUNS: u32 = 240;
+/// When, after a vehicle switches to the hidden model, its observers find it
+/// suspect and start watching its switch rate (s): a vehicle whose alarm
+/// rates were already high (a follower that was turning) can be found at
+/// once, most a few seconds later.
+const SUSPECT_AFTER_S: [f64; 8] = [0.3, 0.7, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0];
+/// One period of a simulated vehicle under the mission's noise: its true
+/// state moves with the control `u` and the process noise, and its steady
+/// Kalman filter corrects the estimate with a noisy position measurement.
+pub(crate) fn noisy_step(
+    model: &DoubleIntegrator,
+    kalman: &SteadyKalman,
+    (x, est): (&mut State, &mut State),
+    u: Vec2,
+    (process, measure): (&Normal<f64>, &Normal<f64>),
+    rng: &mut ChaCha8Rng,
+) {
+    let w = Vec2::new(process.sample(rng), process.sample(rng));
+    *x = model.step(x, &(u + w));
+    let y = Vec2::new(x[0] + measure.sample(rng), x[1] + measure.sample(rng));
+    *est = kalman.correct(&model.step(est, &u), &y);
+}
 
 /// The hidden velocity residual `r_breve(k) = |v_hat(k)| - h(|v_hat(k-1)|)`
 /// of eq:velocity_residual, with `h` from the hidden profile.
@@ -50,18 +78,17 @@ pub(crate) fn hidden_velocity_residual(
     speed - profile.next_speed(previous_speed)
 }
 
-/// Speeds `|v_hat|` that observers receive from vehicles following the
-/// hidden model: `runs` vehicles that switch at a random distance (between
-/// `delta_r` and `follow_range`) and heading from an object, with a random
-/// initial velocity, under the mission's noise and Kalman filter. The first
-/// `SKIP_S` of each run (the fast transient, before any observer has flagged
-/// the vehicle) is left out.
-pub(crate) fn hidden_model_speeds(
+/// Broadcast positions and speeds `|v_hat|` that observers receive from
+/// vehicles following the hidden model, from the moment they switch: `runs` vehicles that switch at
+/// a random distance (between `delta_r` and `follow_range`) and heading from
+/// an object, with a random initial velocity, under the mission's noise and
+/// Kalman filter.
+pub(crate) fn hidden_model_tracks(
     mission: &Mission,
     kalman: &SteadyKalman,
     seed: u64,
     runs: u32,
-) -> Vec<Vec<f64>> {
+) -> Vec<Vec<(Vec2, f64)>> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let dt = mission.model.dt;
     let model = DoubleIntegrator::new(dt);
@@ -70,7 +97,6 @@ pub(crate) fn hidden_model_speeds(
     let measure = Normal::new(0.0, mission.noise.measurement_std)
         .expect("measurement_std is validated positive");
     let steps = (mission.hidden.task_duration / dt).round().max(1.0) as usize;
-    let skip = (SKIP_S / dt).round() as usize;
     let near = mission.model.delta_r;
     let far = mission.hidden.follow_range.max(near);
     (0..runs)
@@ -82,47 +108,37 @@ pub(crate) fn hidden_model_speeds(
             let vh: f64 = rng.gen_range(0.0..std::f64::consts::TAU);
             let mut x = State::new(0.0, 0.0, v0 * vh.cos(), v0 * vh.sin());
             let mut est = x;
-            let mut speeds = Vec::with_capacity(steps.saturating_sub(skip));
-            for k in 0..steps {
+            let mut speeds = Vec::with_capacity(steps);
+            for _ in 0..steps {
                 let u = hidden_control(
                     &mission.hidden,
                     Vec2::new(est[0], est[1]),
                     Vec2::new(est[2], est[3]),
                     object,
                 );
-                let w = Vec2::new(process.sample(&mut rng), process.sample(&mut rng));
-                x = model.step(&x, &(u + w));
-                let y = Vec2::new(
-                    x[0] + measure.sample(&mut rng),
-                    x[1] + measure.sample(&mut rng),
+                noisy_step(
+                    &model,
+                    kalman,
+                    (&mut x, &mut est),
+                    u,
+                    (&process, &measure),
+                    &mut rng,
                 );
-                est = kalman.correct(&model.step(&est, &u), &y);
-                if k >= skip {
-                    speeds.push(Vec2::new(est[2], est[3]).norm());
-                }
+                speeds.push((Vec2::new(est[0], est[1]), Vec2::new(est[2], est[3]).norm()));
             }
             speeds
         })
         .collect()
 }
 
-/// The sign-switch alarms `psi` (eq:Sign_Switch) of one speed sequence.
-pub(crate) fn switch_alarms(profile: &HiddenProfile, speeds: &[f64], ell: f64) -> Vec<bool> {
-    let mut detector = SignSwitch::new(ell, 0.5);
-    let mut out = Vec::with_capacity(speeds.len());
-    for w in speeds.windows(2) {
-        let psi = detector.update(hidden_velocity_residual(profile, w[1], w[0]));
-        if detector.samples() > 1 {
-            out.push(psi);
-        }
-    }
-    out
-}
-
-/// Simulates `RUNS` hidden-model vehicles ([`hidden_model_speeds`]) and
-/// measures the sign-switch rate of their hidden velocity residuals, as an
-/// observer would compute them, and the spread of `H_hat` where the
-/// decision reads it.
+/// Simulates `RUNS` hidden-model vehicles ([`hidden_model_tracks`]) and
+/// reads their sign-switch detector where an observer's decision reads it:
+/// watched from when an observer may find them suspect
+/// ([`SUSPECT_AFTER_S`]), `H_hat` started at `E[H]` and read `signature.window` samples
+/// later. `E[H]` is the switch rate over those windows (the MRE's fixed
+/// point), the variance that of the `H_hat` read; the motion margins the
+/// 99.9th percentiles of [`decay_excess`] and [`travel_excess`] over the
+/// same records.
 pub(crate) fn calibrate_switch_rate(
     mission: &Mission,
     kalman: &SteadyKalman,
@@ -131,39 +147,71 @@ pub(crate) fn calibrate_switch_rate(
     let seed = mission.signature.calibration_seed;
     let ell = mission.signature.ell;
     let window = mission.signature.window as usize;
-    let psi_runs: Vec<Vec<bool>> = hidden_model_speeds(mission, kalman, seed, RUNS)
-        .iter()
-        .map(|speeds| switch_alarms(profile, speeds, ell))
-        .collect();
-    let samples: u64 = psi_runs.iter().map(|p| p.len() as u64).sum();
-    let switches: u64 = psi_runs.iter().flatten().map(|&p| p as u64).sum();
+    let dt = mission.model.dt;
+    let runs = hidden_model_tracks(mission, kalman, seed, RUNS);
+    // The decision windows: the residuals `r_breve` from the first suspect
+    // sample (the previous speed is known) to the read, and the motion
+    // record the checks read (the lookback and the window).
+    let mut windows: Vec<(Vec<bool>, Vec<MotionSample>)> = Vec::new();
+    for track in &runs {
+        for delay in SUSPECT_AFTER_S {
+            let from = (delay / dt).round().max(1.0) as usize;
+            if from == 0 || from + window > track.len() {
+                continue;
+            }
+            let mut detector = SignSwitch::new(ell, 0.5);
+            let psi: Vec<bool> = (from..from + window)
+                .map(|k| {
+                    detector.update(hidden_velocity_residual(
+                        profile,
+                        track[k].1,
+                        track[k - 1].1,
+                    ))
+                })
+                .collect();
+            windows.push((psi, motion_record(&track[from..from + window]).to_vec()));
+        }
+    }
+    let samples: u64 = windows.iter().map(|(p, _)| p.len() as u64).sum();
+    let switches: u64 = windows.iter().flat_map(|(p, _)| p).map(|&p| p as u64).sum();
     let rate = if samples > 0 {
         switches as f64 / samples as f64
     } else {
         0.5
     };
-    // The decision reads H_hat after `window` samples of an MRE started at
-    // E[H] (eq:MRE_algorithm); its spread there is what the bounds must hold.
-    let (mut sum_sq, mut n) = (0.0, 0u64);
-    for psis in &psi_runs {
+    let read = |psis: &[bool]| {
         let mut h = rate;
-        for (i, &psi) in psis.iter().enumerate() {
+        for &psi in psis {
             h += (psi as u8 as f64 - h) / ell;
-            if i + 1 >= window {
-                sum_sq += (h - rate) * (h - rate);
-                n += 1;
-            }
         }
-    }
+        h
+    };
+    let n = windows.len();
     let variance = if n > 1 {
-        sum_sq / (n - 1) as f64
+        windows
+            .iter()
+            .map(|(p, _)| (read(p) - rate).powi(2))
+            .sum::<f64>()
+            / (n - 1) as f64
     } else {
         crate::detect::sign_switch::paper_switch_variance(ell)
     };
+    let quantile = |stat: &dyn Fn(&[MotionSample]) -> f64| {
+        let mut v: Vec<f64> = windows.iter().map(|(_, s)| stat(s)).collect();
+        v.sort_by(|a, b| a.total_cmp(b));
+        v.get(((v.len() as f64) * 0.999) as usize)
+            .or(v.last())
+            .copied()
+            .unwrap_or(f64::INFINITY)
+    };
+    let decay_margin = quantile(&|s| decay_excess(profile, s));
+    let travel_margin = quantile(&|s| travel_excess(profile, s));
     SwitchCalibration {
         rate,
         variance,
-        samples,
+        decay_margin,
+        travel_margin,
+        windows: n as u64,
         runs: RUNS,
         seed,
     }
@@ -181,37 +229,82 @@ mod tests {
         let b = DetectorSetup::new(&m);
         assert_eq!(a.calibration, b.calibration);
         let c = a.calibration.expect("the default mission calibrates");
-        assert!(c.samples > 10_000, "{c:?}");
+        assert!(c.windows > 1000, "{c:?}");
         assert!(c.rate > 0.2 && c.rate < 0.8, "{c:?}");
+        assert!(c.decay_margin > 0.0 && c.travel_margin > 0.0, "{c:?}");
+    }
+
+    /// Fresh vehicles (another seed than the calibration's), watched the way
+    /// an observer watches a suspect: from a delay after the switch, `H_hat`
+    /// started at `E[H]` and read after the window.
+    fn decisions(m: &Mission, setup: &DetectorSetup) -> Vec<(f64, crate::motion::Motion)> {
+        let window = m.signature.window as usize;
+        let mut out = Vec::new();
+        for track in hidden_model_tracks(m, &setup.kalman, 12345, 120) {
+            for delay in [0.4, 1.2, 2.6, 4.3] {
+                let from = (delay / m.model.dt).round() as usize;
+                if from + window > track.len() {
+                    continue;
+                }
+                let mut detector = SignSwitch::new(m.signature.ell, setup.switch_rate);
+                for k in from..from + window {
+                    detector.update(hidden_velocity_residual(
+                        &setup.profile,
+                        track[k].1,
+                        track[k - 1].1,
+                    ));
+                }
+                let motion = crate::motion::Motion::of(setup, &track[from..from + window]);
+                out.push((detector.rate(), motion));
+            }
+        }
+        out
     }
 
     #[test]
-    fn a_nominal_hidden_model_follower_stays_inside_its_switch_bounds() {
-        // Fresh vehicles (another seed than the calibration's), watched the
-        // way an observer watches a suspect: H_hat starts at E[H] and is read
-        // after the window. It must sit inside [Psi-, Psi+] at least
-        // 1 - 2 alpha of the time.
+    fn a_hidden_model_follower_read_at_decision_time_sits_inside_its_switch_bounds() {
         let m = Mission::default();
         let setup = DetectorSetup::new(&m);
-        let ell = m.signature.ell;
-        let window = m.signature.window as usize;
-        let (mut inside, mut total) = (0u64, 0u64);
-        for speeds in hidden_model_speeds(&m, &setup.kalman, 12345, 60) {
-            let mut detector = SignSwitch::new(ell, setup.switch_rate);
-            for (i, w) in speeds.windows(2).enumerate() {
-                detector.update(hidden_velocity_residual(&setup.profile, w[1], w[0]));
-                if i >= window {
-                    total += 1;
-                    inside += setup.switch_bounds.contains(detector.rate()) as u64;
-                }
-            }
-        }
-        let fraction = inside as f64 / total as f64;
-        let floor = 1.0 - 2.0 * m.signature.alpha;
-        assert!(total > 5_000, "{total}");
+        let reads = decisions(&m, &setup);
+        let inside = reads
+            .iter()
+            .filter(|(h, _)| setup.switch_bounds.contains(*h))
+            .count();
+        let fraction = inside as f64 / reads.len() as f64;
+        assert!(reads.len() > 300, "{}", reads.len());
         assert!(
-            fraction >= floor,
-            "inside {fraction:.4} of {total} samples, need {floor}"
+            fraction >= 0.97,
+            "inside {fraction:.4} of {} reads",
+            reads.len()
+        );
+    }
+
+    #[test]
+    fn a_hidden_model_follower_moves_as_h_and_f_predict() {
+        let m = Mission::default();
+        let setup = DetectorSetup::new(&m);
+        // A vehicle that has all but reached the object is at rest: its
+        // signature is gone (the paper's too). Of those still moving, the
+        // motion checks must pass all but a few.
+        let reads = decisions(&m, &setup);
+        let moving: Vec<_> = reads
+            .iter()
+            .filter(|(_, m)| m.mean_speed >= m.speed_floor)
+            .collect();
+        let within = moving
+            .iter()
+            .filter(|(_, motion)| motion.explained())
+            .count();
+        assert!(
+            moving.len() as f64 >= 0.9 * reads.len() as f64,
+            "{} of {} moving",
+            moving.len(),
+            reads.len()
+        );
+        assert!(
+            within as f64 >= 0.99 * moving.len() as f64,
+            "{within} of {} explained",
+            moving.len()
         );
     }
 
@@ -226,9 +319,11 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         let noise = Normal::new(0.0, setup.kalman.residual_std()[2]).unwrap();
         let mut prev = 0.4;
-        for _ in 0..m.signature.window {
+        let mut record = Vec::new();
+        for k in 0..m.signature.window {
             let speed = 0.4 + noise.sample(&mut rng);
             detector.update(hidden_velocity_residual(&setup.profile, speed, prev));
+            record.push((Vec2::new(0.4 * k as f64 * m.model.dt, 0.0), speed));
             prev = speed;
         }
         assert!(
@@ -236,5 +331,6 @@ mod tests {
             "H_hat = {}",
             detector.rate()
         );
+        assert!(!crate::motion::Motion::of(&setup, &record).explained());
     }
 }

@@ -17,6 +17,20 @@ pub struct GroundTruth {
     pub objects: Vec<ObjectTruth>,
     /// Which robot found which object, and when.
     pub discoveries: Vec<Discovery>,
+    /// Every stretch a robot spent on the hidden model, whether it sensed
+    /// the object itself or followed a teammate's signature.
+    pub tasks: Vec<TaskTruth>,
+}
+
+/// A robot on the hidden model (eq:signature_spring_force).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TaskTruth {
+    /// The robot.
+    pub robot: String,
+    /// When it switched to the hidden model, s.
+    pub start_s: f64,
+    /// When it returned to the primary model; None: at the end of the run.
+    pub end_s: Option<f64>,
 }
 
 /// A man-in-the-middle attack on one robot's broadcasts (eq:spoofed_information).
@@ -62,6 +76,23 @@ impl GroundTruth {
     pub fn from_json(text: &str) -> Result<Self, serde_json::Error> {
         serde_json::from_str(text)
     }
+
+    /// Every robot's time on the hidden model, `(robot, from_s, to_s)`: the
+    /// recorded tasks, or (a log from before tasks were recorded) each
+    /// discovery for `task_duration`.
+    pub fn task_windows(&self, task_duration: f64) -> Vec<(String, f64, f64)> {
+        if !self.tasks.is_empty() {
+            return self
+                .tasks
+                .iter()
+                .map(|t| (t.robot.clone(), t.start_s, t.end_s.unwrap_or(f64::INFINITY)))
+                .collect();
+        }
+        self.discoveries
+            .iter()
+            .map(|d| (d.robot.clone(), d.t_s, d.t_s + task_duration))
+            .collect()
+    }
 }
 
 #[cfg(test)]
@@ -86,6 +117,11 @@ mod tests {
                 robot: "robot1".into(),
                 object: "object1".into(),
                 t_s: 31.1,
+            }],
+            tasks: vec![TaskTruth {
+                robot: "robot1".into(),
+                start_s: 31.1,
+                end_s: Some(51.1),
             }],
         };
         assert_eq!(GroundTruth::from_json(&g.to_json()).unwrap(), g);

@@ -15,7 +15,7 @@ use meshwatch_ingest::{write_atomically, LogReader};
 use meshwatch_viz::{DrawInput, Drawing};
 
 use crate::exit;
-use crate::load::{classify, open_log, reader_losses, Classified};
+use crate::load::{classify, open_log, opening_of_files, reader_losses, Classified};
 use crate::mission_args::MissionArgs;
 
 /// What `analyze` was asked to do.
@@ -48,6 +48,20 @@ pub(crate) struct Outcome {
     pub truth: Option<GroundTruth>,
     /// Some input could not be used.
     pub incomplete: bool,
+}
+
+impl Outcome {
+    /// The exit code: 3 when the model did not fit some robot (analysed,
+    /// with doubts), else 2 when some input could not be used, else 0.
+    pub(crate) fn code(&self) -> u8 {
+        if self.report.has_doubts() {
+            exit::DOUBTS
+        } else if self.incomplete {
+            exit::INCOMPLETE
+        } else {
+            exit::OK
+        }
+    }
 }
 
 /// The bundled sample the README's first command analyses.
@@ -105,11 +119,7 @@ pub(crate) fn run(args: AnalyzeArgs) -> Result<ExitCode> {
             println!("report: {}", p.display());
         }
     }
-    Ok(ExitCode::from(if outcome.incomplete {
-        exit::INCOMPLETE
-    } else {
-        exit::OK
-    }))
+    Ok(ExitCode::from(outcome.code()))
 }
 
 /// Reads, replays and reports; with a `drawing`, the detector series are
@@ -124,9 +134,18 @@ fn analyze(
     if let Some(d) = drawing.as_deref() {
         d.check_observer(&info.robots)?;
     }
-    let setup = Arc::new(args.mission.setup(&info, &[])?);
+    let mut setup = args.mission.setup(&info, &[])?;
     let profile = args.mission.profile(&info)?;
+    // What the replay must know first: the robots' clocks, and the timing
+    // rule when the mission leaves it to the log.
+    let opening = opening_of_files(&logs, &args.msg_paths, &setup, profile, &info)?;
+    opening.apply(&mut setup);
+    let setup = Arc::new(setup);
     let progress = progress_bar(args.quiet, info.declared);
+    let options = ReplayOptions {
+        clocks: opening.clocks,
+        ..options
+    };
     let (analysis, read, mut unread, reader) = replay(
         reader,
         setup.clone(),
@@ -146,6 +165,7 @@ fn analyze(
             read,
             unread: &unread,
             truth: info.truth.as_ref(),
+            timing_fit: opening.timing.as_ref(),
         },
     );
     let incomplete = !(unread.is_complete() && analysis.messages.is_complete());

@@ -8,7 +8,7 @@ use anyhow::{Context, Result};
 use meshwatch_analyze::{Replay, ReplayOptions, RobotTable};
 use meshwatch_ingest::write_atomically;
 
-use crate::load::load;
+use crate::load::{load, opening_in_memory};
 use crate::mission_args::MissionArgs;
 
 #[derive(clap::Args, Debug, Clone)]
@@ -31,16 +31,21 @@ pub(crate) struct CalibrateArgs {
 /// Replays the segment and prints (and writes) the calibration.
 pub(crate) fn run(args: &CalibrateArgs) -> Result<std::process::ExitCode> {
     let log = load(&args.log).with_context(|| format!("decoding {}", args.log.display()))?;
-    let setup = Arc::new(args.mission.setup(&log.info, &[])?);
+    let mut setup = args.mission.setup(&log.info, &[])?;
+    let profile = args.mission.profile(&log.info)?;
+    let opening = opening_in_memory(&log, &setup, profile);
+    opening.apply(&mut setup);
+    let setup = Arc::new(setup);
     let to = args.to.unwrap_or(f64::INFINITY);
     anyhow::ensure!(to > args.from, "--to must come after --from");
     let mut replay = Replay::new(
         setup.clone(),
-        args.mission.profile(&log.info)?,
+        profile,
         RobotTable::new(&log.info.robots),
         log.start_ns,
         ReplayOptions {
             window: Some((args.from, to)),
+            clocks: opening.clocks,
             ..Default::default()
         },
     );

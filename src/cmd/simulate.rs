@@ -8,12 +8,14 @@ use meshwatch_ingest::Format;
 use meshwatch_sim::write_log;
 use meshwatch_sim::Scenario;
 use meshwatch_sim::SimOptions;
+use meshwatch_sim::{Convention, Phases};
 
 use crate::exit;
 
 #[derive(clap::Args, Debug)]
 pub(crate) struct SimulateArgs {
-    /// A bundled scenario (paper_sim_n10, turtlebot_exp_n5, nominal_n10) or a scenario file.
+    /// A bundled scenario (paper_sim_n10, turtlebot_exp_n5, nominal_n10,
+    /// settled_attack_n6) or a scenario file.
     pub(crate) scenario: String,
     /// Where to write: a file for mcap, a new directory for the rosbag2 formats.
     #[arg(long)]
@@ -33,6 +35,26 @@ pub(crate) struct SimulateArgs {
     /// Broadcast and control rate, Hz (default: 1 / model.dt).
     #[arg(long)]
     pub(crate) rate: Option<f64>,
+    /// The robots' timing convention: sync (the paper: every control uses
+    /// the broadcasts of its own step), async (each robot ticks at a phase of
+    /// its own and uses its teammates' latest broadcasts) or latency
+    /// (the broadcasts of `--latency-steps` steps before). Default: the
+    /// scenario's `[fleet] timing`, else sync.
+    #[arg(long, value_parser = parse_convention)]
+    pub(crate) timing: Option<Convention>,
+    /// Steps of latency with `--timing latency` (1 to 3).
+    #[arg(long)]
+    pub(crate) latency_steps: Option<u32>,
+    /// Async phases: spread (robot i at i dt / N) or random (seeded).
+    #[arg(long, value_parser = parse_phases)]
+    pub(crate) phases: Option<Phases>,
+    /// Async: each tick jittered uniformly by up to this many ms.
+    #[arg(long)]
+    pub(crate) jitter_ms: Option<f64>,
+    /// Each broadcast lost for each receiver with this probability; a
+    /// receiver keeps using the latest it got (up to `[fleet] max_age`).
+    #[arg(long)]
+    pub(crate) packet_loss: Option<f64>,
     /// Override a mission key, e.g. --set detector.tau=4 (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub(crate) sets: Vec<String>,
@@ -67,6 +89,11 @@ pub(crate) fn run(args: &SimulateArgs) -> Result<ExitCode> {
         duration: args.duration,
         robots: args.robots,
         rate: args.rate,
+        timing: args.timing,
+        latency_steps: args.latency_steps,
+        phases: args.phases,
+        jitter_ms: args.jitter_ms,
+        packet_loss: args.packet_loss,
     };
     let started = std::time::Instant::now();
     let (run, summary) = write_log(&scenario, &options, &args.out, args.format)
@@ -88,4 +115,16 @@ pub(crate) fn run(args: &SimulateArgs) -> Result<ExitCode> {
         }
     }
     Ok(ExitCode::from(exit::OK))
+}
+
+fn parse_convention(text: &str) -> Result<Convention, String> {
+    Convention::parse(text).ok_or_else(|| format!("`{text}`: expected sync, async or latency"))
+}
+
+fn parse_phases(text: &str) -> Result<Phases, String> {
+    match text {
+        "spread" => Ok(Phases::Spread),
+        "random" => Ok(Phases::Random),
+        _ => Err(format!("`{text}`: expected spread or random")),
+    }
 }

@@ -14,7 +14,7 @@ use meshwatch_analyze::{Report, ReportInput};
 use meshwatch_ingest::write_atomically;
 use rayon::prelude::*;
 
-use crate::load::{load, Loaded};
+use crate::load::{load, opening_in_memory, Loaded};
 use crate::mission_args::MissionArgs;
 
 #[derive(clap::Args, Debug, Clone)]
@@ -64,8 +64,11 @@ fn replay_one(
     args: &TuneArgs,
     setting: &[(String, String)],
 ) -> Result<(Report, Option<RateDistribution>)> {
-    let setup = Arc::new(args.mission.setup(&log.info, setting)?);
+    let mut setup = args.mission.setup(&log.info, setting)?;
     let profile = args.mission.profile(&log.info)?;
+    let opening = opening_in_memory(log, &setup, profile);
+    opening.apply(&mut setup);
+    let setup = Arc::new(setup);
     let mut replay = Replay::new(
         setup.clone(),
         profile,
@@ -73,6 +76,7 @@ fn replay_one(
         log.start_ns,
         ReplayOptions {
             series: args.plots(),
+            clocks: opening.clocks,
             ..ReplayOptions::default()
         },
     );
@@ -93,6 +97,7 @@ fn replay_one(
             read: log.read,
             unread: &log.unread,
             truth: log.info.truth.as_ref(),
+            timing_fit: opening.timing.as_ref(),
         },
     );
     Ok((report, rates))

@@ -21,9 +21,16 @@ pub(crate) fn level(to: Verdict) -> &'static str {
     }
 }
 
-/// "robot7 → robot4: suspect (A+ py 0.1803 above Ω+ 0.1742)".
+/// "robot7 → robot4: suspect (A+ py 0.1803 above the budget's upper
+/// quantile 0.1742)"; the bounds are called Ω± only when they are
+/// Corollary 2's (`detector.bounds = "paper"`).
 pub(crate) fn describe(input: &DrawInput<'_>, t: &Transition) -> String {
     let r = &input.analysis.robots;
+    let (upper_name, lower_name) = if input.setup.bounds_source == "paper" {
+        ("Ω+", "Ω-")
+    } else {
+        ("the budget's upper quantile", "the budget's lower quantile")
+    };
     let why = match &t.evidence {
         Evidence::AlarmRate {
             element,
@@ -33,9 +40,9 @@ pub(crate) fn describe(input: &DrawInput<'_>, t: &Transition) -> String {
             upper,
         } => {
             if rate > upper {
-                format!("A{sign} {element} = {rate:.4} above Ω+ {upper:.4}")
+                format!("A{sign} {element} = {rate:.4} above {upper_name} {upper:.4}")
             } else {
-                format!("A{sign} {element} = {rate:.4} below Ω- {lower:.4}")
+                format!("A{sign} {element} = {rate:.4} below {lower_name} {lower:.4}")
             }
         }
         Evidence::NonFinite => "a broadcast with NaN or infinite values".to_string(),
@@ -44,20 +51,46 @@ pub(crate) fn describe(input: &DrawInput<'_>, t: &Transition) -> String {
             lower,
             upper,
             object,
+            motion,
         } => {
-            let mut s = format!("hidden signature: H = {rate:.3} in [{lower:.3}, {upper:.3}]");
+            let mut s = format!(
+                "hidden signature: H = {rate:.3} in [{lower:.3}, {upper:.3}], moving at {:.3} m/s as the hidden model does",
+                motion.mean_speed
+            );
             if let Some([x, y]) = object {
                 s.push_str(&format!("; object estimated at ({x:.2}, {y:.2})"));
             }
             s
         }
-        Evidence::NoSignature { rate, lower, upper } => {
-            format!("no signature: H = {rate:.3} outside [{lower:.3}, {upper:.3}]")
+        Evidence::NoSignature {
+            rate,
+            lower,
+            upper,
+            motion,
+        } => {
+            if !(lower..=upper).contains(&rate) {
+                format!("no signature: H = {rate:.3} outside [{lower:.3}, {upper:.3}]")
+            } else if motion.mean_speed < motion.speed_floor {
+                format!(
+                    "no signature: H = {rate:.3} in bounds, but at rest ({:.3} m/s, below {:.3})",
+                    motion.mean_speed, motion.speed_floor
+                )
+            } else {
+                format!(
+                    "no signature: H = {rate:.3} in bounds, but its motion is not the hidden model's (speed {:+.3} m/s off h's decay, {:+.2} m off f's way)",
+                    motion.decay_excess, motion.travel_excess
+                )
+            }
+        }
+        Evidence::TaskOverdue { hidden_s } => {
+            format!("still inconsistent {hidden_s:.1} s after its signature: watched again")
         }
         Evidence::Consistent { samples } => {
             format!("consistent again for {samples} samples")
         }
-        Evidence::LostContact { silent_s } => format!("lost contact for {silent_s:.1} s"),
+        Evidence::LostContact { silent_s } => {
+            format!("lost contact for {silent_s:.1} s, the suspicion dropped")
+        }
     };
     format!(
         "{} → {}: {} → {} ({why})",

@@ -65,6 +65,7 @@ fn replay() -> (Analysis, Report, Arc<DetectorSetup>) {
             read: 0,
             unread: &MessageUse::default(),
             truth: None,
+            timing_fit: None,
         },
     );
     (a, report, setup)

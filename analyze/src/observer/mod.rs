@@ -6,25 +6,29 @@
 //! decision. Per pair `(i, j)`:
 //!
 //! 1. when `j`'s broadcast `k` arrives, the residual against the prediction
-//!    made from broadcast `k-1` (eq:prediction_residual), with the actual time
+//!    from broadcast `k-1` (eq:prediction_residual), with the actual time
 //!    between the two broadcasts as the period;
 //! 2. CUSIGN (pro:CUSIGN) and the MRE (eq:MRE_algorithm) per element and sign,
 //!    checked against the bounds of Corollary cor:CUSIGN_bounds;
 //! 3. for a vehicle in `R_i`, the hidden velocity residual and its
 //!    sign-switch rate (eq:velocity_residual to eq:Signature_detect), and the
 //!    object estimate (eq:object_estimate);
-//! 4. the prediction of `j`'s next state (eq:neighbor_predict) from `j`'s
-//!    broadcast neighbour set, the positions of those neighbours in the latest
-//!    broadcasts `i` received from them *before* `j`'s (what `j` itself had
-//!    when it computed its control), `j`'s broadcast obstacles and the goal.
+//! 4. the prediction (eq:neighbor_predict) from broadcast `k-1`, made when
+//!    broadcast `k` arrives: `j`'s control from its broadcast neighbour set,
+//!    the positions of those neighbours in the broadcasts `j`'s control used
+//!    (the setup's timing rule, [`crate::Timing`]: the same step in the paper, the
+//!    latest before on robots that tick at their own phases, a step late
+//!    with latency), `j`'s broadcast obstacles and the goal.
 //!
 //! The verdict of each pair is the state machine of docs/model.md, *The
 //! verdict state machine*:
 //! `trusted -> suspect` (an alarm rate left its bounds), `suspect -> hidden`
-//! (signature recognised), `suspect -> compromised` (no signature at the end
-//! of the window), `hidden | compromised -> trusted` (consistent again for
+//! (signature recognised, with motion the hidden model explains:
+//! [`crate::motion`]), `suspect -> compromised` (no signature at the end of
+//! the window), `hidden | compromised -> trusted` (consistent again for
 //! `detector.recovery` samples; never from `compromised` with
-//! `detector.no_way_back`).
+//! `detector.no_way_back`, the default), `hidden -> suspect` (still
+//! inconsistent long after a task would have ended).
 //!
 //! The bank is here; what it decides is in `verdict`, where its outputs go
 //! in `sink`, and the state it keeps per pair in `pair`.
@@ -41,10 +45,13 @@ pub use sink::{NoResidual, ObserverSink, PairSample};
 pub use verdict::{Evidence, Transition, Verdict, ELEMENTS};
 
 use crate::model::dynamics::DoubleIntegrator;
+use crate::model::position;
 use crate::model::springs::primary_control;
+use crate::model::timing::History;
 use crate::model::{State, Vec2};
+use crate::motion::Motion;
 use crate::setup::DetectorSetup;
-use pair::{Heard, Pair, Pending};
+use pair::{Pair, Pending};
 
 /// A robot, by its index in the recording's robot table.
 pub type RobotId = u16;
@@ -71,11 +78,18 @@ pub struct Packet {
 pub struct Observer {
     me: RobotId,
     setup: Arc<DetectorSetup>,
-    heard: Vec<Heard>,
+    /// What `i` heard of each sender (and of itself), by stamp.
+    heard: Vec<History>,
     pairs: Vec<Option<Pair>>,
     neighbor_positions: Vec<Vec2>,
     /// Emit a [`PairSample`] per residual (for series); off on board.
     pub record_samples: bool,
+    /// Change verdicts. Off, the detectors run and residuals are emitted but
+    /// no pair leaves trusted (a probe of the log's timing rule).
+    pub decide: bool,
+    /// Neighbour look-ups made, and those that found a broadcast stamped at
+    /// the very stamp of the vehicle predicted (coinciding stamps).
+    lookups: (u64, u64),
 }
 
 impl Observer {
@@ -88,6 +102,8 @@ impl Observer {
             pairs: Vec::new(),
             neighbor_positions: Vec::new(),
             record_samples: false,
+            decide: true,
+            lookups: (0, 0),
         }
     }
 
@@ -137,20 +153,32 @@ impl Observer {
     /// Records `i`'s own broadcast as it sent it: `i` is a neighbour of the
     /// vehicles it monitors, and their controls used it.
     pub fn own(&mut self, packet: &Packet) {
-        Self::slot(&mut self.heard, self.me).push(packet);
+        Self::slot(&mut self.heard, self.me).push(packet.stamp, position(&packet.state));
+    }
+
+    /// Neighbour look-ups made so far, and how many of them found a
+    /// broadcast stamped at the predicted vehicle's own stamp: none means the
+    /// log's robots do not tick together.
+    pub fn lookups(&self) -> (u64, u64) {
+        self.lookups
     }
 
     /// Advances the observer's clock to `now` (s): a suspect whose
     /// broadcasts stopped more than `detector.restart_gap` ago is dropped
-    /// ([`Evidence::LostContact`]). Call it once per step.
+    /// ([`Evidence::LostContact`]), unless `detector.no_way_back` holds: then
+    /// it stays suspect until its broadcasts resume and the signature window
+    /// decides. Call it once per step.
     pub fn tick(&mut self, now: f64, sink: &mut impl ObserverSink) {
-        let gap = self.setup.mission.detector.restart_gap;
+        let d = &self.setup.mission.detector;
+        if d.no_way_back || !self.decide {
+            return;
+        }
         for (j, pair) in self.pairs.iter_mut().enumerate() {
             let Some(pair) = pair.as_mut() else { continue };
             let Some(last) = pair.last_stamp else {
                 continue;
             };
-            if pair.verdict == Verdict::Suspect && now - last > gap {
+            if pair.verdict == Verdict::Suspect && now - last > d.restart_gap {
                 let ev = Evidence::LostContact {
                     silent_s: now - last,
                 };
@@ -168,11 +196,11 @@ impl Observer {
         }
         let setup = Arc::clone(&self.setup);
         let me = self.me;
+        let decide = self.decide;
         if Self::slot(&mut self.pairs, j).is_none() {
             self.pairs[j as usize] = Some(Pair::new(&setup));
         }
         let finite = packet.state.iter().all(|x| x.is_finite());
-        let prediction = if finite { self.predict(packet) } else { None };
         let pair = self.pairs[j as usize]
             .as_mut()
             .expect("the pair was created above");
@@ -184,74 +212,91 @@ impl Observer {
             }
             let gap = packet.stamp - last;
             if gap > setup.mission.detector.restart_gap {
-                if pair.verdict == Verdict::Suspect {
+                let suspect = pair.verdict == Verdict::Suspect;
+                if suspect && decide && !setup.mission.detector.no_way_back {
                     let ev = Evidence::LostContact { silent_s: gap };
                     transition(sink, pair, packet.stamp, me, j, Verdict::Trusted, ev);
                 }
                 pair.restart(&setup);
+                // What it was suspected of may be over (a task ended while out
+                // of range): the suspicion stands, to be settled by new evidence.
+                pair.reexamine = suspect && setup.mission.detector.no_way_back;
             }
         }
         pair.last_stamp = Some(packet.stamp);
 
         if !finite {
             sink.no_residual(me, j, NoResidual::NonFinite);
-            pair.pending = None;
+            pair.pending.valid = false;
             pair.prev_speed = None;
-            if pair.verdict == Verdict::Trusted {
-                transition(
+            if pair.verdict == Verdict::Trusted && decide {
+                suspected(
                     sink,
                     pair,
-                    packet.stamp,
-                    me,
-                    j,
-                    Verdict::Suspect,
+                    (packet.stamp, me, j),
                     Evidence::NonFinite,
+                    &setup,
                 );
-                pair.start_signature_watch(&setup);
             }
-            Self::slot(&mut self.heard, j).push(packet);
+            // A non-finite position is no neighbour position: a control
+            // that used this broadcast cannot be predicted.
             return;
         }
 
+        // The residual of this broadcast against the prediction from the
+        // previous one (eq:neighbor_predict, eq:prediction_residual). The
+        // previous broadcast's control is computed now: the teammate
+        // broadcasts it used (same step, or earlier) have all arrived.
         let mut residual = None;
         let mut alarms = ([false; 4], [false; 4]);
-        let missed = pair
-            .pending
-            .as_ref()
-            .is_some_and(|p| packet.stamp - p.stamp > 1.5 * setup.dynamics.dt);
-        if missed {
-            pair.pending = None;
-            sink.no_residual(me, j, NoResidual::MissedBroadcast);
-        }
-        if let Some(p) = pair.pending.take() {
+        if pair.pending.valid {
+            let p = &pair.pending;
             let dt = packet.stamp - p.stamp;
-            let predicted = if (dt - setup.dynamics.dt).abs() < 1e-9 {
-                setup.dynamics.step(&p.state, &p.control)
+            if dt > 1.5 * setup.dynamics.dt {
+                sink.no_residual(me, j, NoResidual::MissedBroadcast);
             } else {
-                DoubleIntegrator::new(dt).step(&p.state, &p.control)
-            };
-            let r = packet.state - predicted;
-            for q in 0..4 {
-                let alarm = pair.cusign[q].update(r[q]);
-                pair.plus[q].update(alarm.plus);
-                pair.minus[q].update(alarm.minus);
-                alarms.0[q] = alarm.plus;
-                alarms.1[q] = alarm.minus;
+                match primary_control_of(
+                    &setup,
+                    &self.heard,
+                    &mut self.neighbor_positions,
+                    &mut self.lookups,
+                    p,
+                ) {
+                    None => sink.no_residual(me, j, NoResidual::NeighborsUnheard),
+                    Some(control) => {
+                        let predicted = if (dt - setup.dynamics.dt).abs() < 1e-9 {
+                            setup.dynamics.step(&p.state, &control)
+                        } else {
+                            DoubleIntegrator::new(dt).step(&p.state, &control)
+                        };
+                        let r = packet.state - predicted;
+                        for q in 0..4 {
+                            let alarm = pair.cusign[q].update(r[q]);
+                            pair.plus[q].update(alarm.plus);
+                            pair.minus[q].update(alarm.minus);
+                            alarms.0[q] = alarm.plus;
+                            alarms.1[q] = alarm.minus;
+                        }
+                        pair.samples += 1;
+                        residual = Some([r[0], r[1], r[2], r[3]]);
+                    }
+                }
             }
-            pair.samples += 1;
-            residual = Some([r[0], r[1], r[2], r[3]]);
         }
 
         // The hidden velocity residual and the object estimate, for a vehicle
         // in R_i (eq:velocity_residual, eq:object_estimate).
         let velocity = Vec2::new(packet.state[2], packet.state[3]);
         let speed = velocity.norm();
-        let watching = pair.verdict != Verdict::Trusted;
+        let watching = pair.verdict != Verdict::Trusted && !pair.reexamine;
         let mut object = None;
         if watching {
             if let Some(prev) = pair.prev_speed {
                 let r = speed - setup.profile.next_speed(prev);
                 pair.switch.update(r);
+                if pair.verdict == Verdict::Suspect {
+                    pair.motion.push((position(&packet.state), speed));
+                }
             }
             if speed > 1e-9 {
                 let p = Vec2::new(packet.state[0], packet.state[1]);
@@ -279,37 +324,54 @@ impl Observer {
                 0
             };
             match pair.verdict {
+                _ if !decide => {}
                 Verdict::Trusted => {
                     if let Some(evidence) = out {
-                        transition(sink, pair, packet.stamp, me, j, Verdict::Suspect, evidence);
-                        pair.start_signature_watch(&setup);
+                        suspected(sink, pair, (packet.stamp, me, j), evidence, &setup);
                     }
+                }
+                Verdict::Hidden
+                    if out.is_some()
+                        && pair
+                            .hidden_since
+                            .is_some_and(|t| packet.stamp - t > task_overdue_s(&setup)) =>
+                {
+                    let hidden_s = packet.stamp - pair.hidden_since.unwrap_or(packet.stamp);
+                    let evidence = Evidence::TaskOverdue { hidden_s };
+                    suspected(sink, pair, (packet.stamp, me, j), evidence, &setup);
                 }
                 Verdict::Hidden | Verdict::Compromised => {
                     let may_return =
                         pair.verdict == Verdict::Hidden || !setup.mission.detector.no_way_back;
                     if may_return && pair.consistent >= setup.mission.detector.recovery {
-                        let samples = pair.consistent;
-                        transition(
-                            sink,
-                            pair,
-                            packet.stamp,
-                            me,
-                            j,
-                            Verdict::Trusted,
-                            Evidence::Consistent { samples },
-                        );
+                        cleared(sink, pair, packet.stamp, me, j);
+                    }
+                }
+                Verdict::Suspect if pair.reexamine => {
+                    if out.is_some() {
+                        pair.reexamine = false;
+                        pair.start_signature_watch(&setup);
+                    } else if pair.consistent as f64
+                        >= (setup.mission.detector.recovery as f64).max(setup.mission.detector.ell)
+                    {
+                        // The restarted MRE began at E[A]: inside its bounds
+                        // means something only once it has had a
+                        // pseudo-window to move.
+                        pair.reexamine = false;
+                        cleared(sink, pair, packet.stamp, me, j);
                     }
                 }
                 Verdict::Suspect => {}
             }
         }
-        if pair.verdict == Verdict::Suspect && pair.switch.samples() > 0 {
+        if pair.verdict == Verdict::Suspect && !pair.reexamine && pair.switch.samples() > 0 {
             pair.window += 1;
             if pair.window >= setup.mission.signature.window {
                 let b = setup.switch_bounds;
                 let rate = pair.switch.rate();
-                if b.contains(rate) {
+                let motion = Motion::of(&setup, &pair.motion);
+                if !decide {
+                } else if b.contains(rate) && motion.explained() {
                     let object = (pair.object_weight > 0.0).then(|| {
                         let e = pair.object_sum / pair.object_weight;
                         [e[0], e[1]]
@@ -319,6 +381,7 @@ impl Observer {
                         lower: b.lower,
                         upper: b.upper,
                         object,
+                        motion,
                     };
                     transition(sink, pair, packet.stamp, me, j, Verdict::Hidden, ev);
                 } else {
@@ -326,6 +389,7 @@ impl Observer {
                         rate,
                         lower: b.lower,
                         upper: b.upper,
+                        motion,
                     };
                     transition(sink, pair, packet.stamp, me, j, Verdict::Compromised, ev);
                 }
@@ -351,42 +415,90 @@ impl Observer {
             sink.sample(&s);
         }
 
-        pair.pending = prediction;
-        if pair.pending.is_none() {
-            sink.no_residual(me, j, NoResidual::NeighborsUnheard);
-        }
-        Self::slot(&mut self.heard, j).push(packet);
+        pair.pending.set(packet);
+        Self::slot(&mut self.heard, j).push(packet.stamp, position(&packet.state));
     }
+}
 
-    /// eq:neighbor_predict's input for `j`'s next state: `u_ij(k)` from the
-    /// broadcast neighbour set, those neighbours' latest earlier broadcasts,
-    /// `j`'s obstacles and the goal. None when a neighbour was not heard.
-    fn predict(&mut self, packet: &Packet) -> Option<Pending> {
-        // A neighbour's position is what `j` had at its previous step; an
-        // older broadcast means `i` missed the one `j` used.
-        let gap = 1.5 * self.setup.mission.model.dt;
-        self.neighbor_positions.clear();
-        for &h in &packet.neighbors {
-            let heard = self.heard.get(h as usize)?.before(packet.stamp)?;
-            if packet.stamp - heard.stamp > gap {
-                return None;
-            }
-            self.neighbor_positions
-                .push(Vec2::new(heard.state[0], heard.state[1]));
-        }
-        let control = primary_control(
-            &self.setup.mission.model,
-            Vec2::new(packet.state[0], packet.state[1]),
-            Vec2::new(packet.state[2], packet.state[3]),
-            self.neighbor_positions.iter().copied(),
-            packet.obstacles.iter().copied(),
-        );
-        Some(Pending {
-            stamp: packet.stamp,
-            state: packet.state,
-            control,
-        })
+/// `u_ij(k)` of eq:neighbor_predict for the pending broadcast `p`: the
+/// primary control (eq:spring_force) from its neighbour set, the positions
+/// of those neighbours in the broadcasts its control used (by the setup's
+/// timing rule), its obstacles and the goal. None when one of them was not
+/// heard.
+fn primary_control_of(
+    setup: &DetectorSetup,
+    heard: &[History],
+    positions: &mut Vec<Vec2>,
+    lookups: &mut (u64, u64),
+    p: &Pending,
+) -> Option<Vec2> {
+    let window = setup.timing.window(p.stamp, setup.dynamics.dt);
+    let eps = setup.dynamics.dt * 1e-3;
+    positions.clear();
+    for &h in &p.neighbors {
+        let (stamp, position) = heard.get(h as usize)?.select(window)?;
+        lookups.0 += 1;
+        lookups.1 += ((stamp - p.stamp).abs() <= eps) as u64;
+        positions.push(position);
     }
+    Some(primary_control(
+        &setup.mission.model,
+        Vec2::new(p.state[0], p.state[1]),
+        Vec2::new(p.state[2], p.state[3]),
+        positions.iter().copied(),
+        p.obstacles.iter().copied(),
+    ))
+}
+
+/// How long a vehicle may be hidden with its alarm rates outside their
+/// bounds before it is watched again, s: its task (`hidden.task_duration`),
+/// the MRE's memory to forget it once it is back on the primary model
+/// (three pseudo-windows, eq:MRE_algorithm), and a signature window.
+pub(crate) fn task_overdue_s(setup: &DetectorSetup) -> f64 {
+    let m = &setup.mission;
+    let dt = setup.dynamics.dt;
+    m.hidden.task_duration + 3.0 * m.detector.ell * dt + m.signature.window as f64 * dt
+}
+
+/// Suspect, with `evidence`: its signature window starts.
+fn suspected(
+    sink: &mut impl ObserverSink,
+    pair: &mut Pair,
+    (stamp, observer, subject): (f64, RobotId, RobotId),
+    evidence: Evidence,
+    setup: &DetectorSetup,
+) {
+    transition(
+        sink,
+        pair,
+        stamp,
+        observer,
+        subject,
+        Verdict::Suspect,
+        evidence,
+    );
+    pair.start_signature_watch(setup);
+}
+
+/// Trusted again: consistent for as long as it takes.
+fn cleared(
+    sink: &mut impl ObserverSink,
+    pair: &mut Pair,
+    stamp: f64,
+    observer: RobotId,
+    subject: RobotId,
+) {
+    let samples = pair.consistent;
+    let evidence = Evidence::Consistent { samples };
+    transition(
+        sink,
+        pair,
+        stamp,
+        observer,
+        subject,
+        Verdict::Trusted,
+        evidence,
+    );
 }
 
 fn transition(
@@ -408,5 +520,6 @@ fn transition(
     };
     pair.verdict = to;
     pair.consistent = 0;
+    pair.hidden_since = (to == Verdict::Hidden).then_some(stamp);
     sink.transition(&t);
 }

@@ -1,18 +1,35 @@
 //! The detector state an observer keeps per vehicle it hears ([`Pair`]),
-//! and the latest broadcasts it heard from each ([`Heard`]).
+//! with the broadcast whose control is still to be computed ([`Pending`]).
 
-use super::{Evidence, Packet, Verdict, ELEMENTS};
+use super::{Evidence, Packet, RobotId, Verdict, ELEMENTS};
 use crate::detect::cusign::Cusign;
 use crate::detect::mre::Mre;
 use crate::detect::sign_switch::SignSwitch;
 use crate::model::{State, Vec2};
+use crate::motion::MotionSample;
 use crate::setup::DetectorSetup;
 
-#[derive(Clone, Debug)]
+/// The sender's previous broadcast, kept until the next one arrives: its
+/// control is computed then, once the teammate broadcasts it used (by the
+/// timing rule) have had time to arrive.
+#[derive(Clone, Debug, Default)]
 pub(super) struct Pending {
+    pub(super) valid: bool,
     pub(super) stamp: f64,
     pub(super) state: State,
-    pub(super) control: Vec2,
+    pub(super) neighbors: Vec<RobotId>,
+    pub(super) obstacles: Vec<Vec2>,
+}
+
+impl Pending {
+    /// Keeps `p`, reusing the allocations.
+    pub(super) fn set(&mut self, p: &Packet) {
+        self.valid = true;
+        self.stamp = p.stamp;
+        self.state = p.state;
+        self.neighbors.clone_from(&p.neighbors);
+        self.obstacles.clone_from(&p.obstacles);
+    }
 }
 
 #[derive(Clone, Debug)]
@@ -22,7 +39,7 @@ pub(super) struct Pair {
     pub(super) plus: [Mre; 4],
     pub(super) minus: [Mre; 4],
     pub(super) samples: u64,
-    pub(super) pending: Option<Pending>,
+    pub(super) pending: Pending,
     pub(super) last_stamp: Option<f64>,
     pub(super) prev_speed: Option<f64>,
     pub(super) switch: SignSwitch,
@@ -30,6 +47,15 @@ pub(super) struct Pair {
     pub(super) consistent: u32,
     pub(super) object_sum: Vec2,
     pub(super) object_weight: f64,
+    /// The broadcast positions and speeds of the signature window.
+    pub(super) motion: Vec<MotionSample>,
+    /// When the pair entered hidden, s.
+    pub(super) hidden_since: Option<f64>,
+    /// A suspect whose broadcasts stopped (with `detector.no_way_back`):
+    /// after they resume it is examined afresh. Its alarm rates inside their
+    /// bounds for `detector.recovery` samples clear it; leaving them starts
+    /// its signature window.
+    pub(super) reexamine: bool,
 }
 
 impl Pair {
@@ -42,7 +68,7 @@ impl Pair {
             plus: std::array::from_fn(|_| Mre::new(d.ell, setup.expected_plus)),
             minus: std::array::from_fn(|_| Mre::new(d.ell, setup.expected_minus)),
             samples: 0,
-            pending: None,
+            pending: Pending::default(),
             last_stamp: None,
             prev_speed: None,
             switch: SignSwitch::new(s.ell, setup.switch_rate),
@@ -50,14 +76,18 @@ impl Pair {
             consistent: 0,
             object_sum: Vec2::zeros(),
             object_weight: 0.0,
+            motion: Vec::new(),
+            hidden_since: None,
+            reexamine: false,
         }
     }
 
     /// Restarts the detectors (not the verdict) after a gap.
     pub(super) fn restart(&mut self, setup: &DetectorSetup) {
-        let verdict = self.verdict;
+        let (verdict, hidden_since) = (self.verdict, self.hidden_since);
         *self = Pair::new(setup);
         self.verdict = verdict;
+        self.hidden_since = hidden_since;
     }
 
     pub(super) fn start_signature_watch(&mut self, setup: &DetectorSetup) {
@@ -65,6 +95,7 @@ impl Pair {
         self.window = 0;
         self.object_sum = Vec2::zeros();
         self.object_weight = 0.0;
+        self.motion.clear();
     }
 
     /// The first alarm rate outside its bounds, element by element.
@@ -87,36 +118,5 @@ impl Pair {
             }
         }
         None
-    }
-}
-
-/// The latest two broadcasts heard from one sender, newest last.
-#[derive(Clone, Debug, Default)]
-pub(super) struct Heard {
-    slots: [Packet; 2],
-    filled: usize,
-    newest: usize,
-}
-
-impl Heard {
-    pub(super) fn push(&mut self, p: &Packet) {
-        if self.filled > 0 && p.stamp <= self.slots[self.newest].stamp {
-            return; // out of order or repeated: keep the newer
-        }
-        let slot = if self.filled == 0 { 0 } else { 1 - self.newest };
-        // clone_from reuses the slot's allocations.
-        self.slots[slot].clone_from(p);
-        self.newest = slot;
-        self.filled = (self.filled + 1).min(2);
-    }
-
-    /// The newest broadcast stamped strictly before `t`.
-    pub(super) fn before(&self, t: f64) -> Option<&Packet> {
-        let newest = &self.slots[self.newest];
-        if self.filled >= 1 && newest.stamp < t {
-            return Some(newest);
-        }
-        let older = &self.slots[1 - self.newest];
-        (self.filled == 2 && older.stamp < t).then_some(older)
     }
 }

@@ -37,9 +37,12 @@ fn a_hidden_subject_consistent_again_for_recovery_samples_is_trusted() {
 }
 
 #[test]
-fn without_a_signature_the_window_ends_compromised_and_consistency_clears_it() {
+fn without_no_way_back_a_compromised_subject_consistent_again_is_cleared() {
     check(
-        &script(&[MISSION, NO_SIGNATURE], "j>i ++++ x20\nj>i +-+-,-+-+ x40"),
+        &script(
+            &[MISSION, NO_SIGNATURE],
+            "set detector.no_way_back=false\nj>i ++++ x20\nj>i +-+-,-+-+ x40",
+        ),
         "
         0.7 i j trusted->suspect alarm_rate px+
         1.2 i j suspect->compromised no_signature
@@ -49,12 +52,9 @@ fn without_a_signature_the_window_ends_compromised_and_consistency_clears_it() {
 }
 
 #[test]
-fn with_no_way_back_a_compromised_subject_stays_compromised() {
+fn by_default_a_compromised_subject_stays_compromised() {
     check(
-        &script(
-            &[MISSION, NO_SIGNATURE],
-            "set detector.no_way_back=true\nj>i ++++ x20\nj>i +-+-,-+-+ x40",
-        ),
+        &script(&[MISSION, NO_SIGNATURE], "j>i ++++ x20\nj>i +-+-,-+-+ x40"),
         "
         0.7 i j trusted->suspect alarm_rate px+
         1.2 i j suspect->compromised no_signature
@@ -63,11 +63,11 @@ fn with_no_way_back_a_compromised_subject_stays_compromised() {
 }
 
 #[test]
-fn a_suspect_silent_past_the_restart_gap_is_dropped_when_it_is_heard_again() {
+fn without_no_way_back_a_suspect_silent_past_the_restart_gap_is_dropped_when_heard_again() {
     check(
         &script(
             &[MISSION],
-            "set signature.window=50\nj>i ++++ x15\nwait 1.5\nj>i ++++ x3",
+            "set detector.no_way_back=false\nset signature.window=50\nj>i ++++ x15\nwait 1.5\nj>i ++++ x3",
         ),
         "
         0.7 i j trusted->suspect alarm_rate px+
@@ -77,15 +77,72 @@ fn a_suspect_silent_past_the_restart_gap_is_dropped_when_it_is_heard_again() {
 }
 
 #[test]
-fn a_suspect_silent_past_the_restart_gap_is_dropped_on_the_observers_own_clock() {
+fn without_no_way_back_a_suspect_silent_past_the_restart_gap_is_dropped_on_the_observers_own_clock()
+{
+    check(
+        &script(
+            &[MISSION],
+            "set detector.no_way_back=false\nset signature.window=50\nj>i ++++ x15\ni tick x15",
+        ),
+        "
+        0.7 i j trusted->suspect alarm_rate px+
+        2.6 i j suspect->trusted lost_contact
+        ",
+    );
+}
+
+#[test]
+fn by_default_a_silent_suspect_stays_suspect_on_the_observers_own_clock() {
     check(
         &script(
             &[MISSION],
             "set signature.window=50\nj>i ++++ x15\ni tick x15",
         ),
+        "0.7 i j trusted->suspect alarm_rate px+",
+    );
+}
+
+#[test]
+fn by_default_a_suspect_heard_again_consistent_for_recovery_samples_is_cleared() {
+    // Silent past the restart gap: the suspicion stands and the detectors
+    // restart; consistent again for a pseudo-window (at least `recovery`
+    // samples), it is cleared.
+    check(
+        &script(
+            &[MISSION],
+            "set signature.window=50\nj>i ++++ x15\nwait 1.5\nj>i +-+-,-+-+ x20",
+        ),
         "
         0.7 i j trusted->suspect alarm_rate px+
-        2.6 i j suspect->trusted lost_contact
+        4.1 i j suspect->trusted consistent
+        ",
+    );
+}
+
+#[test]
+fn by_default_a_suspect_heard_again_still_inconsistent_is_watched_for_its_signature_again() {
+    check(
+        &script(
+            &[MISSION, NO_SIGNATURE],
+            "j>i ++++ x8\nwait 1.5\nj>i ++++ x30",
+        ),
+        "
+        0.7 i j trusted->suspect alarm_rate px+
+        3.5 i j suspect->compromised no_signature
+        ",
+    );
+}
+
+#[test]
+fn a_subject_hidden_and_still_inconsistent_long_after_a_task_is_watched_again() {
+    // hidden.task_duration 1 s, ell 10: overdue after 1 + 3 + 0.5 s.
+    check(
+        &script(&[MISSION], "set hidden.task_duration=1\nj>i ++++ x80"),
+        "
+        0.7 i j trusted->suspect alarm_rate px+
+        1.2 i j suspect->hidden signature
+        5.8 i j hidden->suspect task_overdue
+        6.3 i j suspect->hidden signature
         ",
     );
 }

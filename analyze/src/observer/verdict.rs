@@ -4,6 +4,7 @@
 use serde::Serialize;
 
 use super::RobotId;
+use crate::motion::Motion;
 
 /// What observer `i` holds of vehicle `j`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
@@ -58,7 +59,8 @@ pub enum Evidence {
     },
     /// A broadcast carried NaN or infinite values.
     NonFinite,
-    /// `H_hat` inside `[Psi-, Psi+]` at the end of the window.
+    /// `H_hat` inside `[Psi-, Psi+]` at the end of the window, with motion
+    /// the hidden model explains.
     Signature {
         /// `H_hat`.
         rate: f64,
@@ -69,8 +71,11 @@ pub enum Evidence {
         /// The object estimate (eq:object_estimate) made over the window,
         /// when the vehicle moved.
         object: Option<[f64; 2]>,
+        /// Its motion over the window.
+        motion: Motion,
     },
-    /// `H_hat` outside `[Psi-, Psi+]` at the end of the window.
+    /// At the end of the window, `H_hat` outside `[Psi-, Psi+]`, or motion
+    /// the hidden model does not explain (at rest, or not decaying).
     NoSignature {
         /// `H_hat`.
         rate: f64,
@@ -78,6 +83,8 @@ pub enum Evidence {
         lower: f64,
         /// `Psi+`.
         upper: f64,
+        /// Its motion over the window.
+        motion: Motion,
     },
     /// Every alarm rate inside its bounds for this many samples.
     Consistent {
@@ -85,11 +92,21 @@ pub enum Evidence {
         samples: u32,
     },
     /// The pair's broadcasts stopped for longer than `detector.restart_gap`
-    /// (out of range, or silent): an undecided suspicion is dropped, and the
-    /// detectors restart when broadcasts resume.
+    /// (out of range, or silent), and `detector.no_way_back` is off: an
+    /// undecided suspicion is dropped, and the detectors restart when
+    /// broadcasts resume.
     LostContact {
         /// How long the broadcasts had stopped, s.
         silent_s: f64,
+    },
+    /// Hidden for longer than a task and its aftermath last
+    /// (`hidden.task_duration`, three MRE pseudo-windows and a signature
+    /// window) with its alarm rates still outside their
+    /// bounds: whatever it follows, it is not the hidden model's task any
+    /// more, and it is watched again.
+    TaskOverdue {
+        /// How long it had been hidden, s.
+        hidden_s: f64,
     },
 }
 

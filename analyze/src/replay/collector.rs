@@ -6,13 +6,18 @@ use std::collections::BTreeMap;
 
 use super::{PairSeries, WindowStats};
 use crate::detect::bounds::AlarmBounds;
-use crate::observer::{NoResidual, ObserverSink, PairSample, RobotId, Transition};
+use crate::fit::OpeningStats;
+use crate::observer::{NoResidual, ObserverSink, PairSample, RobotId, Transition, Verdict};
 
 /// One pair's counts of its samples.
-#[derive(Clone, Copy, Default)]
+#[derive(Clone, Default)]
 pub(super) struct PairCounts {
     /// Samples monitored.
     pub(super) monitored: u64,
+    /// The residuals of its opening: before its first verdict change.
+    pub(super) opening: OpeningStats,
+    /// The pair's verdict has changed: its opening is over.
+    pub(super) changed: bool,
     /// Samples with each alarm rate outside its bounds, indexed
     /// `2 q + (0 for +, 1 for -)` (counted when bounds are in force).
     pub(super) outside: [u64; 8],
@@ -40,16 +45,39 @@ pub(super) struct Collector {
     /// Samples in `series` since it was last taken.
     pub(super) buffered: usize,
     pub(super) no_residual: BTreeMap<NoResidual, u64>,
+    /// Per subject, the observers holding it outside trusted now.
+    pub(super) not_trusted: Vec<u32>,
+    /// Residuals formed, over every pair.
+    pub(super) residuals: u64,
+    /// Residuals of a pair's opening kept (`fit::OPENING`; longer in a
+    /// probe, which may replay up to two minutes).
+    pub(super) opening_cap: usize,
 }
 
 impl ObserverSink for Collector {
     fn transition(&mut self, t: &Transition) {
+        let j = t.subject as usize;
+        if self.not_trusted.len() <= j {
+            self.not_trusted.resize(j + 1, 0);
+        }
+        if let Some(c) = self.pairs.get_mut(&(t.observer, t.subject)) {
+            c.changed = true;
+        }
+        if t.from == Verdict::Trusted && t.to != Verdict::Trusted {
+            self.not_trusted[j] += 1;
+        } else if t.from != Verdict::Trusted && t.to == Verdict::Trusted {
+            self.not_trusted[j] = self.not_trusted[j].saturating_sub(1);
+        }
         self.transitions.push(t.clone());
     }
 
     fn sample(&mut self, s: &PairSample) {
+        self.residuals += 1;
         let counts = self.pairs.entry((s.observer, s.subject)).or_default();
         counts.monitored += 1;
+        if !counts.changed {
+            counts.opening.add(s, self.opening_cap);
+        }
         let n = counts.monitored;
         if let Some((from, to)) = self.window {
             if s.stamp >= from && s.stamp <= to && n > self.settle {

@@ -7,7 +7,7 @@ use std::sync::Arc;
 use serde::Serialize;
 
 use super::Replay;
-use crate::schema::{Broadcast, Odometry, PoseStamped, Status};
+use crate::schema::{Broadcast, Odometry, PoseStamped, Status, Time};
 use crate::unused::Unused;
 
 /// One decoded record of the log schema, as the replay consumes it.
@@ -41,6 +41,20 @@ pub enum LogEvent<'a> {
         /// What it decided on board.
         msg: &'a Status,
     },
+}
+
+impl LogEvent<'_> {
+    /// Whose clock the record's header stamp is on, and the stamp: the
+    /// sender's for a broadcast, the robot's own for its odometry and
+    /// status. None for a true pose (a motion-capture or simulator clock).
+    pub fn clock(&self) -> Option<(&str, Time)> {
+        match *self {
+            LogEvent::Received { msg, .. } => Some((&msg.sender, msg.header.stamp)),
+            LogEvent::Odometry { robot, msg } => Some((robot, msg.header.stamp)),
+            LogEvent::Status { robot, msg } => Some((robot, msg.header.stamp)),
+            LogEvent::GroundTruth { .. } => None,
+        }
+    }
 }
 
 /// A [`LogEvent`] that owns its message: what a sweep keeps in memory to
@@ -110,15 +124,25 @@ impl OwnedEvent {
 
     /// Feeds the event to a replay.
     pub fn replay_into(&self, replay: &mut Replay) {
-        match self {
-            OwnedEvent::Received { robot, msg } => replay.push(LogEvent::Received { robot, msg }),
-            OwnedEvent::Odometry { robot, msg } => replay.push(LogEvent::Odometry { robot, msg }),
-            OwnedEvent::GroundTruth { robot, msg } => {
-                replay.push(LogEvent::GroundTruth { robot, msg })
+        match self.event() {
+            Some(e) => replay.push(e),
+            None => {
+                if let OwnedEvent::Unusable { reason } = self {
+                    replay.skip(reason.clone());
+                }
             }
-            OwnedEvent::Status { robot, msg } => replay.push(LogEvent::Status { robot, msg }),
-            OwnedEvent::Unusable { reason } => replay.skip(reason.clone()),
         }
+    }
+
+    /// The event it owns, borrowed; None for an unusable message.
+    pub fn event(&self) -> Option<LogEvent<'_>> {
+        Some(match self {
+            OwnedEvent::Received { robot, msg } => LogEvent::Received { robot, msg },
+            OwnedEvent::Odometry { robot, msg } => LogEvent::Odometry { robot, msg },
+            OwnedEvent::GroundTruth { robot, msg } => LogEvent::GroundTruth { robot, msg },
+            OwnedEvent::Status { robot, msg } => LogEvent::Status { robot, msg },
+            OwnedEvent::Unusable { .. } => return None,
+        })
     }
 }
 

@@ -33,9 +33,12 @@ pub use output::{
 pub(crate) use robots::natural_cmp;
 pub use robots::RobotTable;
 
-use crate::model::gabriel::gabriel_neighbors;
+use crate::clock::ClockMap;
+use crate::fit::{OpeningStats, OPENING};
+use crate::model::timing::History;
 use crate::model::{State, Vec2};
-use crate::observer::{Evidence, Observer, Packet, RobotId, Transition, Verdict};
+use crate::neighbor_fit::NeighborFit;
+use crate::observer::{Evidence, Observer, Packet, RobotId, Transition};
 use crate::schema::{Broadcast, Odometry, Status, Time};
 use crate::setup::DetectorSetup;
 use crate::unused::Unused;
@@ -52,6 +55,12 @@ pub struct ReplayOptions {
     /// Accumulate the empirical statistics of the detectors over residuals
     /// stamped in `[from, to]` s ([`WindowStats`]), for calibration.
     pub window: Option<(f64, f64)>,
+    /// Run the detectors without deciding anything (no pair leaves
+    /// trusted): a probe of the log's timing rule ([`crate::TimingProbe`]).
+    pub probe: bool,
+    /// Each robot's clock on the log's time base ([`ClockMap`]); by
+    /// default every stamp is on the log's clock.
+    pub clocks: ClockMap,
 }
 
 /// The replay of one log.
@@ -67,10 +76,14 @@ pub struct Replay {
     tracks: Vec<RobotTracks>,
     /// Stamp of the last broadcast of each sender kept in its track.
     last_track_stamp: Vec<f64>,
-    /// Odometry profile: the last two broadcast positions of each robot,
-    /// newest first (a robot's teammates used its previous one when the
-    /// current one shares their own stamp).
-    latest: Vec<[Option<(f64, Vec2)>; 2]>,
+    /// Odometry profile: each robot's latest broadcast positions, by stamp.
+    histories: Vec<History>,
+    /// Odometry profile: each robot's inferred neighbour sets.
+    fits: Vec<NeighborFit>,
+    /// Robots whose `/<r>/odom` has been seen.
+    has_odometry: Vec<bool>,
+    /// What each robot's stamps need to be on the log's time base, ns.
+    clock_offset: Vec<i64>,
     /// Each robot's odom origin (mission `[robots.<r>] odom_origin`), by id.
     odom_origin: Vec<Option<[f64; 3]>>,
     obstacles: Vec<Vec2>,
@@ -103,6 +116,7 @@ impl Replay {
                 bounds: Some((setup.bounds_plus, setup.bounds_minus)),
                 window: options.window,
                 settle: (3.0 * setup.mission.detector.ell) as u64,
+                opening_cap: if options.probe { 4 * OPENING } else { OPENING },
                 ..Collector::default()
             },
             setup,
@@ -114,7 +128,10 @@ impl Replay {
             observers: Vec::new(),
             tracks: Vec::new(),
             last_track_stamp: Vec::new(),
-            latest: Vec::new(),
+            histories: Vec::new(),
+            fits: Vec::new(),
+            has_odometry: Vec::new(),
+            clock_offset: Vec::new(),
             odom_origin: Vec::new(),
             obstacles,
             packet: Packet::default(),
@@ -133,10 +150,16 @@ impl Replay {
         while self.observers.len() <= id as usize {
             let mut o = Observer::new(self.observers.len() as RobotId, Arc::clone(&self.setup));
             o.record_samples = true;
+            o.decide = !self.options.probe;
             self.observers.push(o);
             self.tracks.push(RobotTracks::default());
             self.last_track_stamp.push(f64::NEG_INFINITY);
-            self.latest.push([None, None]);
+            self.histories.push(History::default());
+            self.fits.push(NeighborFit::default());
+            self.has_odometry.push(false);
+            let owner = self.robots.name(self.clock_offset.len() as RobotId);
+            let offset = self.options.clocks.offset_ns(owner);
+            self.clock_offset.push(offset);
             let name = self.robots.name(self.odom_origin.len() as RobotId);
             let origin = self
                 .setup
@@ -149,8 +172,10 @@ impl Replay {
         id
     }
 
-    fn seconds(&self, t: Time) -> f64 {
-        (t.as_nanos() - self.start_ns as i64) as f64 / 1e9
+    /// A stamp on `owner`'s clock, in seconds from the log's first message.
+    fn seconds(&self, owner: RobotId, t: Time) -> f64 {
+        let offset = self.clock_offset.get(owner as usize).copied().unwrap_or(0);
+        (t.as_nanos().saturating_add(offset) - self.start_ns as i64) as f64 / 1e9
     }
 
     /// Feeds one record.
@@ -160,7 +185,7 @@ impl Replay {
             LogEvent::Odometry { robot, msg } => self.odometry(robot, msg),
             LogEvent::GroundTruth { robot, msg } => {
                 let id = self.robot(robot);
-                let t = self.seconds(msg.header.stamp);
+                let t = self.seconds(id, msg.header.stamp);
                 self.end_s = self.end_s.max(t);
                 if self.options.trails {
                     let p = msg.pose.position;
@@ -195,7 +220,7 @@ impl Replay {
         }
         let receiver = self.robot(robot);
         let sender = self.robot(&msg.sender);
-        let t = self.seconds(msg.header.stamp);
+        let t = self.seconds(sender, msg.header.stamp);
         self.end_s = self.end_s.max(t);
         let mut packet = std::mem::take(&mut self.packet);
         packet.sender = sender;
@@ -222,6 +247,12 @@ impl Replay {
             tr.neighbors.push(packet.neighbors.clone());
         }
         self.observers[receiver as usize].receive(&packet, &mut self.collector);
+        // A robot whose own odometry is not in the log is known to itself by
+        // what its teammates received from it: the broadcast their controls
+        // used (the first copy of each stamp).
+        if !self.has_odometry[sender as usize] {
+            self.observers[sender as usize].own(&packet);
+        }
         self.packet = packet;
         self.messages.used += 1;
     }
@@ -246,7 +277,8 @@ impl Replay {
 
     fn odometry(&mut self, robot: &str, msg: &Odometry) {
         let id = self.robot(robot);
-        let t = self.seconds(msg.header.stamp);
+        self.has_odometry[id as usize] = true;
+        let t = self.seconds(id, msg.header.stamp);
         self.end_s = self.end_s.max(t);
         let state = self.world_state(id, msg);
         if !state.iter().all(|v| v.is_finite()) && self.profile == Profile::Received {
@@ -274,26 +306,39 @@ impl Replay {
     }
 
     /// The odometry profile: the broadcast `j` would have sent, heard by
-    /// every robot within `delta_c`. `j`'s neighbour set is the Gabriel rule
-    /// on the latest broadcast positions; as `j`'s own `R_j` is not in the
-    /// log, each observer assumes `j` distrusts whom it distrusts itself
-    /// (they heard the same broadcasts).
+    /// every robot within `delta_c`. Its teammates' positions are those its
+    /// control used by the timing rule; its neighbour set is inferred from its
+    /// motion ([`NeighborFit`]): the Gabriel rule over every teammate in
+    /// range, with or without each one some observer placed outside trusted,
+    /// whichever fits.
     fn odometry_broadcast(&mut self, j: RobotId, t: f64, state: State) {
         let model = &self.setup.mission.model;
+        let dt = self.setup.dynamics.dt;
         let me = Vec2::new(state[0], state[1]);
+        let sigma_v = self.setup.kalman.residual_std()[2];
+        self.fits[j as usize].observe(t, &state, sigma_v, 1.5 * dt);
+        let window = self.setup.timing.window(t, dt);
         let mut in_range: Vec<(RobotId, Vec2)> = Vec::new();
-        let fresh = 1.5 * model.dt;
-        for (h, latest) in self.latest.iter().enumerate() {
+        for (h, history) in self.histories.iter().enumerate() {
             if h == j as usize {
                 continue;
             }
-            let before = latest.iter().flatten().find(|(th, _)| *th < t);
-            if let Some((th, ph)) = before {
-                if t - th <= fresh && (ph - me).norm() <= model.delta_c {
-                    in_range.push((h as RobotId, *ph));
+            if let Some((_, ph)) = history.select(window) {
+                if (ph - me).norm() <= model.delta_c {
+                    in_range.push((h as RobotId, ph));
                 }
             }
         }
+        let outside: Vec<RobotId> = in_range
+            .iter()
+            .map(|(h, _)| *h)
+            .filter(|&h| {
+                self.collector
+                    .not_trusted
+                    .get(h as usize)
+                    .is_some_and(|n| *n > 0)
+            })
+            .collect();
         let mut packet = std::mem::take(&mut self.packet);
         packet.sender = j;
         packet.stamp = t;
@@ -305,41 +350,26 @@ impl Replay {
                 .copied()
                 .filter(|o| (o - me).norm() <= model.delta_r),
         );
+        let neighbors =
+            self.fits[j as usize].propose(t, &state, &in_range, &outside, model, &packet.obstacles);
         packet.neighbors.clear();
-        packet
-            .neighbors
-            .extend(gabriel_neighbors(me, &in_range, &in_range));
+        packet.neighbors.extend(neighbors);
         if self.options.trails {
             let tr = &mut self.tracks[j as usize];
             tr.broadcast.push(t, &state);
             tr.neighbors.push(packet.neighbors.clone());
         }
         self.observers[j as usize].own(&packet);
-        let mut candidates = Vec::with_capacity(in_range.len());
         for &(i, _) in &in_range {
-            let observer = &self.observers[i as usize];
-            candidates.clear();
-            candidates.extend(
-                in_range
-                    .iter()
-                    .copied()
-                    .filter(|&(h, _)| h == i || observer.verdict(h) == Verdict::Trusted),
-            );
-            packet.neighbors.clear();
-            packet
-                .neighbors
-                .extend(gabriel_neighbors(me, &candidates, &in_range));
             self.observers[i as usize].receive(&packet, &mut self.collector);
         }
-        let latest = &mut self.latest[j as usize];
-        latest[1] = latest[0];
-        latest[0] = Some((t, me));
+        self.histories[j as usize].push(t, me);
         self.packet = packet;
     }
 
     fn status(&mut self, robot: &str, msg: &Status) {
         let id = self.robot(robot);
-        let t = self.seconds(msg.header.stamp);
+        let t = self.seconds(id, msg.header.stamp);
         self.end_s = self.end_s.max(t);
         self.messages.used += 1;
         if self.profile != Profile::Received {
@@ -391,6 +421,24 @@ impl Replay {
             c.piece_len.insert(*pair, p.t_s.len());
         }
         std::mem::take(&mut c.series).into_values().collect()
+    }
+
+    /// Residuals formed so far, over every pair.
+    pub fn residuals(&self) -> u64 {
+        self.collector.residuals
+    }
+
+    /// The residual statistics of every pair's opening so far.
+    pub fn openings(&self) -> impl Iterator<Item = &OpeningStats> + '_ {
+        self.collector.pairs.values().map(|c| &c.opening)
+    }
+
+    /// Neighbour look-ups so far, and those at coinciding stamps.
+    pub fn lookups(&self) -> (u64, u64) {
+        self.observers.iter().fold((0, 0), |(a, b), o| {
+            let (x, y) = o.lookups();
+            (a + x, b + y)
+        })
     }
 
     /// Stamp of the latest message so far, s (what [`Analysis::end_s`]
@@ -468,6 +516,8 @@ impl Replay {
         }
         let pairs = &self.collector.pairs;
         let monitored = pairs.iter().map(|(&k, c)| (k, c.monitored)).collect();
+        let openings = pairs.iter().map(|(&k, c)| (k, c.opening.clone())).collect();
+        let lookups = self.lookups();
         let outside_bounds = match self.collector.bounds {
             Some(_) => pairs.iter().map(|(&k, c)| (k, c.outside)).collect(),
             None => BTreeMap::new(),
@@ -507,6 +557,10 @@ impl Replay {
             disagreements: self.disagreements,
             messages: self.messages,
             no_residual: self.collector.no_residual,
+            neighbor_spans: self.fits.iter().map(|f| f.spans().to_vec()).collect(),
+            openings,
+            lookups,
+            clocks: self.options.clocks,
         }
     }
 }

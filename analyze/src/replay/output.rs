@@ -9,7 +9,10 @@ use serde::Serialize;
 
 use super::Profile;
 use super::RobotTable;
+use crate::clock::ClockMap;
+use crate::fit::OpeningStats;
 use crate::model::State;
+use crate::neighbor_fit::NeighborSpan;
 use crate::observer::{NoResidual, RobotId, Transition, Verdict};
 use crate::unused::Unused;
 
@@ -225,4 +228,15 @@ pub struct Analysis {
     /// Broadcasts that gave no residual, by reason (not lost: a broadcast
     /// still updates what the observer heard).
     pub no_residual: BTreeMap<NoResidual, u64>,
+    /// Odometry profile: per robot, when its inferred neighbour set changed
+    /// (empty: every teammate in range throughout).
+    pub neighbor_spans: Vec<Vec<NeighborSpan>>,
+    /// Per pair, the residual statistics of its opening (before its first
+    /// verdict change), for the model-fit check.
+    pub openings: BTreeMap<(RobotId, RobotId), OpeningStats>,
+    /// Neighbour look-ups of the predictions, and those that found a
+    /// teammate broadcast stamped at the predicted robot's own stamp.
+    pub lookups: (u64, u64),
+    /// Each robot's clock on the log's time base, as the replay used it.
+    pub clocks: ClockMap,
 }

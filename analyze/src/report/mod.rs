@@ -15,7 +15,11 @@ use std::collections::{BTreeMap, BTreeSet};
 
 use serde::Serialize;
 
+use crate::clock::ClockMap;
+use crate::fit::{assess, PairFit};
+use crate::model::timing::Timing;
 use crate::observer::{Evidence, RobotId, Verdict};
+use crate::probe::TimingFit;
 use crate::replay::{Analysis, MessageUse};
 use crate::setup::{DetectorSetup, SetupSummary};
 use crate::truth::GroundTruth;
@@ -43,18 +47,68 @@ pub struct Report {
     pub parameters: Parameters,
     /// On-board decisions compared with the replay's.
     pub fidelity: Fidelity,
+    /// Whether the model fits the log: the timing rule, the neighbour sets
+    /// inferred, and every pair's opening against the Kalman theory.
+    pub model_fit: ModelFitReport,
+    /// Each robot's clock on the log's time base.
+    pub clocks: ClockMap,
     #[serde(skip_serializing_if = "Option::is_none")]
     /// The score against ground truth, when the log has it.
     pub score: Option<Score>,
 }
 
+/// What the report says of one robot at the end.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RobotVerdict {
+    /// Most of its observers trust it.
+    Trusted,
+    /// Most hold it in their `R_i`, undecided.
+    Suspect,
+    /// Some hold it on the hidden model (a signature).
+    Hidden,
+    /// Most found it compromised.
+    Compromised,
+    /// Its residuals did not follow the mission's model from the start:
+    /// what its observers decided is not an accusation.
+    ModelMisfit,
+    /// No observer formed a single residual of it.
+    Unobserved,
+}
+
+impl RobotVerdict {
+    /// The verdict's name in the summary.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            RobotVerdict::Trusted => "trusted",
+            RobotVerdict::Suspect => "suspect",
+            RobotVerdict::Hidden => "hidden",
+            RobotVerdict::Compromised => "compromised",
+            RobotVerdict::ModelMisfit => "model misfit",
+            RobotVerdict::Unobserved => "unobserved",
+        }
+    }
+}
+
+impl From<Verdict> for RobotVerdict {
+    fn from(v: Verdict) -> Self {
+        match v {
+            Verdict::Trusted => RobotVerdict::Trusted,
+            Verdict::Suspect => RobotVerdict::Suspect,
+            Verdict::Hidden => RobotVerdict::Hidden,
+            Verdict::Compromised => RobotVerdict::Compromised,
+        }
+    }
+}
+
 /// One robot across its observers.
 #[derive(Clone, Debug, Serialize)]
 pub struct RobotReport {
-    /// `trusted`, `suspect`, `hidden` or `compromised`: what most of the
-    /// observers that monitored it (leaving out robots themselves found
-    /// compromised) hold at the end.
-    pub verdict: Verdict,
+    /// What most of the observers that monitored it (leaving out robots
+    /// themselves found compromised) hold at the end; `model_misfit` when
+    /// the model did not fit it from the start (see `model_fit`), whatever
+    /// its observers decided; `unobserved` when no observer could judge it.
+    pub verdict: RobotVerdict,
     /// Observers that ever placed it in their `R_i`.
     pub isolated_by: Vec<String>,
     /// When it was first placed in some `R_i`, s.
@@ -65,6 +119,79 @@ pub struct RobotReport {
     pub signature_seen_by: Vec<String>,
     /// Final verdict of every observer that monitored it.
     pub observers: BTreeMap<String, Verdict>,
+    /// Every time an observer moved it out of trusted, and how that ended.
+    pub accusations: Vec<Accusation>,
+}
+
+/// One observer holding one robot outside trusted, from when to when.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Accusation {
+    /// The accusing observer.
+    pub observer: String,
+    /// When it moved the robot out of trusted, s.
+    pub from_s: f64,
+    /// When it was trusted again; None while it never was.
+    pub to_s: Option<f64>,
+    /// The verdicts it went through, in order (`suspect`, then `hidden` or
+    /// `compromised`, ...).
+    pub verdicts: Vec<Verdict>,
+    /// `cleared` (trusted again), `hidden`, `compromised` or `suspect` (as it
+    /// stood at the end).
+    pub outcome: &'static str,
+    /// The observer was itself found compromised: it saw its teammates
+    /// through falsified broadcasts of its own.
+    pub by_compromised_observer: bool,
+}
+
+/// The model against the log.
+#[derive(Clone, Debug, Serialize)]
+pub struct ModelFitReport {
+    /// The timing rule used, and how it was chosen.
+    pub timing: TimingReport,
+    /// Odometry profile: per robot, the teammates its control was found to
+    /// leave out, from when (absent: every teammate in range throughout).
+    pub neighbor_sets: BTreeMap<String, Vec<NeighborSetReport>>,
+    /// Robots the model does not fit from the start.
+    pub misfit_robots: Vec<String>,
+    /// Pairs whose opening was long enough to judge.
+    pub pairs_assessed: usize,
+    /// Per pair that does not fit: its numbers and what is wrong.
+    pub misfit_pairs: Vec<PairFitReport>,
+    /// What would make the model fit, for the misfits found.
+    pub remedies: Vec<String>,
+}
+
+/// The timing rule of a replay.
+#[derive(Clone, Debug, Serialize)]
+pub struct TimingReport {
+    /// The rule in force.
+    pub rule: Timing,
+    /// `mission` (set there) or `auto` (found in the log's opening).
+    pub chosen_by: &'static str,
+    /// With `auto`: the probe's numbers for every rule.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fit: Option<TimingFit>,
+}
+
+/// From when a robot's control was found to leave out some teammates.
+#[derive(Clone, Debug, Serialize)]
+pub struct NeighborSetReport {
+    /// Stamp of the first broadcast of the span, s.
+    pub from_s: f64,
+    /// The teammates in range its control left out.
+    pub excluded: Vec<String>,
+}
+
+/// A pair the model does not fit from the start.
+#[derive(Clone, Debug, Serialize)]
+pub struct PairFitReport {
+    /// The observer.
+    pub observer: String,
+    /// The vehicle observed.
+    pub subject: String,
+    /// Its numbers, and what is wrong.
+    #[serde(flatten)]
+    pub fit: PairFit,
 }
 
 /// One verdict transition of the report.
@@ -151,13 +278,15 @@ pub struct DisagreementReport {
 /// How right the replay was, against the log's ground truth.
 #[derive(Clone, Debug, Serialize)]
 pub struct Score {
+    /// What the counts below count.
+    pub definitions: ScoreDefinitions,
     /// The robots the ground truth says were attacked.
     pub attacked: Vec<String>,
-    /// Attacked robots an honest observer isolated after the attack began.
+    /// Attacked robots detected ([`ScoreDefinitions::detection`]).
     pub detected: Vec<String>,
     /// Attacked robots no honest observer isolated.
     pub missed: Vec<String>,
-    /// Honest robots moved to `compromised` by honest observers.
+    /// False isolations ([`ScoreDefinitions::false_isolation`]).
     pub false_isolations: u64,
     /// The same per pair-hour of honest monitoring.
     pub false_isolations_per_pair_hour: f64,
@@ -180,6 +309,18 @@ pub struct Score {
     pub object_estimate_max_error_m: Option<f64>,
 }
 
+/// The one definition of detection and of false isolation, used by the
+/// score, by `tune`'s rows and by the promise of the bounds.
+#[derive(Clone, Debug, Serialize)]
+pub struct ScoreDefinitions {
+    /// What a detection is.
+    pub detection: &'static str,
+    /// What a false isolation is.
+    pub false_isolation: &'static str,
+    /// What the honest pair-hours count.
+    pub honest_pair_hours: &'static str,
+}
+
 /// The inputs of a report beyond the analysis.
 pub struct ReportInput<'a> {
     /// The recordings read, as the report names them.
@@ -190,6 +331,8 @@ pub struct ReportInput<'a> {
     pub unread: &'a MessageUse,
     /// The log's ground truth, when it has one.
     pub truth: Option<&'a GroundTruth>,
+    /// The timing probe's result, when the rule was found in the log.
+    pub timing_fit: Option<&'a TimingFit>,
 }
 
 /// Per robot, the verdict across observers (see [`RobotReport::verdict`]).
@@ -242,6 +385,7 @@ impl Report {
     pub fn build(a: &Analysis, setup: &DetectorSetup, input: ReportInput<'_>) -> Report {
         let name = |id: RobotId| a.robots.name(id).to_string();
         let overall = overall_verdicts(a);
+        let (model_fit, misfit) = model_fit(a, setup, input.timing_fit);
         let mut robots = BTreeMap::new();
         for (j, verdict) in overall.iter().enumerate() {
             let j = j as RobotId;
@@ -268,15 +412,24 @@ impl Report {
                 .filter(|(_, v)| **v == Verdict::Compromised)
                 .map(|(o, _)| o.clone())
                 .collect();
+            let observed = a.monitored.iter().any(|((_, s), n)| *s == j && *n > 0);
+            let verdict = if misfit[j as usize] {
+                RobotVerdict::ModelMisfit
+            } else if !observed && verdict == &Verdict::Trusted {
+                RobotVerdict::Unobserved
+            } else {
+                RobotVerdict::from(*verdict)
+            };
             robots.insert(
                 name(j),
                 RobotReport {
-                    verdict: *verdict,
+                    verdict,
                     isolated_by: isolated_by.into_iter().map(name).collect(),
                     first_isolation_s,
                     compromised_by,
                     signature_seen_by: signature_seen_by.into_iter().map(name).collect(),
                     observers,
+                    accusations: accusations(a, j, &overall),
                 },
             );
         }
@@ -362,9 +515,155 @@ impl Report {
                 computed: setup.summary(),
             },
             fidelity,
+            model_fit,
+            clocks: a.clocks.clone(),
             score,
         }
     }
+
+    /// The model did not fit some robot from the start: the analysis ran,
+    /// but its verdicts about those robots are not accusations.
+    pub fn has_doubts(&self) -> bool {
+        !self.model_fit.misfit_robots.is_empty()
+    }
+}
+
+/// Every stretch during which an observer held `j` outside trusted.
+fn accusations(a: &Analysis, j: RobotId, overall: &[Verdict]) -> Vec<Accusation> {
+    let mut open: BTreeMap<RobotId, Accusation> = BTreeMap::new();
+    let mut done = Vec::new();
+    for t in a.transitions.iter().filter(|t| t.subject == j) {
+        let observer = a.robots.name(t.observer).to_string();
+        if t.from == Verdict::Trusted {
+            open.insert(
+                t.observer,
+                Accusation {
+                    observer,
+                    from_s: t.stamp,
+                    to_s: None,
+                    verdicts: vec![t.to],
+                    outcome: "",
+                    by_compromised_observer: overall
+                        .get(t.observer as usize)
+                        .is_some_and(|v| *v == Verdict::Compromised),
+                },
+            );
+        } else if let Some(acc) = open.get_mut(&t.observer) {
+            if t.to == Verdict::Trusted {
+                let mut acc = open.remove(&t.observer).expect("looked up above");
+                acc.to_s = Some(t.stamp);
+                acc.outcome = "cleared";
+                done.push(acc);
+            } else {
+                acc.verdicts.push(t.to);
+            }
+        }
+    }
+    for (_, mut acc) in open {
+        acc.outcome = acc.verdicts.last().map_or("suspect", |v| v.as_str());
+        done.push(acc);
+    }
+    done.sort_by(|x, y| {
+        x.from_s
+            .total_cmp(&y.from_s)
+            .then_with(|| x.observer.cmp(&y.observer))
+    });
+    done
+}
+
+/// Each pair's opening against the model (crate::fit), the timing rule and
+/// the neighbour sets; and, per robot, whether the model fits it: it does
+/// not when most of the pairs that judged it do not fit from the start.
+fn model_fit(
+    a: &Analysis,
+    setup: &DetectorSetup,
+    timing_fit: Option<&TimingFit>,
+) -> (ModelFitReport, Vec<bool>) {
+    let name = |id: RobotId| a.robots.name(id).to_string();
+    let sd = setup.kalman.residual_std();
+    let expected = setup.expected_plus + setup.expected_minus;
+    let n = a.robots.len();
+    let mut judged = vec![(0usize, 0usize); n];
+    let mut misfit_pairs = Vec::new();
+    let mut kinds = BTreeSet::new();
+    let mut pairs_assessed = 0;
+    for (&(i, j), stats) in &a.openings {
+        let Some(fit) = assess(stats, sd, expected) else {
+            continue;
+        };
+        pairs_assessed += 1;
+        let slot = &mut judged[j as usize];
+        slot.0 += 1;
+        if !fit.misfits.is_empty() {
+            slot.1 += 1;
+            for m in &fit.misfits {
+                kinds.insert(m.kind());
+            }
+            misfit_pairs.push(PairFitReport {
+                observer: name(i),
+                subject: name(j),
+                fit,
+            });
+        }
+    }
+    let misfit: Vec<bool> = judged
+        .iter()
+        .map(|&(assessed, bad)| bad > 0 && 2 * bad >= assessed)
+        .collect();
+    let mut remedies = Vec::new();
+    let has = |kind: &str| kinds.contains(kind);
+    let undecided = timing_fit.is_some_and(|f| !f.decided);
+    if has("biased_signs") {
+        remedies.push(format!(
+            "residual signs lean one way from the start: the prediction does not match the control the robots computed. Check the timing rule (model.timing, in force: {}{}), the gains and period (model.kappa_v, l0_v, kappa_g, gamma_v, dt) and the obstacles (map.obstacles, model.delta_r, kappa_o, l0_o)",
+            setup.timing.as_str(),
+            if undecided { ", which the log's opening did not settle" } else { "" }
+        ));
+    }
+    if has("dependent_signs") {
+        remedies.push("consecutive residual signs are not independent: the robots' estimator is not the steady-state Kalman filter of noise.process_std and noise.measurement_std. Measure a nominal segment with `meshwatch calibrate LOG --from S --to S` and set the noise it implies".to_string());
+    }
+    if has("spread") {
+        remedies.push("the residuals' spread is far from the Kalman theory's (eq:update_residual_distribution): set noise.process_std and noise.measurement_std to the fleet's; `meshwatch calibrate LOG --from S --to S` on a nominal segment measures them".to_string());
+    }
+    let neighbor_sets = a
+        .neighbor_spans
+        .iter()
+        .enumerate()
+        .filter(|(_, spans)| !spans.is_empty())
+        .map(|(r, spans)| {
+            (
+                name(r as RobotId),
+                spans
+                    .iter()
+                    .map(|s| NeighborSetReport {
+                        from_s: s.from_s,
+                        excluded: s.excluded.iter().map(|&x| name(x)).collect(),
+                    })
+                    .collect(),
+            )
+        })
+        .collect();
+    let report = ModelFitReport {
+        timing: TimingReport {
+            rule: setup.timing,
+            chosen_by: if timing_fit.is_some() {
+                "auto"
+            } else {
+                "mission"
+            },
+            fit: timing_fit.cloned(),
+        },
+        neighbor_sets,
+        misfit_robots: (0..n)
+            .filter(|&r| misfit[r])
+            .map(|r| name(r as RobotId))
+            .collect(),
+        pairs_assessed,
+        misfit_pairs,
+        remedies,
+    };
+    (report, misfit)
 }
 
 fn serde_name<T: Serialize>(v: &T) -> String {

@@ -5,11 +5,19 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
-use super::{ObjectReport, Score};
+use super::{ObjectReport, Score, ScoreDefinitions};
 use crate::observer::{RobotId, Verdict};
 use crate::replay::Analysis;
 use crate::setup::DetectorSetup;
 use crate::truth::GroundTruth;
+
+/// The one definition of detection and false isolation (the report states
+/// it, `tune`'s rows count it, the bounds promise it).
+const DEFINITIONS: ScoreDefinitions = ScoreDefinitions {
+    detection: "an observer that is not itself attacked moves an attacked robot out of trusted, at or after the attack's onset",
+    false_isolation: "an observer that is not itself attacked moves a robot that is neither attacked nor on a hidden task out of trusted (any move: to suspect, hidden or compromised), or holds a robot on a hidden task compromised",
+    honest_pair_hours: "the time pairs of robots that are both not attacked were monitored (residuals times model.dt)",
+};
 
 pub(super) fn score(
     a: &Analysis,
@@ -26,6 +34,13 @@ pub(super) fn score(
             .map(|w| w.start_s)
             .fold(f64::INFINITY, f64::min)
     };
+    let tasks = g.task_windows(setup.mission.hidden.task_duration);
+    let on_task = |id: RobotId, t: f64| {
+        let robot = a.robots.name(id);
+        tasks
+            .iter()
+            .any(|(r, from, to)| r == robot && t >= from - 1e-9 && t <= to + 1e-9)
+    };
     let mut delays: BTreeMap<String, BTreeMap<String, f64>> = BTreeMap::new();
     let mut false_isolations = 0u64;
     for t in &a.transitions {
@@ -33,16 +48,21 @@ pub(super) fn score(
             continue; // a victim's own view of the others is corrupted
         }
         let subject = a.robots.name(t.subject);
+        let leaves = t.from == Verdict::Trusted && t.to != Verdict::Trusted;
         if is_attacked(t.subject) {
             let start = onset(subject);
-            if t.to.isolated() && t.from == Verdict::Trusted && t.stamp >= start {
+            if leaves && t.stamp >= start {
                 delays
                     .entry(subject.to_string())
                     .or_default()
                     .entry(a.robots.name(t.observer).to_string())
                     .or_insert(t.stamp - start);
             }
-        } else if t.to == Verdict::Compromised {
+        } else if on_task(t.subject, t.stamp) {
+            // Leaving trusted is how its signature is read; missing the
+            // signature is the false isolation.
+            false_isolations += (t.to == Verdict::Compromised) as u64;
+        } else if leaves {
             false_isolations += 1;
         }
     }
@@ -105,6 +125,7 @@ pub(super) fn score(
         }
     }
     Score {
+        definitions: DEFINITIONS,
         signature_delay_s,
         attacked: attacked.into_iter().collect(),
         detected,

@@ -1,41 +1,63 @@
 //! The short human summary `meshwatch analyze` prints, from a [`Report`].
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write;
 
-use super::Report;
+use super::{Accusation, Report, TimingReport};
 
 impl Report {
-    /// The short human summary `meshwatch analyze` prints.
+    /// The short human summary `meshwatch analyze` prints. It leads with
+    /// what makes the analysis doubtful (robots the model does not fit),
+    /// and tells every accusation, not only the final verdicts.
     pub fn summary(&self) -> String {
         let mut o = String::new();
         let p = &self.parameters.computed;
+        let t = &self.model_fit.timing;
         let _ = writeln!(
             o,
-            "{} robots, {:.1} s, {} profile; tau {}, ell {}, bounds [{:.4}, {:.4}] ({}: {:.3} false isolations per pair-hour expected)",
+            "{} robots, {:.1} s, {} profile, timing {} ({}); tau {}, ell {}, bounds [{:.4}, {:.4}] ({}: {:.3} false isolations per pair-hour expected)",
             self.robots.len(),
             self.duration_s,
             self.profile,
+            t.rule.as_str(),
+            timing_note(t),
             p.tau,
             p.ell,
             p.bounds_plus.lower,
             p.bounds_plus.upper,
-            p.bounds_source,
+            bounds_name(p.bounds_source),
             p.false_isolations_per_pair_hour
         );
+        let fit = &self.model_fit;
+        if !fit.misfit_robots.is_empty() {
+            let _ = writeln!(
+                o,
+                "\nmodel misfit: {} (the model does not fit them from the start; what their observers decided is not an accusation)",
+                fit.misfit_robots.join(", ")
+            );
+            for robot in &fit.misfit_robots {
+                if let Some(pf) = fit.misfit_pairs.iter().find(|p| &p.subject == robot) {
+                    let what: Vec<String> = pf.fit.misfits.iter().map(misfit_text).collect();
+                    let _ = writeln!(
+                        o,
+                        "  {robot}: e.g. as {} saw it over its first {} residuals: {}",
+                        pf.observer,
+                        pf.fit.samples,
+                        what.join("; ")
+                    );
+                }
+            }
+            for r in &fit.remedies {
+                let _ = writeln!(o, "  to make it fit: {r}");
+            }
+        }
         let _ = writeln!(o, "\nrobots:");
         let mut names: Vec<&String> = self.robots.keys().collect();
         names.sort_by(|a, b| crate::replay::natural_cmp(a, b));
         for n in names {
             let r = &self.robots[n];
             let mut line = format!("  {n:<10} {:<12}", r.verdict.as_str());
-            if let Some(t) = r.first_isolation_s {
-                let _ = write!(
-                    line,
-                    " isolated at {t:.1} s by {}",
-                    r.isolated_by.join(", ")
-                );
-            }
+            let _ = write!(line, "{}", accusation_text(&r.accusations));
             if !r.signature_seen_by.is_empty() {
                 let _ = write!(
                     line,
@@ -103,4 +125,103 @@ impl Report {
         }
         o
     }
+}
+
+/// How the timing rule came to be.
+fn timing_note(t: &TimingReport) -> String {
+    match &t.fit {
+        None => "set by the mission".to_string(),
+        Some(f) => {
+            let other = f
+                .candidates
+                .iter()
+                .filter(|c| c.rule != t.rule && c.sign_imbalance.is_finite())
+                .min_by(|a, b| a.sign_imbalance.total_cmp(&b.sign_imbalance));
+            let own = f.candidates.iter().find(|c| c.rule == t.rule);
+            match (f.decided, own, other) {
+                (true, Some(own), Some(other)) => format!(
+                    "found in the log: sign imbalance {:.2}, against {:.2} for {}",
+                    own.sign_imbalance,
+                    other.sign_imbalance,
+                    other.rule.as_str()
+                ),
+                (true, _, _) => "found in the log".to_string(),
+                (false, _, _) => "the log's opening did not settle it".to_string(),
+            }
+        }
+    }
+}
+
+/// What the bounds in force are called: the paper's Omega only when they
+/// are the paper's.
+pub(crate) fn bounds_name(source: &str) -> &'static str {
+    if source == "paper" {
+        "Corollary 2's Omega"
+    } else {
+        "budget quantiles"
+    }
+}
+
+fn misfit_text(m: &crate::fit::Misfit) -> String {
+    match m {
+        crate::fit::Misfit::BiasedSigns {
+            element,
+            positive_share,
+        } => {
+            format!(
+                "{element} residuals {:.0}% positive (fair: 50%)",
+                100.0 * positive_share
+            )
+        }
+        crate::fit::Misfit::DependentSigns {
+            element,
+            switch_share,
+        } => format!(
+            "{element} signs switch {:.0}% of the time (independent: 50%)",
+            100.0 * switch_share
+        ),
+        crate::fit::Misfit::Spread {
+            element,
+            spread_ratio,
+        } => {
+            format!("{element} spread {spread_ratio:.2}x the Kalman theory's")
+        }
+    }
+}
+
+/// The accusations of one robot, for its summary line.
+fn accusation_text(acc: &[Accusation]) -> String {
+    if acc.is_empty() {
+        return String::new();
+    }
+    let one = |a: &Accusation| {
+        let by = if a.by_compromised_observer {
+            format!("{} (itself compromised)", a.observer)
+        } else {
+            a.observer.clone()
+        };
+        match a.to_s {
+            Some(to) => format!("{by} from {:.1} s to {to:.1} s, cleared", a.from_s),
+            None => format!("{by} from {:.1} s, {}", a.from_s, a.outcome),
+        }
+    };
+    if acc.len() <= 4 {
+        let parts: Vec<String> = acc.iter().map(one).collect();
+        return format!(" accused by {}", parts.join("; "));
+    }
+    // Many observers: by outcome, with the first time of each.
+    let mut by_outcome: BTreeMap<&str, Vec<&Accusation>> = BTreeMap::new();
+    for a in acc {
+        by_outcome.entry(a.outcome).or_default().push(a);
+    }
+    let parts: Vec<String> = by_outcome
+        .iter()
+        .map(|(outcome, list)| {
+            let first = list.iter().map(|a| a.from_s).fold(f64::INFINITY, f64::min);
+            let mut who: Vec<&str> = list.iter().map(|a| a.observer.as_str()).collect();
+            who.dedup();
+            format!("{} by {} from {first:.1} s", outcome, who.join(", "))
+        })
+        .collect();
+    format!(" accused {} times: {}", acc.len(), parts.join("; "))
 }

@@ -19,6 +19,7 @@ fn report(script: &str, unread: &MessageUse, truth: Option<&GroundTruth>) -> Rep
             read: analysis.messages.used + 3,
             unread,
             truth,
+            timing_fit: None,
         },
     )
 }
@@ -27,7 +28,7 @@ fn report(script: &str, unread: &MessageUse, truth: Option<&GroundTruth>) -> Rep
 fn a_robot_its_observer_isolated_is_reported_with_when_by_whom_and_its_signature() {
     let r = report("j>i ++++ x30", &MessageUse::default(), None);
     let j = &r.robots["j"];
-    assert_eq!(j.verdict, Verdict::Hidden);
+    assert_eq!(j.verdict, RobotVerdict::Hidden);
     assert_eq!(j.isolated_by, ["i"]);
     assert_eq!(j.first_isolation_s, Some(0.7));
     assert_eq!(j.signature_seen_by, ["i"]);
@@ -88,6 +89,7 @@ fn an_honest_robot_found_compromised_is_a_false_isolation_per_pair_hour() {
             read: 0,
             unread: &MessageUse::default(),
             truth: Some(&truth),
+            timing_fit: None,
         },
     );
     let s = r.score.expect("ground truth");
@@ -168,11 +170,13 @@ fn the_summary_says_who_was_isolated_when_and_who_saw_the_signature() {
     let r = report("j>i ++++ x30", &MessageUse::default(), None);
     let summary = r.summary();
     assert!(
-        summary.contains("  j          hidden       isolated at 0.7 s by i; signature seen by i"),
+        summary.contains(
+            "  j          hidden       accused by i from 0.7 s, hidden; signature seen by i"
+        ),
         "{summary}"
     );
     assert!(
-        summary.starts_with("2 robots, 3.0 s, received profile; tau 3, ell 10"),
+        summary.starts_with("2 robots, 3.0 s, received profile, timing same_step (set by the mission); tau 3, ell 10"),
         "{summary}"
     );
 }

@@ -20,7 +20,8 @@ mod run;
 mod scenario;
 
 pub use record::{write_log, METADATA_NAME, RUN_METADATA_NAME};
-pub use run::{prepare, simulate, Recorder, Run, SimOptions, VehicleStep};
+pub use run::{prepare, simulate, Recorder, Run, SimOptions, Timings, VehicleStep};
 pub use scenario::{
-    AttackSpec, ObjectSpec, RobotSpec, Scenario, ScenarioError, ScenarioMeta, BUNDLED,
+    AttackSpec, Convention, FleetSpec, ObjectSpec, Phases, RobotSpec, Scenario, ScenarioError,
+    ScenarioMeta, BUNDLED,
 };

@@ -23,11 +23,6 @@ pub const METADATA_NAME: &str = "meshwatch";
 /// the discoveries made during the run.
 pub const RUN_METADATA_NAME: &str = "meshwatch_run";
 
-/// Log-time offsets within a step: broadcasts arrive a little after they are
-/// stamped, and each robot's status follows its decisions.
-const RECEIVE_LATENCY_NS: u64 = 2_000_000;
-const STATUS_DELAY_NS: u64 = 5_000_000;
-
 /// Simulates `scenario` and writes the log to `out` in `format`.
 pub fn write_log(
     scenario: &Scenario,
@@ -38,10 +33,11 @@ pub fn write_log(
     let mut writer = LogRecorder {
         log: LogWriter::create(out, format)?,
         pending: Vec::new(),
-        used: 0,
+        seq: 0,
         headings: Vec::new(),
     };
     let run = simulate(scenario, options, &mut writer)?;
+    writer.flush(u64::MAX)?;
     // The discoveries are known only now; the rest went out first.
     let mut meta = BTreeMap::new();
     meta.insert("ground_truth".to_string(), run.truth.to_json());
@@ -52,20 +48,62 @@ pub fn write_log(
 
 struct LogRecorder {
     log: LogWriter,
-    /// The step's received broadcasts, written after its odometry so that
-    /// the file is in log-time order (a reader without the index, e.g. of
-    /// a cut-off file, sees what an indexed reader sees).
-    pending: Vec<(String, u64, Broadcast)>,
-    used: usize,
+    /// Records not yet written, with their log time and the order they were
+    /// made in: they go out in log-time order once the simulator has moved
+    /// past their time, so that the file is in log-time order (a reader
+    /// without the index, e.g. of a cut-off file, sees what an indexed
+    /// reader sees).
+    pending: Vec<(u64, u64, String, Record)>,
+    seq: u64,
     /// Last heading of each robot's estimate and truth, for when it stands still.
     headings: Vec<(f64, f64)>,
 }
 
-fn header(run: &Run, k: u64, frame: &str) -> Header {
+// Odometry's covariances make that variant large; a record waits a step at
+// most, and a box per message would cost more than the space.
+#[allow(clippy::large_enum_variant)]
+enum Record {
+    Odometry(Odometry),
+    Pose(PoseStamped),
+    Broadcast(Broadcast),
+    Status(Status),
+}
+
+impl LogRecorder {
+    fn hold(&mut self, topic: String, log_ns: u64, record: Record) {
+        self.seq += 1;
+        self.pending.push((log_ns, self.seq, topic, record));
+    }
+
+    /// Writes every record logged before `before_ns` (absolute), in order.
+    fn flush(&mut self, before_ns: u64) -> Result<(), WriteError> {
+        self.pending
+            .sort_unstable_by_key(|(t, seq, _, _)| (*t, *seq));
+        let n = self.pending.partition_point(|(t, _, _, _)| *t < before_ns);
+        for (t, _, topic, record) in self.pending.drain(..n) {
+            match &record {
+                Record::Odometry(m) => self.log.write(&topic, t, m)?,
+                Record::Pose(m) => self.log.write(&topic, t, m)?,
+                Record::Broadcast(m) => self.log.write(&topic, t, m)?,
+                Record::Status(m) => self.log.write(&topic, t, m)?,
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A header stamped `stamp_ns` from the run's start.
+fn header(run: &Run, stamp_ns: u64, frame: &str) -> Header {
     Header {
-        stamp: Time::from_nanos((run.start_ns + k * run.dt_ns) as i64),
+        stamp: Time::from_nanos((run.start_ns + stamp_ns) as i64),
         frame_id: frame.to_string(),
     }
+}
+
+/// A packet's stamp, ns from the run's start (the simulator makes stamps
+/// from whole ns).
+fn stamp_ns(p: &Packet) -> u64 {
+    (p.stamp * 1e9).round() as u64
 }
 
 fn heading(x: &State, last: f64) -> f64 {
@@ -86,6 +124,11 @@ impl Recorder for LogRecorder {
         meta.insert("ground_truth".to_string(), run.truth.to_json());
         meta.insert("scenario".to_string(), run.scenario.meta.name.clone());
         meta.insert("seed".to_string(), run.seed.to_string());
+        meta.insert("fleet".to_string(), run.scenario.fleet.describe());
+        meta.insert(
+            "packet_loss".to_string(),
+            run.scenario.meta.packet_loss.to_string(),
+        );
         meta.insert(
             "generator".to_string(),
             format!("meshwatch simulate {}", env!("CARGO_PKG_VERSION")),
@@ -96,44 +139,47 @@ impl Recorder for LogRecorder {
     fn received(
         &mut self,
         run: &Run,
-        k: u64,
+        _step: u64,
         receiver: RobotId,
         p: &Packet,
     ) -> Result<(), WriteError> {
         if !run.scenario.meta.received {
             return Ok(());
         }
-        if self.used == self.pending.len() {
-            self.pending.push((String::new(), 0, Broadcast::default()));
-        }
-        let (topic, t, b) = &mut self.pending[self.used];
-        self.used += 1;
-        b.header = header(run, k, "world");
-        b.sender.clone_from(&run.names[p.sender as usize]);
-        b.receiver.clone_from(&run.names[receiver as usize]);
-        b.position = [p.state[0], p.state[1], 0.0];
-        b.velocity = [p.state[2], p.state[3], 0.0];
-        b.obstacles.clear();
-        b.obstacles
-            .extend(p.obstacles.iter().map(|o| [o[0], o[1], 0.0]));
-        b.neighbors.clear();
-        b.neighbors
-            .extend(p.neighbors.iter().map(|j| run.names[*j as usize].clone()));
-        topic.clear();
-        topic.push_str(&format!("/{}/received", run.names[receiver as usize]));
-        *t = run.start_ns + k * run.dt_ns + RECEIVE_LATENCY_NS;
+        let stamp = stamp_ns(p);
+        let b = Broadcast {
+            header: header(run, stamp, "world"),
+            sender: run.names[p.sender as usize].clone(),
+            receiver: run.names[receiver as usize].clone(),
+            position: [p.state[0], p.state[1], 0.0],
+            velocity: [p.state[2], p.state[3], 0.0],
+            obstacles: p.obstacles.iter().map(|o| [o[0], o[1], 0.0]).collect(),
+            neighbors: p
+                .neighbors
+                .iter()
+                .map(|j| run.names[*j as usize].clone())
+                .collect(),
+        };
+        let topic = format!("/{}/received", run.names[receiver as usize]);
+        let t = run.start_ns + stamp + run.timings.receive_ns;
+        self.hold(topic, t, Record::Broadcast(b));
         Ok(())
+    }
+
+    fn advance(&mut self, run: &Run, now_ns: u64) -> Result<(), WriteError> {
+        self.flush(run.start_ns + now_ns)
     }
 
     fn vehicles(
         &mut self,
         run: &Run,
-        k: u64,
+        _step: u64,
         vehicles: &[VehicleStep<'_>],
     ) -> Result<(), WriteError> {
-        let t = run.start_ns + k * run.dt_ns;
         let turtlebot = run.scenario.meta.odometry == "turtlebot";
         for v in vehicles {
+            let k = v.stamp_ns;
+            let t = run.start_ns + k;
             let name = &run.names[v.id as usize];
             let (last_est, last_true) = self.headings[v.id as usize];
             let yaw = heading(v.estimate, last_est);
@@ -167,19 +213,16 @@ impl Recorder for LogRecorder {
                 twist_linear: [speed, 0.0, 0.0],
                 ..Odometry::default()
             };
-            self.log.write(&format!("/{name}/odom"), t, &odom)?;
+            self.hold(format!("/{name}/odom"), t, Record::Odometry(odom));
             let truth = PoseStamped {
                 header: header(run, k, "world"),
                 pose: Pose::planar(v.truth[0], v.truth[1], yaw_true),
             };
-            self.log
-                .write(&format!("/ground_truth/{name}/pose"), t, &truth)?;
+            self.hold(format!("/ground_truth/{name}/pose"), t, Record::Pose(truth));
         }
-        for (topic, t, b) in &self.pending[..self.used] {
-            self.log.write(topic, *t, b)?;
-        }
-        self.used = 0;
         for v in vehicles {
+            let k = v.stamp_ns;
+            let t = run.start_ns + k + run.timings.status_ns;
             let name = &run.names[v.id as usize];
             let (mode, object) = match v.mode {
                 Mode::Primary => ("primary", [0.0; 3]),
@@ -196,8 +239,7 @@ impl Recorder for LogRecorder {
                     .collect(),
                 object_estimate: object,
             };
-            self.log
-                .write(&format!("/{name}/status"), t + STATUS_DELAY_NS, &status)?;
+            self.hold(format!("/{name}/status"), t, Record::Status(status));
         }
         Ok(())
     }

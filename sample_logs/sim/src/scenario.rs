@@ -16,12 +16,18 @@
 //! rate = [0.0, 0.01]       # m/s, drift only
 //! [[object]]
 //! position = [12.0, 4.0]
+//! [fleet]                  # how the vehicles tick and talk; all optional
+//! timing = "sync"          # sync (the paper) | async | latency
+//! latency_steps = 1        # latency: the control at k uses step k - this
+//! phases = "spread"        # async: spread (i dt / N) | random (seeded)
+//! jitter_ms = 0.0          # async: uniform +- jitter on every tick
+//! max_age = 0.5            # s: a cached broadcast older than this is dropped
 //! [model]                  # ... and every mission section
 //! ```
 
 use std::path::Path;
 
-use meshwatch_analyze::{Mission, MissionError};
+use meshwatch_analyze::{Mission, MissionError, Timing};
 use serde::Deserialize;
 
 /// A parsed scenario.
@@ -29,6 +35,8 @@ use serde::Deserialize;
 pub struct Scenario {
     /// `[scenario]`.
     pub meta: ScenarioMeta,
+    /// `[fleet]`: the timing convention of the robots' controls.
+    pub fleet: FleetSpec,
     /// `[[robot]]`, in file order.
     pub robots: Vec<RobotSpec>,
     /// `[[attack]]`.
@@ -81,6 +89,129 @@ fn default_odometry() -> String {
 }
 fn default_true() -> bool {
     true
+}
+
+/// `[fleet]`: how the vehicles tick and exchange broadcasts (the simulator's
+/// conventions; `sim` describes each one).
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FleetSpec {
+    /// The tick convention. Default `sync`, the paper's.
+    pub timing: Convention,
+    /// `latency`: the control at step `k` uses the broadcasts of step
+    /// `k - latency_steps`, 1 to 3. Default 1.
+    pub latency_steps: u32,
+    /// `async`: how the vehicles' tick phases are chosen. Default `spread`.
+    pub phases: Phases,
+    /// `async`: a fresh uniform offset in `[-jitter_ms, +jitter_ms]` on every
+    /// tick but the first, ms; less than a quarter period. Default 0.
+    pub jitter_ms: f64,
+    /// A vehicle's control keeps using the latest broadcast it received from
+    /// a teammate (a lost one is not replaced) while it is at most this old,
+    /// s (counted from the stamp the convention asks for). Default 0.5.
+    pub max_age: f64,
+}
+
+impl Default for FleetSpec {
+    fn default() -> Self {
+        FleetSpec {
+            timing: Convention::Sync,
+            latency_steps: 1,
+            phases: Phases::Spread,
+            jitter_ms: 0.0,
+            max_age: 0.5,
+        }
+    }
+}
+
+/// `fleet.timing`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Convention {
+    /// The paper's: every vehicle ticks at `k dt`, and its control at step
+    /// `k` uses its teammates' broadcasts of step `k`.
+    Sync,
+    /// Every vehicle ticks at `k dt + phi_i`, and its control uses each
+    /// teammate's latest broadcast stamped before its tick.
+    Async,
+    /// Ticks at `k dt`, and the control at step `k` uses the broadcasts of
+    /// step `k - latency_steps`.
+    Latency,
+}
+
+impl Convention {
+    /// The convention's name in scenario files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Convention::Sync => "sync",
+            Convention::Async => "async",
+            Convention::Latency => "latency",
+        }
+    }
+
+    /// Parses [`Convention::as_str`].
+    pub fn parse(text: &str) -> Option<Convention> {
+        [Convention::Sync, Convention::Async, Convention::Latency]
+            .into_iter()
+            .find(|c| c.as_str() == text)
+    }
+}
+
+/// `fleet.phases`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Phases {
+    /// `phi_i = i dt / N`.
+    Spread,
+    /// Drawn from the seed, uniform in `[0, dt)`, the earliest at 0.
+    Random,
+}
+
+impl Phases {
+    /// The phases' name in scenario files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Phases::Spread => "spread",
+            Phases::Random => "random",
+        }
+    }
+
+    /// Parses [`Phases::as_str`].
+    pub fn parse(text: &str) -> Option<Phases> {
+        [Phases::Spread, Phases::Random]
+            .into_iter()
+            .find(|c| c.as_str() == text)
+    }
+}
+
+impl FleetSpec {
+    /// The rule by which a teammate's broadcast enters a control under this
+    /// convention: what the vehicles' on-board detectors use.
+    pub fn rule(&self) -> Timing {
+        match (self.timing, self.latency_steps) {
+            (Convention::Sync, _) => Timing::SameStep,
+            (Convention::Async, _) => Timing::LatestBefore,
+            (Convention::Latency, 1) => Timing::OneStepLate,
+            (Convention::Latency, 2) => Timing::TwoStepsLate,
+            (Convention::Latency, _) => Timing::ThreeStepsLate,
+        }
+    }
+
+    /// One line for the log's metadata and for traces.
+    pub fn describe(&self) -> String {
+        let mut s = self.timing.as_str().to_string();
+        match self.timing {
+            Convention::Sync => {}
+            Convention::Latency => s.push_str(&format!(" latency_steps={}", self.latency_steps)),
+            Convention::Async => s.push_str(&format!(
+                " phases={} jitter_ms={}",
+                self.phases.as_str(),
+                self.jitter_ms
+            )),
+        }
+        s.push_str(&format!(" max_age={}", self.max_age));
+        s
+    }
 }
 
 /// `[[robot]]`.
@@ -150,6 +281,8 @@ pub struct ObjectSpec {
 struct Staging {
     scenario: ScenarioMeta,
     #[serde(default)]
+    fleet: FleetSpec,
+    #[serde(default)]
     robot: Vec<RobotSpec>,
     #[serde(default)]
     attack: Vec<AttackSpec>,
@@ -188,13 +321,17 @@ pub enum ScenarioError {
 }
 
 /// The bundled scenarios, by name.
-pub const BUNDLED: [(&str, &str); 3] = [
+pub const BUNDLED: [(&str, &str); 4] = [
     ("paper_sim_n10", include_str!("../../paper_sim_n10.toml")),
     (
         "turtlebot_exp_n5",
         include_str!("../../turtlebot_exp_n5.toml"),
     ),
     ("nominal_n10", include_str!("../../nominal_n10.toml")),
+    (
+        "settled_attack_n6",
+        include_str!("../../settled_attack_n6.toml"),
+    ),
 ];
 
 impl Scenario {
@@ -228,7 +365,7 @@ impl Scenario {
             .parse()
             .map_err(|e: toml::de::Error| read_err(format!("not valid TOML: {e}")))?;
         let mut staging = toml::Table::new();
-        for key in ["scenario", "robot", "attack", "object"] {
+        for key in ["scenario", "fleet", "robot", "attack", "object"] {
             if let Some(v) = table.remove(key) {
                 staging.insert(key.to_string(), v);
             }
@@ -249,6 +386,7 @@ impl Scenario {
         }
         let scenario = Scenario {
             meta: staging.scenario,
+            fleet: staging.fleet,
             robots,
             attacks: staging.attack,
             objects: staging.object,
@@ -294,7 +432,9 @@ impl Scenario {
         self.attacks.retain(|a| names.contains(&a.robot));
     }
 
-    fn check(&self) -> Result<(), ScenarioError> {
+    /// Checks what the file cannot express by its types (also after
+    /// [`crate::SimOptions`] changed it).
+    pub fn check(&self) -> Result<(), ScenarioError> {
         let invalid = |message: String| ScenarioError::Invalid {
             name: self.meta.name.clone(),
             message,
@@ -323,6 +463,39 @@ impl Scenario {
             return Err(invalid(format!(
                 "scenario.packet_loss {} must lie in [0, 1)",
                 self.meta.packet_loss
+            )));
+        }
+        let f = &self.fleet;
+        let dt = self.mission.model.dt;
+        if f.timing == Convention::Latency && !(1..=3).contains(&f.latency_steps) {
+            return Err(invalid(format!(
+                "fleet.latency_steps {} must be 1, 2 or 3",
+                f.latency_steps
+            )));
+        }
+        if !f.jitter_ms.is_finite() || f.jitter_ms < 0.0 {
+            return Err(invalid(format!(
+                "fleet.jitter_ms {} must be zero or positive",
+                f.jitter_ms
+            )));
+        }
+        if f.jitter_ms > 0.0 && f.timing != Convention::Async {
+            return Err(invalid(format!(
+                "fleet.jitter_ms is for timing = \"async\" (with {} every stamp falls on the step)",
+                f.timing.as_str()
+            )));
+        }
+        if f.jitter_ms * 1e-3 >= dt / 4.0 {
+            return Err(invalid(format!(
+                "fleet.jitter_ms {} must be less than a quarter period ({} ms)",
+                f.jitter_ms,
+                dt * 250.0
+            )));
+        }
+        if !f.max_age.is_finite() || f.max_age <= 0.0 {
+            return Err(invalid(format!(
+                "fleet.max_age {} must be positive",
+                f.max_age
             )));
         }
         if !["world", "turtlebot"].contains(&self.meta.odometry.as_str()) {

@@ -1,0 +1,277 @@
+//! Does the model fit the log? The residual statistics of each pair's
+//! opening, compared with what the paper's model promises of an honest
+//! vehicle (docs/model.md, *Prediction and residual*): zero-mean residuals
+//! with the Kalman theory's spread (eq:update_residual_distribution), fair
+//! and independent signs (eq:binomial_probs), and so CUSIGN alarm rates at
+//! `E[A]` (lem:CUSIGN_exp_AR).
+//!
+//! A pair's opening is its residuals before its first verdict change, at
+//! most [`OPENING`] of them. A model that does not fit a robot from the start
+//! (a wrong `dt`, gains, noise or timing rule) shows there, before anything
+//! could have been attacked; an attack that starts later does not.
+
+use serde::Serialize;
+
+use crate::observer::{PairSample, ELEMENTS};
+
+/// Residuals of a pair's opening that are kept: 30 s at 10 Hz.
+pub(crate) const OPENING: usize = 300;
+/// Fewer residuals than this say nothing.
+pub(crate) const MIN_SAMPLES: u64 = 30;
+/// The opening is kept in blocks of this many residuals: the first block is
+/// the pair's first seconds, before nearly any attack can have begun.
+pub(crate) const BLOCK: usize = 50;
+
+/// The residual statistics of one pair's opening.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct OpeningStats {
+    /// Residuals in the opening.
+    pub n: u64,
+    /// Positive residuals per element.
+    pub positive: [u64; 4],
+    /// Sign changes between consecutive nonzero residuals.
+    pub switches: [u64; 4],
+    /// Sum of the residuals per element.
+    pub sum: [f64; 4],
+    /// Sum of their squares per element.
+    pub sum_sq: [f64; 4],
+    /// CUSIGN alarms (both signs).
+    pub alarms: [u64; 4],
+    last_sign: [i8; 4],
+    /// `|r|` per element, for a spread that a few wild residuals (a filter
+    /// still converging) do not move.
+    abs: [Vec<f64>; 4],
+    /// Positive residuals and sign switches per element in each block of
+    /// [`BLOCK`].
+    blocks: Vec<[u16; 4]>,
+    block_switches: Vec<[u16; 4]>,
+}
+
+impl OpeningStats {
+    /// Adds a residual, up to `cap` of them; false once the opening is full.
+    pub fn add(&mut self, s: &PairSample, cap: usize) -> bool {
+        if self.n as usize >= cap {
+            return false;
+        }
+        if (self.n as usize).is_multiple_of(BLOCK) {
+            self.blocks.push([0; 4]);
+            self.block_switches.push([0; 4]);
+        }
+        self.n += 1;
+        let block = self.blocks.last_mut().expect("pushed above");
+        let block_switches = self.block_switches.last_mut().expect("pushed above");
+        for q in 0..4 {
+            let r = s.residual[q];
+            let sign = (r > 0.0) as i8 - (r < 0.0) as i8;
+            self.positive[q] += (sign > 0) as u64;
+            block[q] += (sign > 0) as u16;
+            if sign != 0 {
+                let switched = self.last_sign[q] == -sign;
+                self.switches[q] += switched as u64;
+                block_switches[q] += switched as u16;
+                self.last_sign[q] = sign;
+            }
+            self.sum[q] += r;
+            self.sum_sq[q] += r * r;
+            self.alarms[q] += (s.alarm_plus[q] || s.alarm_minus[q]) as u64;
+            self.abs[q].push(r.abs());
+        }
+        true
+    }
+
+    /// `(2 positive - n)^2 / n` of element `q`: the squared z-score of the
+    /// sign imbalance, about 1 for fair signs.
+    pub fn sign_z2(&self, q: usize) -> f64 {
+        let n = self.n as f64;
+        let d = 2.0 * self.positive[q] as f64 - n;
+        d * d / n.max(1.0)
+    }
+
+    /// The squared z-score of element `q`'s sign imbalance over block `b`,
+    /// when that block is complete.
+    pub fn block_sign_z2(&self, b: usize, q: usize) -> Option<f64> {
+        let complete = (self.n as usize) >= (b + 1) * BLOCK;
+        let positive = self.blocks.get(b).filter(|_| complete)?[q] as f64;
+        let n = BLOCK as f64;
+        Some((2.0 * positive - n).powi(2) / n)
+    }
+
+    /// The share of positive residuals of element `q` over the blocks
+    /// `from..to` (the last possibly incomplete), with its count.
+    fn share(&self, from: usize, to: usize, q: usize) -> (f64, f64) {
+        let positive: u64 = self.blocks[from..to].iter().map(|b| b[q] as u64).sum();
+        let n = ((to * BLOCK).min(self.n as usize) - from * BLOCK) as f64;
+        (positive as f64 / n.max(1.0), n)
+    }
+
+    /// The share of sign switches of element `q` over the blocks `from..to`.
+    fn switch_share(&self, from: usize, to: usize, q: usize) -> (f64, f64) {
+        let switches: u64 = self.block_switches[from..to]
+            .iter()
+            .map(|b| b[q] as u64)
+            .sum();
+        let n = ((to * BLOCK).min(self.n as usize) - from * BLOCK) as f64;
+        (switches as f64 / n.max(1.0), n)
+    }
+
+    /// The median `|r|` of element `q` over `0.6745`: the standard deviation
+    /// of a normal residual, robust to outliers.
+    pub fn robust_sd(&self, q: usize) -> f64 {
+        let mut v = self.abs[q].clone();
+        if v.is_empty() {
+            return f64::NAN;
+        }
+        let mid = v.len() / 2;
+        v.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
+        v[mid] / 0.674_489_75
+    }
+
+    /// The mean of element `q`.
+    pub fn mean(&self, q: usize) -> f64 {
+        self.sum[q] / (self.n as f64).max(1.0)
+    }
+}
+
+/// One element's fit over a pair's opening.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ElementFit {
+    /// The residual element, one of `px`, `py`, `vx`, `vy`.
+    pub element: &'static str,
+    /// Share of positive residuals (fair: 0.5).
+    pub positive_share: f64,
+    /// Share of consecutive residuals whose signs differ (independent: 0.5).
+    pub switch_share: f64,
+    /// Mean over the model's standard deviation.
+    pub mean_over_sd: f64,
+    /// Robust spread over the model's standard deviation (the Kalman
+    /// theory, eq:update_residual_distribution).
+    pub spread_ratio: f64,
+    /// CUSIGN alarms per sample over `E[A+] + E[A-]`.
+    pub alarm_ratio: f64,
+}
+
+/// Why the model does not fit a pair.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Misfit {
+    /// Residual signs far from fair: the prediction is biased (a wrong
+    /// timing rule, gains, `dt` or neighbour sets).
+    BiasedSigns {
+        /// The element.
+        element: &'static str,
+        /// Its share of positive residuals.
+        positive_share: f64,
+    },
+    /// Consecutive signs far from independent (a filter other than the
+    /// model's, or noise of another kind).
+    DependentSigns {
+        /// The element.
+        element: &'static str,
+        /// Its share of sign switches.
+        switch_share: f64,
+    },
+    /// The residual's spread far from the Kalman theory's (noise levels
+    /// other than the mission's).
+    Spread {
+        /// The element.
+        element: &'static str,
+        /// Its robust spread over the Kalman theory's.
+        spread_ratio: f64,
+    },
+}
+
+impl Misfit {
+    /// The kind, as in the report's `kind`.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Misfit::BiasedSigns { .. } => "biased_signs",
+            Misfit::DependentSigns { .. } => "dependent_signs",
+            Misfit::Spread { .. } => "spread",
+        }
+    }
+}
+
+/// A pair's fit: its numbers, and what is wrong, if anything.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct PairFit {
+    /// Residuals of the opening.
+    pub samples: u64,
+    /// The numbers of each element.
+    pub elements: Vec<ElementFit>,
+    /// What does not fit; empty when the model fits.
+    pub misfits: Vec<Misfit>,
+}
+
+/// Compares a pair's opening with the model. `sd` is the Kalman theory's
+/// standard deviation per element, `expected_alarms` `E[A+] + E[A-]`.
+/// None when the opening is too short to say.
+///
+/// A sign share is a misfit only when both halves of the opening lean the
+/// same way, each by `max(3.5 * 0.5 / sqrt(n), 0.15)`: a model that does not
+/// fit does so from the start, while an attack that begins during the
+/// opening biases only its later part.
+pub(crate) fn assess(stats: &OpeningStats, sd: [f64; 4], expected_alarms: f64) -> Option<PairFit> {
+    if stats.n < MIN_SAMPLES {
+        return None;
+    }
+    let n = stats.n as f64;
+    let blocks = stats.blocks.len();
+    let half = blocks.div_ceil(2);
+    let tolerance = |n: f64| (3.5 * 0.5 / n.sqrt()).max(0.15);
+    let leans = |(share, n): (f64, f64)| {
+        let d = share - 0.5;
+        if d.abs() > tolerance(n) {
+            d.signum()
+        } else {
+            0.0
+        }
+    };
+    let mut elements = Vec::with_capacity(4);
+    let mut misfits = Vec::new();
+    for (q, &element) in ELEMENTS.iter().enumerate() {
+        let positive_share = stats.positive[q] as f64 / n;
+        let switch_share = stats.switches[q] as f64 / (n - 1.0).max(1.0);
+        let spread_ratio = stats.robust_sd(q) / sd[q];
+        let halves = |f: &dyn Fn(usize, usize) -> (f64, f64), whole: f64| {
+            if blocks >= 2 {
+                (leans(f(0, half)), leans(f(half, blocks)))
+            } else {
+                let w = leans((whole, n));
+                (w, w)
+            }
+        };
+        let (first, second) = halves(&|a, b| stats.share(a, b, q), positive_share);
+        if first != 0.0 && first == second {
+            misfits.push(Misfit::BiasedSigns {
+                element,
+                positive_share,
+            });
+        }
+        let (first, second) = halves(&|a, b| stats.switch_share(a, b, q), switch_share);
+        if first != 0.0 && first == second {
+            misfits.push(Misfit::DependentSigns {
+                element,
+                switch_share,
+            });
+        }
+        if !(1.0 / 3.0..=3.0).contains(&spread_ratio) {
+            misfits.push(Misfit::Spread {
+                element,
+                spread_ratio,
+            });
+        }
+        elements.push(ElementFit {
+            element,
+            positive_share,
+            switch_share,
+            mean_over_sd: stats.mean(q) / sd[q],
+            spread_ratio,
+            alarm_ratio: stats.alarms[q] as f64 / n / expected_alarms,
+        });
+    }
+    Some(PairFit {
+        samples: stats.n,
+        elements,
+        misfits,
+    })
+}
