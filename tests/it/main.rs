@@ -12,6 +12,7 @@ mod mcap;
 mod analyze;
 mod foxglove;
 mod hostile;
+mod independent;
 mod odometry_profile;
 mod rrd;
 mod simulate;

@@ -1,0 +1,360 @@
+//! Logs meshwatch did not write (issue 12): an independent implementation
+//! of the paper's model, `tests/python/fleetgen.py` (Python and rosbags,
+//! written from the paper's equations by someone who did not read
+//! meshwatch's simulator), records six robots at 10 Hz in each convention
+//! real fleets use: synchronous ticks (the paper), asynchronous phases,
+//! jitter, a step of latency, lost packets, simulation-time stamps, as
+//! odometry only or as received broadcasts (with no odometry); its robots
+//! run no detector. robot3's broadcasts drift by 5 cm/s from 30 s, with the
+//! matching velocity offset.
+//!
+//! Analysed with default settings (the mission file says what the fleet
+//! is, not how to read it): robot3 alone ends compromised, first isolated
+//! within 10 s of its attack; no honest robot ever leaves trusted; the
+//! timing rule found is the convention's; every time lies inside the log.
+//! A nominal 10-minute run shows no verdict change at all.
+
+use std::path::{Path, PathBuf};
+
+use serde_json::Value;
+
+use crate::common::{meshwatch, python, repo_root, scratch};
+
+/// What fleetgen wrote: the bag, its mission file and its truth.
+struct Generated {
+    bag: PathBuf,
+    mission: PathBuf,
+    truth: Value,
+}
+
+/// Runs fleetgen with `args` into a scratch directory of `case`.
+fn generate(python: &Path, case: &str, args: &[&str]) -> Generated {
+    let dir = scratch(&format!("independent-{case}"));
+    let out = std::process::Command::new(python)
+        .arg(repo_root().join("tests/python/fleetgen.py"))
+        .args(args)
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .expect("fleetgen starts");
+    assert!(
+        out.status.success(),
+        "fleetgen {args:?} failed:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let truth = std::fs::read_to_string(dir.join("truth.json")).expect("fleetgen wrote its truth");
+    Generated {
+        bag: dir.join("bag"),
+        mission: dir.join("mission.toml"),
+        truth: serde_json::from_str(&truth).expect("the truth is JSON"),
+    }
+}
+
+/// `meshwatch analyze` with the mission file and nothing else: the report,
+/// after checking that the run exited 0 (everything used, the model fits).
+fn analyze(g: &Generated) -> Value {
+    let report = g.bag.with_file_name("report.json");
+    let out = meshwatch()
+        .arg("analyze")
+        .arg(&g.bag)
+        .arg("--mission")
+        .arg(&g.mission)
+        .arg("--report")
+        .arg(&report)
+        .output()
+        .expect("meshwatch starts");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "analyze {}:\n{stdout}\n{}",
+        g.bag.display(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_str(&std::fs::read_to_string(&report).expect("the report")).expect("JSON")
+}
+
+/// Every event of the report whose subject is not `attacked`, as text.
+fn others(report: &Value, attacked: &str) -> Vec<String> {
+    report["events"]
+        .as_array()
+        .expect("events")
+        .iter()
+        .filter(|e| e["subject"] != attacked)
+        .map(|e| {
+            format!(
+                "{} {} -> {} {}",
+                e["t_s"], e["observer"], e["subject"], e["kind"]
+            )
+        })
+        .collect()
+}
+
+/// The attacked robot alone compromised, first isolated within 10 s of its
+/// attack, no other robot ever accused, the timing rule one of `rules`,
+/// every time inside the log.
+fn check_attack(args: &[&str], rules: &[&str]) {
+    let Some(python) = python() else { return };
+    let case = args.join("_").replace("--", "");
+    let g = generate(&python, &case, args);
+    let report = analyze(&g);
+    let attacked = g.truth["attacked"].as_str().expect("an attacked robot");
+    let onset = g.truth["attack"]["start_s_after_first_message"]
+        .as_f64()
+        .expect("the attack's onset");
+    for (name, robot) in report["robots"].as_object().expect("robots") {
+        let expected = if name == attacked {
+            "compromised"
+        } else {
+            "trusted"
+        };
+        assert_eq!(robot["verdict"], expected, "{case}: {name}");
+    }
+    let accused = others(&report, attacked);
+    assert!(
+        accused.is_empty(),
+        "{case}: honest robots accused: {accused:?}"
+    );
+    let first = report["robots"][attacked]["first_isolation_s"]
+        .as_f64()
+        .expect("the attacked robot was isolated");
+    assert!(
+        first >= onset && first <= onset + 10.0,
+        "{case}: {attacked} first isolated at {first} s, its attack began at {onset} s"
+    );
+    let rule = report["model_fit"]["timing"]["rule"]
+        .as_str()
+        .expect("a rule");
+    assert!(
+        rules.contains(&rule),
+        "{case}: timing {rule}, expected one of {rules:?}"
+    );
+    assert!(
+        report["model_fit"]["misfit_robots"]
+            .as_array()
+            .is_some_and(|m| m.is_empty()),
+        "{case}: {}",
+        report["model_fit"]
+    );
+    let duration = report["duration_s"].as_f64().expect("a duration");
+    for e in report["events"].as_array().expect("events") {
+        let t = e["t_s"].as_f64().expect("a time");
+        assert!(
+            (0.0..=duration).contains(&t),
+            "{case}: event at {t} s of {duration}"
+        );
+    }
+}
+
+#[test]
+fn synchronous_odometry_finds_the_attacked_robot_alone() {
+    check_attack(
+        &[
+            "--timing",
+            "sync",
+            "--profile",
+            "odometry",
+            "--format",
+            "sqlite3",
+        ],
+        &["same_step"],
+    );
+}
+
+#[test]
+fn synchronous_received_broadcasts_without_odometry_find_the_attacked_robot_alone() {
+    check_attack(
+        &[
+            "--timing",
+            "sync",
+            "--profile",
+            "received",
+            "--format",
+            "mcap",
+        ],
+        &["same_step"],
+    );
+}
+
+#[test]
+fn asynchronous_odometry_finds_the_attacked_robot_alone() {
+    check_attack(
+        &[
+            "--timing",
+            "async",
+            "--profile",
+            "odometry",
+            "--format",
+            "mcap",
+        ],
+        &["latest_before", "same_step"],
+    );
+}
+
+#[test]
+fn asynchronous_received_broadcasts_find_the_attacked_robot_alone() {
+    check_attack(
+        &[
+            "--timing",
+            "async",
+            "--profile",
+            "received",
+            "--format",
+            "sqlite3",
+        ],
+        &["latest_before", "same_step"],
+    );
+}
+
+#[test]
+fn a_step_of_latency_in_odometry_finds_the_attacked_robot_alone() {
+    check_attack(
+        &[
+            "--timing",
+            "latency",
+            "--profile",
+            "odometry",
+            "--format",
+            "sqlite3",
+        ],
+        &["one_step_late", "latest_before"],
+    );
+}
+
+#[test]
+fn a_step_of_latency_in_received_broadcasts_finds_the_attacked_robot_alone() {
+    check_attack(
+        &[
+            "--timing",
+            "latency",
+            "--profile",
+            "received",
+            "--format",
+            "mcap",
+        ],
+        &["one_step_late", "latest_before"],
+    );
+}
+
+#[test]
+fn jittered_ticks_in_odometry_find_the_attacked_robot_alone() {
+    check_attack(
+        &[
+            "--timing",
+            "jitter",
+            "--profile",
+            "odometry",
+            "--format",
+            "mcap",
+        ],
+        &["latest_before", "same_step"],
+    );
+}
+
+#[test]
+fn lost_packets_in_received_broadcasts_find_the_attacked_robot_alone() {
+    check_attack(
+        &[
+            "--timing",
+            "sync",
+            "--profile",
+            "received",
+            "--drop",
+            "0.05",
+            "--format",
+            "sqlite3",
+        ],
+        &["same_step"],
+    );
+}
+
+#[test]
+fn simulation_time_stamps_in_odometry_find_the_attacked_robot_alone_on_the_logs_clock() {
+    check_attack(
+        &[
+            "--timing",
+            "sync",
+            "--profile",
+            "odometry",
+            "--sim-time",
+            "1000",
+            "--clock",
+            "--format",
+            "mcap",
+        ],
+        &["same_step"],
+    );
+}
+
+#[test]
+fn simulation_time_stamps_in_received_broadcasts_find_the_attacked_robot_alone() {
+    check_attack(
+        &[
+            "--timing",
+            "sync",
+            "--profile",
+            "received",
+            "--sim-time",
+            "1000",
+            "--format",
+            "sqlite3",
+        ],
+        &["same_step"],
+    );
+}
+
+#[test]
+fn a_received_log_with_odometry_shows_the_victims_own_accusations_as_such() {
+    // With its own (true) odometry in the log, the attacked robot predicts its
+    // teammates from a position they never used (they used the falsified
+    // one): it accuses them, as it would have on board. Those accusations
+    // are its alone, and marked as made by a compromised observer.
+    let Some(python) = python() else { return };
+    let g = generate(
+        &python,
+        "sync_received_with_odom",
+        &["--timing", "sync", "--profile", "received", "--with-odom"],
+    );
+    let report = analyze(&g);
+    let attacked = g.truth["attacked"].as_str().expect("an attacked robot");
+    assert_eq!(report["robots"][attacked]["verdict"], "compromised");
+    for (name, robot) in report["robots"].as_object().expect("robots") {
+        if name == attacked {
+            continue;
+        }
+        assert_eq!(robot["verdict"], "trusted", "{name}");
+        for a in robot["accusations"].as_array().expect("accusations") {
+            assert_eq!(a["observer"], attacked, "{name}: {a}");
+            assert_eq!(a["by_compromised_observer"], true, "{name}: {a}");
+        }
+    }
+}
+
+#[test]
+fn a_nominal_ten_minute_run_shows_no_verdict_change_at_all() {
+    let Some(python) = python() else { return };
+    let g = generate(
+        &python,
+        "nominal_600",
+        &[
+            "--timing",
+            "sync",
+            "--profile",
+            "odometry",
+            "--no-attack",
+            "--duration",
+            "600",
+            "--format",
+            "mcap",
+        ],
+    );
+    let report = analyze(&g);
+    let events = report["events"].as_array().expect("events");
+    assert!(
+        events.is_empty(),
+        "{} verdict changes: {:?}",
+        events.len(),
+        &events[..events.len().min(5)]
+    );
+    assert_eq!(report["model_fit"]["timing"]["rule"], "same_step");
+}
