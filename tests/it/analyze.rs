@@ -337,3 +337,60 @@ fn a_lossy_radio_is_handled_and_counted_and_changes_no_decision() {
         "{no_residual}"
     );
 }
+
+/// `analyze` of `log` with `--set` overrides: the report and the exit code.
+fn analyze_with(log: &Path, report: &Path, sets: &[&str]) -> (Value, Option<i32>) {
+    let mut cmd = meshwatch();
+    cmd.arg("analyze")
+        .arg(log)
+        .arg("--report")
+        .arg(report)
+        .arg("--quiet");
+    for s in sets {
+        cmd.args(["--set", s]);
+    }
+    let out = cmd.output().expect("runs");
+    let r = serde_json::from_slice(&std::fs::read(report).expect("report written"))
+        .expect("report is JSON");
+    (r, out.status.code())
+}
+
+#[test]
+fn an_attack_on_a_settled_mesh_ends_compromised_not_hidden() {
+    // The bundled scenario: six vehicles at rest at the goal, then a
+    // 1.5 cm/s drift on robot3's broadcasts from 90 s. A vehicle at rest
+    // has a speed residual of noise; with every switch rate inside its
+    // bounds (a huge variance) the switch rate alone would read a
+    // signature, and the motion check alone must still refuse it.
+    let dir = scratch("analyze_settled_attack");
+    let log = Path::new(env!("CARGO_MANIFEST_DIR")).join("sample_logs/settled_attack_n6.mcap");
+    for sets in [&[][..], &["signature.switch_variance=1"][..]] {
+        let (r, code) = analyze_with(&log, &dir.join("report.json"), sets);
+        assert_eq!(code, Some(0), "{sets:?}");
+        assert_eq!(r["robots"]["robot3"]["verdict"], "compromised", "{sets:?}");
+        assert!(
+            names(&r["robots"]["robot3"]["signature_seen_by"]).is_empty(),
+            "{sets:?}: a signature read from a drifting robot at rest"
+        );
+        assert_eq!(r["score"]["false_isolations"], 0, "{sets:?}");
+        for e in r["events"].as_array().expect("events") {
+            // robot3 itself sees its teammates through its own falsified
+            // broadcasts: its accusations are its own view's.
+            if e["observer"] != "robot3" {
+                assert_eq!(e["subject"], "robot3", "{sets:?}: {e}");
+            }
+            if e["kind"] == "compromised" && !sets.is_empty() {
+                let ev = &e["evidence"];
+                let rate = ev["rate"].as_f64().unwrap();
+                assert!(
+                    ev["lower"].as_f64().unwrap() <= rate && rate <= ev["upper"].as_f64().unwrap()
+                );
+                let m = &ev["motion"];
+                let unexplained = m["mean_speed"].as_f64() < m["speed_floor"].as_f64()
+                    || m["decay_excess"].as_f64() > m["decay_margin"].as_f64()
+                    || m["travel_excess"].as_f64() > m["travel_margin"].as_f64();
+                assert!(unexplained, "{e}");
+            }
+        }
+    }
+}

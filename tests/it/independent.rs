@@ -358,3 +358,49 @@ fn a_nominal_ten_minute_run_shows_no_verdict_change_at_all() {
     );
     assert_eq!(report["model_fit"]["timing"]["rule"], "same_step");
 }
+
+#[test]
+fn a_mission_whose_damping_is_not_the_fleets_is_a_model_misfit_never_an_accusation() {
+    // The fleet's damping is 1.0; analysed as if it were 1.5, every
+    // prediction of a moving robot is off from the start: the report says
+    // the model does not fit, with the numbers, and exits 3 ("analysed,
+    // with doubts"); no robot is reported compromised, the attacked one
+    // included.
+    let Some(python) = python() else { return };
+    let g = generate(
+        &python,
+        "wrong_gains",
+        &[
+            "--timing",
+            "sync",
+            "--profile",
+            "odometry",
+            "--format",
+            "mcap",
+        ],
+    );
+    let report = g.bag.with_file_name("report.json");
+    let out = meshwatch()
+        .arg("analyze")
+        .arg(&g.bag)
+        .arg("--mission")
+        .arg(&g.mission)
+        .args(["--set", "model.gamma_v=1.5", "--report"])
+        .arg(&report)
+        .output()
+        .expect("meshwatch starts");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(3), "{stdout}");
+    let r: Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    let misfits = r["model_fit"]["misfit_robots"].as_array().expect("a list");
+    assert_eq!(misfits.len(), 6, "{}", r["model_fit"]);
+    assert!(!r["model_fit"]["remedies"].as_array().unwrap().is_empty());
+    for (name, robot) in r["robots"].as_object().expect("robots") {
+        assert_ne!(robot["verdict"], "compromised", "{name}");
+    }
+    let lead = stdout.lines().nth(2).unwrap_or_default();
+    assert!(
+        lead.starts_with("model misfit: "),
+        "the summary leads with it:\n{stdout}"
+    );
+}
