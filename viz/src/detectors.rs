@@ -292,11 +292,18 @@ fn pair_bounds(
     let base = pair_path(ctx.robots, observer, subject);
     let path = format!("{base}/alarm_rate/bounds");
     let (bp, bm) = (&setup.bounds_plus, &setup.bounds_minus);
+    // Corollary 2's Omega only when they are its bounds; by default they are
+    // the budget's quantiles of the exact MRE distribution.
+    let [lo, hi] = if setup.bounds_source == "paper" {
+        ["Ω-", "Ω+"]
+    } else {
+        ["budget lower quantile", "budget upper quantile"]
+    };
     if bp == bm {
         bound_lines(
             out,
             &path,
-            &["Ω-", "E[A]", "Ω+"],
+            &[lo, "E[A]", hi],
             &bounds_levels(bp),
             &[palette::BOUND, palette::EXPECTED, palette::BOUND],
             &[span],
@@ -309,7 +316,14 @@ fn pair_bounds(
         bound_lines(
             out,
             &path,
-            &["Ω- (A+)", "E[A+]", "Ω+ (A+)", "Ω- (A-)", "E[A-]", "Ω+ (A-)"],
+            &[
+                &format!("{lo} (A+)"),
+                "E[A+]",
+                &format!("{hi} (A+)"),
+                &format!("{lo} (A-)"),
+                "E[A-]",
+                &format!("{hi} (A-)"),
+            ],
             &levels,
             &[
                 palette::BOUND,

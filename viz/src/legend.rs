@@ -17,7 +17,9 @@ pub(crate) fn text(input: &DrawInput<'_>) -> String {
 - **Labelled discs**: each robot at its position *as broadcast and received*, coloured by its overall verdict:
   **green** trusted, **amber** suspect, **blue** hidden (recognised as following the hidden model),
   **red** compromised. The overall verdict is the report's rule (a majority of the robot's observers)
-  applied at each instant, so the last frame matches the report.
+  applied at each instant, so the last frame matches the report's verdicts of its observers. A robot the
+  model does not fit from the start heads the report panel as a *model misfit*: its colours show what its
+  observers decided, which is not an accusation.
 - **Trails**: the broadcast path so far, coloured the same way over time.
 - **White dots**: true positions. **Magenta lines**: from the true position to the broadcast one; a spoofed
   broadcast shows as a growing line.
@@ -33,8 +35,8 @@ pub(crate) fn text(input: &DrawInput<'_>) -> String {
 ## Detectors (entity `detectors/<observer>/<subject>`)
 
 - `alarm_rate`: `A+` (bright) and `A-` (dark) per element, px cyan, py purple, vx olive, vy pink.
-  **Red dots**: `Omega-` = {lo:.4}, `Omega+` = {hi:.4}; **grey dots**: `E[A]` = {ea:.4}
-  (tau = {tau}, ell = {ell}, bounds: {source}).
+  **Red dots**: {bounds_name}: lower {lo:.4}, upper {hi:.4}; **grey dots**: `E[A]` = {ea:.4}
+  (tau = {tau}, ell = {ell}).
 - `test_variable`: `S+`, `S-` per element, red dots at `-tau`, `tau`.
 - `switch_rate`: `H` while the sign-switch detector runs, red dots `Psi-` = {plo:.3}, `Psi+` = {phi:.3}.
 - `verdict`, `consistency`: one lane per pair; the tab *All pairs* shows them all.
@@ -54,7 +56,14 @@ clock; `step`: the replay step at dt = {dt} s.
         ea = bp.expected,
         tau = m.detector.tau,
         ell = m.detector.ell,
-        source = s.bounds_source,
+        bounds_name = if s.bounds_source == "paper" {
+            "Corollary 2's `Omega-`, `Omega+` (alpha per sample, normal approximation)".to_string()
+        } else {
+            format!(
+                "the budget's quantiles of the exact MRE distribution ({} false isolations per pair-hour, not Corollary 2's `Omega`)",
+                m.detector.false_isolations_per_hour
+            )
+        },
         plo = sb.lower,
         phi = sb.upper,
         dt = m.model.dt,
