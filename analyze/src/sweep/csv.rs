@@ -14,6 +14,8 @@ pub fn to_csv(rows: &[Row]) -> String {
     header.extend(
         [
             "logs",
+            "scored_logs",
+            "isolated",
             "attacked",
             "detected",
             "missed",
@@ -45,6 +47,8 @@ pub fn to_csv(rows: &[Row]) -> String {
         let mut cells: Vec<String> = keys.iter().map(|k| r.setting[k].clone()).collect();
         cells.extend([
             r.logs.to_string(),
+            r.scored_logs.to_string(),
+            r.isolated.to_string(),
             r.attacked.to_string(),
             r.detected.to_string(),
             r.missed.to_string(),

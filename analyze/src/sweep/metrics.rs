@@ -14,13 +14,24 @@ pub struct Row {
     pub setting: BTreeMap<String, String>,
     /// Logs replayed.
     pub logs: usize,
+    /// Logs with ground truth: only these are scored. The columns from
+    /// `attacked` to `object_error_m` count nothing else, so a row whose
+    /// `scored_logs` is 0 says nothing about detection or false isolations.
+    pub scored_logs: usize,
+    /// Robots isolated (found compromised by at least one teammate), over
+    /// every log, scored or not: what the setting did where nothing says
+    /// whether it was right.
+    pub isolated: usize,
     /// Attacked robots, over the logs.
     pub attacked: usize,
     /// Attacked robots detected.
     pub detected: usize,
     /// Attacked robots missed.
     pub missed: usize,
-    /// Honest robots found compromised by honest observers.
+    /// False isolations over the scored logs, by the score's definition
+    /// (`ScoreDefinitions::false_isolation`): an observer that is not
+    /// attacked moves an honest robot that is on no hidden task out of
+    /// trusted, or finds one on a hidden task compromised.
     pub false_isolations: u64,
     /// Hours of honest pairs monitored.
     pub honest_pair_hours: f64,
@@ -38,7 +49,8 @@ pub struct Row {
     pub object_error_m: Option<f64>,
     /// Promised false isolations per pair-hour of the bounds in force.
     pub promised_per_pair_hour: f64,
-    /// On the Pareto front of (median delay, false isolations per pair-hour).
+    /// On the Pareto front of (median delay, false isolations per
+    /// pair-hour); never for a row with no scored log.
     pub pareto: bool,
 }
 
@@ -55,9 +67,9 @@ fn median(mut v: Vec<f64>) -> Option<f64> {
     })
 }
 
-/// Combines the reports of one setting over every log (each with ground
-/// truth; logs without it count only for false alarms... they have no score
-/// and add nothing).
+/// Combines the reports of one setting over every log. Only logs with
+/// ground truth are scored; the others count in `logs` and `isolated` and
+/// nowhere else.
 pub fn measure(setting: &[(String, String)], reports: &[Report]) -> Row {
     let mut row = Row {
         setting: setting.iter().cloned().collect(),
@@ -70,7 +82,13 @@ pub fn measure(setting: &[(String, String)], reports: &[Report]) -> Row {
     let (mut outside_weighted, mut hours) = (0.0, 0.0);
     for r in reports {
         row.promised_per_pair_hour = r.parameters.computed.false_isolations_per_pair_hour;
+        row.isolated += r
+            .robots
+            .values()
+            .filter(|v| !v.isolated_by.is_empty())
+            .count();
         let Some(s) = &r.score else { continue };
+        row.scored_logs += 1;
         row.attacked += s.attacked.len();
         row.detected += s.detected.len();
         row.missed += s.missed.len();

@@ -6,7 +6,9 @@ use super::Row;
 /// Marks the rows on the Pareto front of (median detection delay, false
 /// isolations per pair-hour), both to be small: a row is on the front when
 /// no other row is at least as good in both and better in one. A row with
-/// no attack to detect counts its delay as 0.
+/// no attack to detect counts its delay as 0. A row with no scored log
+/// (no ground truth in any of its logs) is never on the front and does not
+/// push others off it: its zeros are not measurements.
 fn mark_pareto(rows: &mut [Row]) {
     let key = |r: &Row| {
         (
@@ -15,17 +17,19 @@ fn mark_pareto(rows: &mut [Row]) {
         )
     };
     let keys: Vec<(f64, f64)> = rows.iter().map(key).collect();
+    let scored: Vec<bool> = rows.iter().map(|r| r.scored_logs > 0).collect();
     for (i, row) in rows.iter_mut().enumerate() {
         let (d, f) = keys[i];
-        row.pareto = !keys
-            .iter()
-            .enumerate()
-            .any(|(j, &(dj, fj))| j != i && dj <= d && fj <= f && (dj < d || fj < f));
+        row.pareto = scored[i]
+            && !keys.iter().enumerate().any(|(j, &(dj, fj))| {
+                j != i && scored[j] && dj <= d && fj <= f && (dj < d || fj < f)
+            });
     }
 }
 
 /// Marks the Pareto front (`mark_pareto`) and orders the rows for the
-/// table: the front first, then fewer missed attacks, fewer false
+/// table: the front first, then scored rows before unscored, fewer missed
+/// attacks, fewer false
 /// isolations per pair-hour, a shorter median detection delay (a row with
 /// no attack to detect counts its delay as 0). The sort is stable: rows
 /// equal in all of these keep the grid's order.
@@ -34,6 +38,7 @@ pub fn rank(rows: &mut [Row]) {
     rows.sort_by(|a, b| {
         b.pareto
             .cmp(&a.pareto)
+            .then((b.scored_logs > 0).cmp(&(a.scored_logs > 0)))
             .then(a.missed.cmp(&b.missed))
             .then(
                 a.false_isolations_per_pair_hour
@@ -70,6 +75,7 @@ mod tests {
         let mut rows: Vec<Row> = table
             .iter()
             .map(|&(d, f)| Row {
+                scored_logs: 1,
                 median_detection_delay_s: d,
                 false_isolations_per_pair_hour: f,
                 ..Row::default()
@@ -78,5 +84,26 @@ mod tests {
         mark_pareto(&mut rows);
         let front: Vec<bool> = rows.iter().map(|r| r.pareto).collect();
         assert_eq!(front, [true, true, false, true, true, false, true]);
+    }
+
+    #[test]
+    fn unscored_rows_are_off_the_front_and_dominate_nothing() {
+        // An unscored row's zeros would dominate every scored row.
+        let mut rows = vec![
+            Row {
+                scored_logs: 0,
+                ..Row::default()
+            },
+            Row {
+                scored_logs: 2,
+                median_detection_delay_s: Some(4.0),
+                false_isolations_per_pair_hour: 0.3,
+                ..Row::default()
+            },
+        ];
+        rank(&mut rows);
+        assert_eq!(rows[0].scored_logs, 2);
+        assert!(rows[0].pareto);
+        assert!(!rows[1].pareto);
     }
 }

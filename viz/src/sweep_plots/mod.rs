@@ -146,6 +146,40 @@ pub(crate) fn ticks(lo: f64, hi: f64, n: usize) -> Vec<f64> {
     (first..=last).map(value).collect()
 }
 
+/// A rate for a label, to three significant digits: the promise is
+/// computed, so `0.009999999999274894` reads `0.01`.
+pub(crate) fn rate_text(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let decimals = (2.0 - v.abs().log10().floor()).clamp(0.0, 12.0) as usize;
+    let text = format!("{v:.decimals$}");
+    if text.contains('.') {
+        text.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        text
+    }
+}
+
+/// What the trade-off cannot say when some logs have no ground truth
+/// (every setting replays the same logs, so the first row tells), or
+/// `None` when every log is scored.
+pub(crate) fn scoring_note(rows: &[Row]) -> Option<String> {
+    let r = rows.first()?;
+    match r.scored_logs {
+        s if s == r.logs => None,
+        0 => Some(format!(
+            "none of the {} logs has ground truth: detection delays and false isolations \
+             are not measured and no setting is ranked",
+            r.logs
+        )),
+        s => Some(format!(
+            "{s} of the {} logs have ground truth: only they are scored",
+            r.logs
+        )),
+    }
+}
+
 /// A tick value with as many decimals as its step needs.
 pub(crate) fn tick_text(v: f64, ticks: &[f64]) -> String {
     let step = if ticks.len() > 1 {
@@ -455,6 +489,29 @@ mod tests {
             pareto,
             ..Row::default()
         }
+    }
+
+    #[test]
+    fn rates_read_to_three_significant_digits() {
+        assert_eq!(rate_text(0.009999999999274894), "0.01");
+        assert_eq!(rate_text(0.0123456), "0.0123");
+        assert_eq!(rate_text(2.5), "2.5");
+        assert_eq!(rate_text(1234.6), "1235");
+        assert_eq!(rate_text(0.0), "0");
+    }
+
+    #[test]
+    fn the_note_says_how_many_logs_are_scored() {
+        let mut r = row(&[("detector.tau", "3")], Some(1.0), 0.0, true);
+        r.logs = 3;
+        r.scored_logs = 3;
+        assert_eq!(scoring_note(&[r.clone()]), None);
+        r.scored_logs = 1;
+        assert!(scoring_note(&[r.clone()])
+            .unwrap()
+            .starts_with("1 of the 3 logs"));
+        r.scored_logs = 0;
+        assert!(scoring_note(&[r]).unwrap().contains("no setting is ranked"));
     }
 
     #[test]

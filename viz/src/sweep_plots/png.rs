@@ -15,10 +15,12 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
+use meshwatch_analyze::Row;
 use meshwatch_ingest::AtomicFile;
 
 use super::{
-    colours, columns, front, label, panels, short_keys, Delay, Mark, Panel, Ranges, Sweep,
+    colours, columns, front, label, panels, rate_text, scoring_note, short_keys, Delay, Mark,
+    Panel, Ranges, Sweep,
 };
 use crate::VizError;
 
@@ -85,18 +87,35 @@ fn text(e: impl std::fmt::Display) -> String {
 }
 
 fn tradeoff(sweep: &Sweep<'_>, path: &Path) -> Result<(), String> {
-    let rows = sweep.rows;
+    // A setting with no scored log has no point to place.
+    let scored: Vec<Row> = sweep
+        .rows
+        .iter()
+        .filter(|r| r.scored_logs > 0)
+        .cloned()
+        .collect();
+    let rows = &scored[..];
     let root = Typeset::new(BitMapBackend::new(path, TRADEOFF_SIZE)).into_drawing_area();
     root.fill(&WHITE).map_err(text)?;
     let r = Ranges::of(rows);
-    let n_logs = rows.first().map_or(0, |r| r.logs);
+    let n_logs = sweep.rows.first().map_or(0, |r| r.logs);
     let mut chart = ChartBuilder::on(&root)
         .caption(
-            format!(
-                "Detection delay against false isolations: {} settings over {n_logs} logs",
-                rows.len()
+            match scoring_note(sweep.rows) {
+                None => format!(
+                    "Detection delay against false isolations: {} settings over {n_logs} logs",
+                    sweep.rows.len()
+                ),
+                Some(note) => format!("{} settings: {note}", sweep.rows.len()),
+            },
+            (
+                FONT,
+                if scoring_note(sweep.rows).is_some() {
+                    20
+                } else {
+                    30
+                },
             ),
-            (FONT, 30),
         )
         .margin(24)
         .x_label_area_size(70)
@@ -150,7 +169,10 @@ fn tradeoff(sweep: &Sweep<'_>, path: &Path) -> Result<(), String> {
                 style(colours::BOUND).stroke_width(2),
             ))
             .map_err(text)?
-            .label(format!("promised {b} false isolations per pair-hour"))
+            .label(format!(
+                "promised {} false isolations per pair-hour",
+                rate_text(b)
+            ))
             .legend(move |(x, y)| {
                 PathElement::new([(x, y), (x + 24, y)], rgb(colours::BOUND).stroke_width(2))
             });

@@ -41,8 +41,8 @@ use rerun::{
 };
 
 use super::{
-    colours, columns, front, label, panels, short_keys, tick_text, ticks, Delay, Mark, Panel,
-    Ranges, Sweep,
+    colours, columns, front, label, panels, rate_text, scoring_note, short_keys, tick_text, ticks,
+    Delay, Mark, Panel, Ranges, Sweep,
 };
 use crate::VizError;
 
@@ -249,7 +249,14 @@ fn merged_labels(places: &[[f32; 2]], labels: &[String]) -> (Vec<[f32; 2]>, Vec<
 }
 
 fn tradeoff(out: &mut Statics<'_>, sweep: &Sweep<'_>) -> Result<(), VizError> {
-    let rows = sweep.rows;
+    // A setting with no scored log has no point to place.
+    let scored: Vec<Row> = sweep
+        .rows
+        .iter()
+        .filter(|r| r.scored_logs > 0)
+        .cloned()
+        .collect();
+    let rows = &scored[..];
     let r = Ranges::of(rows);
     let frame = Frame { x: r.x, y: r.y };
     let thin = Radius::new_ui_points(0.75);
@@ -285,7 +292,7 @@ fn tradeoff(out: &mut Statics<'_>, sweep: &Sweep<'_>) -> Result<(), VizError> {
             &Points2D::new([frame.at(b, r.y.1)])
                 .with_radii([Radius::new_ui_points(0.0)])
                 .with_colors([colour(colours::BOUND)])
-                .with_labels([format!("promised: {b} per pair-hour")])
+                .with_labels([format!("promised: {} per pair-hour", rate_text(b))])
                 .with_show_labels(true),
         )?;
     }
@@ -554,13 +561,15 @@ fn legend(sweep: &Sweep<'_>, panels: &[Panel<'_>]) -> String {
             sweep.rates.len()
         )
     };
+    let note =
+        scoring_note(sweep.rows).map_or(String::new(), |n| format!("**Not scored**: {n}.\n\n"));
     format!(
         "\
 ## {name}
 
-**Trade-off** (top left): one point per setting, labelled by its values in the order the view's \
+{note}**Trade-off** (top left): one point per setting, labelled by its values in the order the view's \
 title names the keys (settings at one place share a label). x: false isolations (an honest robot \
-held compromised) per pair-hour of honest pairs; y: the median over attacked robots and logs of the \
+moved out of trusted by a teammate that is not attacked) per pair-hour of honest pairs; y: the median over attacked robots and logs of the \
 first isolation after the attack's onset, s. **Orange**, joined: the Pareto front (no other setting \
 is at least as good on both and better on one). **Grey**: dominated. **Blue ring**: the mission's \
 defaults. **Thin grey line** above a point: up to the worst detection delay. **Red line**: the \
