@@ -122,6 +122,15 @@ pub struct SetupSummary {
     pub signature_ell: f64,
     /// Samples a suspect is watched before the signature decision.
     pub signature_window: u32,
+    /// The mean speed over a signature window below which a suspect is at
+    /// rest and its switch rate is noise, m/s (`motion`).
+    pub signature_speed_floor: f64,
+    /// How much slower than `h` a follower's speed may decay, m/s; none
+    /// when the switch rate is not calibrated (no motion-check margins).
+    pub decay_margin: Option<f64>,
+    /// How much farther than `f` allows a follower may travel, m; none
+    /// when not calibrated.
+    pub travel_margin: Option<f64>,
 }
 
 impl DetectorSetup {
@@ -237,6 +246,9 @@ impl DetectorSetup {
             switch_bounds: self.switch_bounds,
             signature_ell: self.mission.signature.ell,
             signature_window: self.mission.signature.window,
+            signature_speed_floor: self.signature_speed_floor,
+            decay_margin: Some(self.decay_margin).filter(|m| m.is_finite()),
+            travel_margin: Some(self.travel_margin).filter(|m| m.is_finite()),
         }
     }
 }
