@@ -83,6 +83,17 @@ pub enum Unused {
     /// Odometry with NaN or infinite values (in the received profile, where
     /// it is the observer's own broadcast).
     NonFiniteOdometry,
+    /// Messages whose header stamp left their robot's clock: more than 10 s
+    /// from what the log times allow since its previous stamp (a stamp at
+    /// 0, at the largest `int32` second, or minutes back).
+    StampOffClock {
+        /// The robot whose clock the stamps are on (a broadcast's sender).
+        robot: Arc<str>,
+        /// Log time of the first of them, ns since the epoch.
+        first_log_time_ns: u64,
+        /// Its `header.stamp`, ns.
+        first_stamp_ns: i64,
+    },
 }
 
 /// How well the count of a [`Unused::Lost`] entry is known.
@@ -178,6 +189,25 @@ impl fmt::Display for Unused {
             }
             Unused::NoSender => f.write_str("broadcast without a sender, or from its own receiver"),
             Unused::NonFiniteOdometry => f.write_str("odometry with NaN or infinite values"),
+            Unused::StampOffClock {
+                robot,
+                first_log_time_ns,
+                first_stamp_ns,
+            } => {
+                let (s, ns) = (
+                    first_log_time_ns / 1_000_000_000,
+                    first_log_time_ns % 1_000_000_000,
+                );
+                let (ss, sns) = (
+                    first_stamp_ns.div_euclid(1_000_000_000),
+                    first_stamp_ns.rem_euclid(1_000_000_000),
+                );
+                write!(
+                    f,
+                    "header.stamp off {robot}'s clock, more than 10 s from what the log times \
+                     allow (the first at log time {s}.{ns:09} s, stamped {ss}.{sns:09} s)"
+                )
+            }
         }
     }
 }

@@ -20,6 +20,7 @@
 
 mod collector;
 mod event;
+mod guard;
 mod output;
 mod robots;
 
@@ -43,6 +44,7 @@ use crate::schema::{Broadcast, Odometry, Status, Time};
 use crate::setup::DetectorSetup;
 use crate::unused::Unused;
 use collector::Collector;
+use guard::ClockGuard;
 
 /// What the replay records beyond decisions.
 #[derive(Clone, Debug, Default)]
@@ -84,6 +86,8 @@ pub struct Replay {
     has_odometry: Vec<bool>,
     /// What each robot's stamps need to be on the log's time base, ns.
     clock_offset: Vec<i64>,
+    /// Stamps that left their robot's clock, set aside ([`Replay::push_at`]).
+    guard: ClockGuard,
     /// Each robot's odom origin (mission `[robots.<r>] odom_origin`), by id.
     odom_origin: Vec<Option<[f64; 3]>>,
     obstacles: Vec<Vec2>,
@@ -132,6 +136,7 @@ impl Replay {
             fits: Vec::new(),
             has_odometry: Vec::new(),
             clock_offset: Vec::new(),
+            guard: ClockGuard::default(),
             odom_origin: Vec::new(),
             obstacles,
             packet: Packet::default(),
@@ -178,7 +183,24 @@ impl Replay {
         (t.as_nanos().saturating_add(offset) - self.start_ns as i64) as f64 / 1e9
     }
 
-    /// Feeds one record.
+    /// Feeds one record logged at `log_time_ns`: as [`Replay::push`], but a
+    /// record whose header stamp left its robot's clock (more than 10 s from
+    /// what the log times allow since the robot's previous stamp) is set
+    /// aside and counted instead, so that one wild stamp cannot stretch the
+    /// log's time axis.
+    pub fn push_at(&mut self, event: LogEvent<'_>, log_time_ns: u64) {
+        if let Some((owner, stamp)) = event.clock().filter(|(o, _)| !o.is_empty()) {
+            let id = self.robot(owner);
+            let offset = self.clock_offset[id as usize];
+            let mapped = stamp.as_nanos().saturating_add(offset);
+            if !self.guard.accept(id, mapped, stamp.as_nanos(), log_time_ns) {
+                return;
+            }
+        }
+        self.push(event);
+    }
+
+    /// Feeds one record, its stamp taken as it is.
     pub fn push(&mut self, event: LogEvent<'_>) {
         match event {
             LogEvent::Received { robot, msg } => self.received(robot, msg),
@@ -540,6 +562,10 @@ impl Replay {
                 _ => None,
             })
             .collect();
+        let mut messages = self.messages;
+        for (reason, n) in self.guard.unused(&self.robots) {
+            messages.count(reason, n);
+        }
         Analysis {
             robots: self.robots,
             profile: self.profile,
@@ -555,7 +581,7 @@ impl Replay {
             window_stats: self.collector.window.map(|_| self.collector.stats.clone()),
             status_compared: self.status_compared,
             disagreements: self.disagreements,
-            messages: self.messages,
+            messages,
             no_residual: self.collector.no_residual,
             neighbor_spans: self.fits.iter().map(|f| f.spans().to_vec()).collect(),
             openings,
