@@ -242,6 +242,25 @@ fn map_bounds(input: &DrawInput<'_>) -> VisualBounds2D {
     })
 }
 
+/// The layout of a log with no robot of the log schema: nothing per
+/// observer to show, so the report (which says why) first, then the
+/// legend and the map with whatever it holds.
+fn layout_without_robots(input: &DrawInput<'_>) -> Node {
+    let map = view("2D", "Map", "/")
+        .contents(["+ /map/**".into()])
+        .property("VisualBounds2D", &map_bounds(input));
+    container(
+        ContainerKind::Tabs,
+        "",
+        vec![
+            view("TextDocument", "Report", "/report"),
+            view("TextDocument", "How to read this", "/legend"),
+            map,
+        ],
+        &[],
+    )
+}
+
 fn layout(input: &DrawInput<'_>, observer: RobotId) -> Node {
     let r = &input.analysis.robots;
     let me = r.name(observer);
@@ -451,11 +470,12 @@ fn layout(input: &DrawInput<'_>, observer: RobotId) -> Node {
     container(ContainerKind::Tabs, "", vec![overview, detail, all], &[])
 }
 
-/// Builds the layout and sends it to `rec` as its active blueprint.
+/// Builds the layout and sends it to `rec` as its active blueprint; with
+/// no observer (a log with no robot), the report's layout.
 pub(crate) fn send(
     rec: &RecordingStream,
     input: &DrawInput<'_>,
-    observer: RobotId,
+    observer: Option<RobotId>,
     id: &str,
 ) -> Result<(), VizError> {
     let (bp, storage) = RecordingStreamBuilder::new(APPLICATION_ID)
@@ -464,7 +484,11 @@ pub(crate) fn send(
         .blueprint()
         .memory()?;
     bp.set_time_sequence("blueprint", 0);
-    let root = layout(input, observer).log(&bp, "root")?;
+    let root = match observer {
+        Some(observer) => layout(input, observer),
+        None => layout_without_robots(input),
+    }
+    .log(&bp, "root")?;
     let root_id = root.trim_start_matches("container/");
     let root_id = Uuid::parse_str(root_id).expect("a container path ends in its uuid");
     bp.log(

@@ -131,6 +131,9 @@ fn breaks(out: &mut Out<'_>, path: &str, t_s: &[f64]) -> Result<(), VizError> {
     )
 }
 
+/// At most this many dots per bound line and span.
+const MAX_BOUND_DOTS: usize = 20_000;
+
 /// The dots of constant lines at `levels` over `[t0, t1]`.
 fn bound_lines(
     out: &mut Out<'_>,
@@ -153,9 +156,12 @@ fn bound_lines(
     )?;
     let mut t_s = Vec::new();
     for &(t0, t1) in spans {
-        let dots = ((t1 - t0) / BOUND_DOT_S).floor().max(0.0) as usize;
-        t_s.extend((0..=dots).map(|k| t0 + k as f64 * BOUND_DOT_S));
-        if t1 > t0 + dots as f64 * BOUND_DOT_S + 1e-9 {
+        // One dot every BOUND_DOT_S, spaced out over a span so long that
+        // more would be a cost without a view (a log of days).
+        let step = BOUND_DOT_S.max((t1 - t0) / MAX_BOUND_DOTS as f64);
+        let dots = ((t1 - t0) / step).floor().clamp(0.0, MAX_BOUND_DOTS as f64) as usize;
+        t_s.extend((0..=dots).map(|k| t0 + k as f64 * step));
+        if t1 > t0 + dots as f64 * step + 1e-9 {
             t_s.push(t1);
         }
     }

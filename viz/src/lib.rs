@@ -100,7 +100,9 @@ use meshwatch_analyze::DetectorSetup;
 use meshwatch_analyze::GroundTruth;
 use meshwatch_analyze::Report;
 use meshwatch_analyze::RobotId;
+use meshwatch_analyze::RobotVerdict;
 use meshwatch_analyze::Transition;
+use meshwatch_analyze::Verdict;
 use meshwatch_analyze::{Analysis, PairSeries, RobotTable, RobotTracks};
 
 pub use sink::Sink;
@@ -126,7 +128,9 @@ pub struct DrawInput<'a> {
 #[derive(Clone, Debug, Default)]
 pub struct DrawOptions {
     /// The observer whose alarm rates the first view shows. Default: the
-    /// observer with the most verdict transitions (the lowest id on a tie).
+    /// first observer, neither attacked nor found compromised, to isolate
+    /// an attacked robot; without one, the one with the most verdict
+    /// transitions (the lowest id on a tie).
     pub observer: Option<String>,
     /// Also draw every pair's residuals `r_ij` (a larger file).
     pub residuals: bool,
@@ -137,7 +141,8 @@ pub struct DrawOptions {
 pub struct DrawStats {
     /// Where it went, for a message.
     pub sink: String,
-    /// The observer the first view shows.
+    /// The observer the first view shows; empty for a log with no robot
+    /// (the first view is then the report).
     pub observer: String,
     /// Entity paths written.
     pub entities: usize,
@@ -433,7 +438,7 @@ impl Drawing {
     /// each got.
     pub fn finish(mut self, input: &DrawInput<'_>) -> Result<Vec<DrawStats>, VizError> {
         let a = input.analysis;
-        let observer = choose_observer(a, self.options.observer.as_deref())?;
+        let observer = choose_observer(input, self.options.observer.as_deref())?;
         self.opened(&a.robots, a.start_ns, input.setup.mission.model.dt)?;
         self.series(input.setup, &a.robots, a.start_ns, &a.series)?;
         let ctx = Ctx {
@@ -474,7 +479,7 @@ impl Drawing {
             let bytes = stream.finish()?;
             stats.push(DrawStats {
                 sink: sink.describe(),
-                observer: a.robots.name(observer).to_string(),
+                observer: observer.map_or_else(String::new, |o| a.robots.name(o).to_string()),
                 entities: counts.entities.len(),
                 rows: counts.rows,
                 bytes,
@@ -492,26 +497,89 @@ fn first_samples(carry: &detectors::Carry) -> impl Iterator<Item = ((RobotId, Ro
         .filter_map(|(&pair, c)| c.first_sample().map(|t0| (pair, t0)))
 }
 
-/// The observer the first view shows: the one asked for, or the one with
-/// the most verdict transitions.
-fn choose_observer(a: &Analysis, asked: Option<&str>) -> Result<RobotId, VizError> {
+/// The observer the first view shows: the one asked for; by default one
+/// whose own view tells the story, so never one the analysis found
+/// compromised or a model misfit, nor one the ground truth says was
+/// attacked (its view is of its true position against honest teammates):
+/// of the others, the first to isolate an attacked robot (by the ground
+/// truth, or without one a robot that ends compromised), else the one with
+/// the most verdict changes; the lowest id on a tie. None when the log has
+/// no robot.
+fn choose_observer(
+    input: &DrawInput<'_>,
+    asked: Option<&str>,
+) -> Result<Option<RobotId>, VizError> {
+    let a = input.analysis;
     if let Some(name) = asked {
-        return a.robots.get(name).ok_or_else(|| VizError::UnknownObserver {
-            name: name.to_string(),
-            known: a.robots.names().join(", "),
-        });
+        return a
+            .robots
+            .get(name)
+            .map(Some)
+            .ok_or_else(|| VizError::UnknownObserver {
+                name: name.to_string(),
+                known: a.robots.names().join(", "),
+            });
     }
-    let mut counts = vec![0usize; a.robots.len()];
+    let n = a.robots.len();
+    if n == 0 {
+        return Ok(None);
+    }
+    let verdict_of = |r: RobotId| input.report.robots.get(a.robots.name(r)).map(|v| v.verdict);
+    let attacked: Vec<bool> = (0..n as RobotId)
+        .map(|r| {
+            let name = a.robots.name(r);
+            input
+                .truth
+                .is_some_and(|g| g.attacks.iter().any(|w| w.robot == name))
+        })
+        .collect();
+    let discredited = |r: RobotId| {
+        attacked[r as usize]
+            || matches!(
+                verdict_of(r),
+                Some(RobotVerdict::Compromised | RobotVerdict::ModelMisfit)
+            )
+    };
+    let eligible: Vec<RobotId> = (0..n as RobotId).filter(|&r| !discredited(r)).collect();
+    let candidates: Vec<RobotId> = if eligible.is_empty() {
+        (0..n as RobotId).collect()
+    } else {
+        eligible
+    };
+    let targets: Vec<bool> = if input.truth.is_some() {
+        attacked.clone()
+    } else {
+        (0..n as RobotId)
+            .map(|r| verdict_of(r) == Some(RobotVerdict::Compromised))
+            .collect()
+    };
+    let first_to_isolate = a
+        .transitions
+        .iter()
+        .filter(|t| {
+            t.from == Verdict::Trusted
+                && t.to.isolated()
+                && targets[t.subject as usize]
+                && candidates.contains(&t.observer)
+        })
+        .min_by(|x, y| {
+            x.stamp
+                .total_cmp(&y.stamp)
+                .then(x.observer.cmp(&y.observer))
+        });
+    if let Some(t) = first_to_isolate {
+        return Ok(Some(t.observer));
+    }
+    let mut counts = vec![0usize; n];
     for t in &a.transitions {
         counts[t.observer as usize] += 1;
     }
     // max_by_key keeps the last maximum; iterate in reverse so the lowest id wins a tie.
-    Ok(counts
+    Ok(candidates
         .iter()
-        .enumerate()
         .rev()
-        .max_by_key(|(_, n)| **n)
-        .map_or(0, |(i, _)| i as RobotId))
+        .max_by_key(|&&r| counts[r as usize])
+        .copied())
 }
 
 /// The recording being written, with counts of what went into it.
@@ -559,11 +627,13 @@ impl Out<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use meshwatch_analyze::{Evidence, Transition, Verdict};
+    use meshwatch_analyze::{AttackWindow, Evidence, MessageUse, ReportInput, Transition, Verdict};
     use meshwatch_analyze::{Profile, Replay, ReplayOptions, RobotTable};
     use std::sync::Arc;
 
-    fn analysis(names: &[&str], transitions: &[(RobotId, RobotId)]) -> Analysis {
+    /// `(observer, subject, stamp, to)` per transition, from trusted; a
+    /// final verdict per pair as the last transition left it.
+    fn analysis(names: &[&str], transitions: &[(RobotId, RobotId, f64, Verdict)]) -> Analysis {
         let setup = Arc::new(DetectorSetup::new(&Default::default()));
         let mut a = Replay::new(
             setup,
@@ -575,33 +645,118 @@ mod tests {
         .finish();
         a.transitions = transitions
             .iter()
-            .map(|&(observer, subject)| Transition {
-                stamp: 1.0,
+            .map(|&(observer, subject, stamp, to)| Transition {
+                stamp,
                 observer,
                 subject,
                 from: Verdict::Trusted,
-                to: Verdict::Suspect,
+                to,
                 evidence: Evidence::NonFinite,
             })
             .collect();
+        for &(observer, subject, _, to) in transitions {
+            a.final_verdicts.insert((observer, subject), to);
+        }
         a
     }
 
+    fn choose(
+        a: &Analysis,
+        truth: Option<&GroundTruth>,
+        asked: Option<&str>,
+    ) -> Result<Option<RobotId>, VizError> {
+        let setup = DetectorSetup::new(&Default::default());
+        let unread = MessageUse::default();
+        let report = Report::build(
+            a,
+            &setup,
+            ReportInput {
+                logs: vec![],
+                read: 0,
+                unread: &unread,
+                truth,
+                timing_fit: None,
+            },
+        );
+        let input = DrawInput {
+            analysis: a,
+            report: &report,
+            setup: &setup,
+            truth,
+            name: "test",
+        };
+        choose_observer(&input, asked)
+    }
+
+    fn attack_on(robot: &str) -> GroundTruth {
+        GroundTruth {
+            robots: vec![],
+            attacks: vec![AttackWindow {
+                robot: robot.into(),
+                kind: "drift".into(),
+                start_s: 0.0,
+                end_s: None,
+            }],
+            objects: vec![],
+            discoveries: vec![],
+            tasks: vec![],
+        }
+    }
+
     #[test]
-    fn default_observer_is_the_one_with_the_most_events_lowest_id_on_a_tie() {
+    fn without_an_attack_the_default_observer_has_the_most_events_lowest_id_on_a_tie() {
+        let s = Verdict::Suspect;
         let a = analysis(
             &["robot1", "robot2", "robot3"],
-            &[(2, 0), (2, 1), (1, 0), (1, 2)],
+            &[
+                (2, 0, 1.0, s),
+                (2, 1, 1.0, s),
+                (1, 0, 1.0, s),
+                (1, 2, 1.0, s),
+            ],
         );
-        assert_eq!(choose_observer(&a, None).unwrap(), 1);
-        let a = analysis(&["robot1", "robot2", "robot3"], &[(2, 0), (2, 1), (1, 0)]);
-        assert_eq!(choose_observer(&a, None).unwrap(), 2);
+        assert_eq!(choose(&a, None, None).unwrap(), Some(1));
+        let a = analysis(
+            &["robot1", "robot2", "robot3"],
+            &[(2, 0, 1.0, s), (2, 1, 1.0, s), (1, 0, 1.0, s)],
+        );
+        assert_eq!(choose(&a, None, None).unwrap(), Some(2));
+    }
+
+    #[test]
+    fn the_default_observer_is_the_first_to_isolate_the_attacked_robot_never_the_attacked_one() {
+        // robot4 (id 3) is attacked: it turns on everyone (its own view), the
+        // most events. robot3 (id 2) isolates it first; robot1 a little later.
+        let (s, c) = (Verdict::Suspect, Verdict::Compromised);
+        let names = ["robot1", "robot2", "robot3", "robot4"];
+        let t = [
+            (3, 0, 5.0, s),
+            (3, 1, 5.0, s),
+            (3, 2, 5.0, s),
+            (2, 3, 11.2, c),
+            (0, 3, 11.3, c),
+            (1, 3, 11.3, c),
+        ];
+        let a = analysis(&names, &t);
+        let truth = attack_on("robot4");
+        assert_eq!(choose(&a, Some(&truth), None).unwrap(), Some(2));
+        // Without ground truth, the robot the analysis found compromised is
+        // the one to have isolated, and is never the observer itself.
+        assert_eq!(choose(&a, None, None).unwrap(), Some(2));
+        // Asked for, the attacked robot's view is shown.
+        assert_eq!(choose(&a, Some(&truth), Some("robot4")).unwrap(), Some(3));
+    }
+
+    #[test]
+    fn a_log_without_robots_has_no_observer() {
+        let a = analysis(&[], &[]);
+        assert_eq!(choose(&a, None, None).unwrap(), None);
     }
 
     #[test]
     fn an_unknown_observer_names_the_robots_there_are() {
         let a = analysis(&["robot1", "robot2"], &[]);
-        let e = choose_observer(&a, Some("robot9")).unwrap_err().to_string();
+        let e = choose(&a, None, Some("robot9")).unwrap_err().to_string();
         assert!(e.contains("robot9") && e.contains("robot1, robot2"), "{e}");
     }
 }

@@ -88,6 +88,22 @@ fn build(
             .map(|p| [p[0] as f32, p[1] as f32])
             .collect();
         if centers.is_empty() {
+            // Nothing to draw until the next broadcast: go straight to its
+            // frame, so that the work follows the broadcasts, not the span
+            // of their stamps (a gap of hours is one step).
+            let next = robots
+                .iter()
+                .filter_map(|c| c.broadcast.t_s.get(c.framed).copied())
+                .fold(f64::INFINITY, f64::min);
+            if !next.is_finite() {
+                // Every broadcast of the piece is drawn: the next piece
+                // starts here.
+                break;
+            }
+            let frame = ((next - dt / 2.0) / dt).ceil().max(0.0);
+            if frame > carry.next_step as f64 {
+                carry.next_step = frame.min(u64::MAX as f64) as u64;
+            }
             continue;
         }
         let mut springs = Vec::new();
@@ -309,5 +325,39 @@ mod tests {
         ] {
             assert_eq!(frames_in_pieces(&cuts), whole, "cuts {cuts:?}");
         }
+    }
+
+    #[test]
+    fn a_stamp_years_away_costs_a_frame_not_a_frame_per_step() {
+        let setup = DetectorSetup::new(&Default::default());
+        let dt = setup.mission.model.dt;
+        let robots = RobotTable::new(&["robot1"]);
+        let ctx = Ctx {
+            setup: &setup,
+            robots: &robots,
+        };
+        let mut tr = RobotTracks::default();
+        for t in (0..50).map(|k| k as f64 * dt).chain([3.8e8]) {
+            let b = &mut tr.broadcast;
+            b.t_s.push(t);
+            b.x.push(0.0);
+            b.y.push(0.0);
+            b.vx.push(0.0);
+            b.vy.push(0.0);
+            tr.neighbors.push(Vec::new());
+        }
+        let mut carry = Carry::default();
+        carry.take_in(&[tr], 1);
+        let f = build(&ctx, &mut carry, &Verdicts::default(), f64::INFINITY, None);
+        // 50 frames of broadcasts, the stale second after them, and the
+        // frames of the far broadcast until it is stale too.
+        let stale = setup.mission.detector.restart_gap.max(2.0 * dt);
+        let expected = 50 + 2 * (stale / dt).round() as usize;
+        assert!(
+            f.t_s.len().abs_diff(expected) <= 2,
+            "{} frames",
+            f.t_s.len()
+        );
+        assert!(f.t_s.last().is_some_and(|&t| t >= 3.8e8));
     }
 }
