@@ -1,7 +1,8 @@
 //! Opening a recording and turning its records into replay events: shared
-//! by `analyze` (streaming) and `tune` (decoded once, replayed many times);
-//! and what a replay must know of a log before it starts ([`Opening`]): each
-//! robot's clock, and the timing rule when the mission says `auto`.
+//! by the streaming analysis ([`analyze`](crate::analyze)) and the sweep
+//! (decoded once with [`load`], replayed many times); and what a replay
+//! must know of a log before it starts ([`Opening`]): each robot's clock,
+//! and the timing rule when the mission says `auto`.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -16,10 +17,12 @@ use meshwatch_analyze::{
 use meshwatch_ingest::{KnownType, LogReader, Message, OpenOptions};
 
 /// What a recording says about itself before its messages are read.
-pub(crate) struct LogInfo {
+pub struct LogInfo {
+    /// The recordings' names, joined by ` + ` when several were merged.
     pub path: String,
     /// The mission the log embeds (metadata `meshwatch/mission`).
     pub embedded_mission: Option<String>,
+    /// The ground truth the log embeds, when it does.
     pub truth: Option<GroundTruth>,
     /// Robots named by the schema topics.
     pub robots: Vec<String>,
@@ -31,7 +34,7 @@ pub(crate) struct LogInfo {
 
 impl LogInfo {
     /// The profile to replay: as asked, or received when the log allows.
-    pub(crate) fn profile(&self, asked: Option<&str>) -> Result<Profile> {
+    pub fn profile(&self, asked: Option<&str>) -> Result<Profile> {
         Ok(match asked {
             Some("received") => Profile::Received,
             Some("odometry") => Profile::Odometry,
@@ -44,7 +47,7 @@ impl LogInfo {
 
 /// Opens recordings (merged by log time when several) and reads what they
 /// say about themselves.
-pub(crate) fn open_log(paths: &[PathBuf], msg_paths: &[PathBuf]) -> Result<(LogReader, LogInfo)> {
+pub fn open_log(paths: &[PathBuf], msg_paths: &[PathBuf]) -> Result<(LogReader, LogInfo)> {
     let options = OpenOptions {
         msg_paths: msg_paths.to_vec(),
         ..OpenOptions::default()
@@ -100,7 +103,8 @@ pub(crate) fn open_log(paths: &[PathBuf], msg_paths: &[PathBuf]) -> Result<(LogR
 }
 
 /// What one record is to the replay.
-pub(crate) enum Classified<'a> {
+pub enum Classified<'a> {
+    /// A replay event.
     Event(LogEvent<'a>),
     /// Outside the log schema (e.g. `/tf`): counted, not a problem.
     Ignored(Unused),
@@ -110,7 +114,7 @@ pub(crate) enum Classified<'a> {
 
 /// Maps a record of `topic` (whose role is `role`) to a replay event; what
 /// is not one is counted by its type and topic.
-pub(crate) fn classify<'a>(
+pub fn classify<'a>(
     role: &'a Option<TopicRole>,
     topic: &Arc<str>,
     message: &'a Message,
@@ -154,7 +158,7 @@ fn type_name(m: &Message) -> Arc<str> {
 /// piece); and the reader's warnings, counted 0 (they lost nothing, but make
 /// the run incomplete unless they concern only topics outside the log
 /// schema).
-pub(crate) fn reader_losses(reader: &LogReader, into: &mut MessageUse) {
+pub fn reader_losses(reader: &LogReader, into: &mut MessageUse) {
     for s in reader.skipped() {
         let reason = Unused::Undecodable {
             type_name: s.type_name,
@@ -198,19 +202,23 @@ pub(crate) fn reader_losses(reader: &LogReader, into: &mut MessageUse) {
 }
 
 /// A recording decoded once, kept in memory.
-pub(crate) struct Loaded {
+pub struct Loaded {
+    /// What the recording says about itself.
     pub info: LogInfo,
+    /// The log time of its first message, ns.
     pub start_ns: u64,
+    /// Its records as replay events (unusable ones kept, to be counted).
     pub events: Vec<OwnedEvent>,
     /// The log time of each event, ns.
     pub log_times: Vec<u64>,
+    /// Messages read.
     pub read: u64,
     /// Ignored and undecodable messages, by reason.
     pub unread: MessageUse,
 }
 
 /// Decodes a whole recording into memory.
-pub(crate) fn load(path: &Path) -> Result<Loaded> {
+pub fn load(path: &Path) -> Result<Loaded> {
     let (mut reader, info) = open_log(&[path.to_path_buf()], &[])?;
     let mut events = Vec::new();
     let mut log_times = Vec::new();
@@ -252,14 +260,16 @@ pub(crate) fn load(path: &Path) -> Result<Loaded> {
 /// What a replay must know of a log before it starts: each robot's clock on
 /// the log's time base, and, when the mission leaves the timing rule to the
 /// log (`model.timing = "auto"`), the rule found in its opening.
-pub(crate) struct Opening {
+pub struct Opening {
+    /// Each robot's clock on the log's time base.
     pub clocks: ClockMap,
+    /// The timing rule found, when the mission leaves it to the log.
     pub timing: Option<TimingFit>,
 }
 
 impl Opening {
     /// `setup` with the timing rule found, when one was.
-    pub(crate) fn apply(&self, setup: &mut DetectorSetup) {
+    pub fn apply(&self, setup: &mut DetectorSetup) {
         if let Some(fit) = &self.timing {
             setup.timing = fit.chosen;
         }
@@ -271,7 +281,7 @@ const CLOCK_MESSAGES: usize = 2000;
 
 /// The opening of recordings read from their files: one short pass for the
 /// clocks, one for the timing rule (each stops as soon as it knows).
-pub(crate) fn opening_of_files(
+pub fn opening_of_files(
     paths: &[PathBuf],
     msg_paths: &[PathBuf],
     setup: &DetectorSetup,
@@ -306,7 +316,7 @@ pub(crate) fn opening_of_files(
 }
 
 /// The opening of a recording decoded into memory.
-pub(crate) fn opening_in_memory(log: &Loaded, setup: &DetectorSetup, profile: Profile) -> Opening {
+pub fn opening_in_memory(log: &Loaded, setup: &DetectorSetup, profile: Profile) -> Opening {
     let mut probe = ClockProbe::default();
     for (e, &t) in log.events.iter().zip(&log.log_times) {
         if let Some((owner, stamp)) = e.event().as_ref().and_then(|e| e.clock()) {

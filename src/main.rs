@@ -1,17 +1,14 @@
 //! `meshwatch`: forensic replay of multi-robot spring-mesh runs.
 //!
-//! The binary only parses arguments, wires the crates together, shows
-//! progress and maps errors to exit codes; the work is in
-//! `meshwatch-ingest`, `meshwatch-analyze`, `meshwatch-viz` and
-//! `meshwatch-sim`. `cli` holds the command line, `cmd` one module per
-//! subcommand, `load` the opening of recordings and their records as replay
-//! events, `mission_args` and `viz_args` the flags several commands share, `exit` the
-//! exit codes.
+//! The binary only parses arguments, shows progress, prints and maps
+//! outcomes to exit codes; the crates are wired together in the `meshwatch`
+//! library (`src/lib.rs`), which the Python package uses too. `cli` holds
+//! the command line, `cmd` one module per subcommand, `mission_args` and
+//! `viz_args` the flags several commands share, `exit` the exit codes.
 
 mod cli;
 mod cmd;
 mod exit;
-mod load;
 mod mission_args;
 mod viz_args;
 

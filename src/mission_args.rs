@@ -4,12 +4,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
-use meshwatch_analyze::DetectorSetup;
-use meshwatch_analyze::Mission;
-use meshwatch_analyze::Profile;
-
-use crate::load::LogInfo;
+use meshwatch::{MissionFile, MissionOptions};
 
 /// The mission in force: the log's, then `--mission`, then `--set`.
 #[derive(clap::Args, Debug, Clone, Default)]
@@ -30,47 +25,12 @@ pub(crate) struct MissionArgs {
 }
 
 impl MissionArgs {
-    /// The text of `--mission`, when given.
-    pub(crate) fn file_text(&self) -> Result<Option<String>> {
-        self.mission
-            .as_deref()
-            .map(|p| std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display())))
-            .transpose()
-    }
-
-    /// `--set`, then `extra` (a sweep's setting) after it.
-    pub(crate) fn sets_with(&self, extra: &[(String, String)]) -> Vec<String> {
-        let mut sets = self.sets.clone();
-        sets.extend(extra.iter().map(|(k, v)| format!("{k}={v}")));
-        sets
-    }
-
-    /// The detectors' numbers under the mission of `info`'s log, the mission
-    /// file and `--set` (then `extra`).
-    pub(crate) fn setup(
-        &self,
-        info: &LogInfo,
-        extra: &[(String, String)],
-    ) -> Result<DetectorSetup> {
-        let text = self.file_text()?;
-        let mission = Mission::layered(
-            info.embedded_mission.as_deref(),
-            text.as_deref(),
-            &self.sets_with(extra),
-        )
-        .with_context(|| match &self.mission {
-            Some(p) => format!(
-                "mission (embedded in {}, then {}, then --set)",
-                info.path,
-                p.display()
-            ),
-            None => format!("mission (embedded in {}, then --set)", info.path),
-        })?;
-        Ok(DetectorSetup::new(&mission))
-    }
-
-    /// The profile to replay `info`'s log in.
-    pub(crate) fn profile(&self, info: &LogInfo) -> Result<Profile> {
-        info.profile(self.profile.as_deref())
+    /// The flags as the library takes them (the file read when used).
+    pub(crate) fn options(&self) -> MissionOptions {
+        MissionOptions {
+            file: self.mission.clone().map(MissionFile::Path),
+            sets: self.sets.clone(),
+            profile: self.profile.clone(),
+        }
     }
 }

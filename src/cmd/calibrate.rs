@@ -5,10 +5,10 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use anyhow::{Context, Result};
+use meshwatch::{load, opening_in_memory};
 use meshwatch_analyze::{Replay, ReplayOptions, RobotTable};
 use meshwatch_ingest::write_atomically;
 
-use crate::load::{load, opening_in_memory};
 use crate::mission_args::MissionArgs;
 
 #[derive(clap::Args, Debug, Clone)]
@@ -31,8 +31,9 @@ pub(crate) struct CalibrateArgs {
 /// Replays the segment and prints (and writes) the calibration.
 pub(crate) fn run(args: &CalibrateArgs) -> Result<std::process::ExitCode> {
     let log = load(&args.log).with_context(|| format!("decoding {}", args.log.display()))?;
-    let mut setup = args.mission.setup(&log.info, &[])?;
-    let profile = args.mission.profile(&log.info)?;
+    let mission = args.mission.options();
+    let mut setup = mission.setup(&log.info, &[])?;
+    let profile = mission.profile(&log.info)?;
     let opening = opening_in_memory(&log, &setup, profile);
     opening.apply(&mut setup);
     let setup = Arc::new(setup);

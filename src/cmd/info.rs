@@ -22,11 +22,7 @@ pub(crate) struct InfoArgs {
 
 /// Prints the description; exit 2 when something was lost or undecodable.
 pub(crate) fn run(args: &InfoArgs) -> Result<ExitCode> {
-    let options = meshwatch_ingest::OpenOptions {
-        msg_paths: args.msg_paths.clone(),
-        ..Default::default()
-    };
-    let info = meshwatch_ingest::describe_with(&args.logs, &options)?;
+    let info = meshwatch::describe(&args.logs, &args.msg_paths)?;
     if args.json {
         println!(
             "{}",
@@ -35,8 +31,7 @@ pub(crate) fn run(args: &InfoArgs) -> Result<ExitCode> {
     } else {
         print!("{}", meshwatch_ingest::render(&info));
     }
-    let damaged = !info.losses.is_empty() || info.accounting.skipped > 0;
-    Ok(ExitCode::from(if damaged {
+    Ok(ExitCode::from(if meshwatch::damaged(&info) {
         exit::INCOMPLETE
     } else {
         exit::OK

@@ -3,10 +3,9 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
+use meshwatch::Simulation;
 use meshwatch_ingest::Format;
-use meshwatch_sim::write_log;
-use meshwatch_sim::Scenario;
 use meshwatch_sim::SimOptions;
 use meshwatch_sim::{Convention, Phases};
 
@@ -65,25 +64,6 @@ pub(crate) struct SimulateArgs {
 
 /// Simulates and writes the log; prints what was written.
 pub(crate) fn run(args: &SimulateArgs) -> Result<ExitCode> {
-    let mut scenario = Scenario::load(&args.scenario)?;
-    for s in &args.sets {
-        scenario.mission.set(s)?;
-    }
-    if let Some(rate) = args.rate {
-        anyhow::ensure!(
-            rate.is_finite() && rate > 0.0,
-            "--rate must be a positive number of Hz, got {rate}"
-        );
-    }
-    if let Some(d) = args.duration {
-        anyhow::ensure!(
-            d.is_finite() && d > 0.0,
-            "--duration must be a positive number of seconds, got {d}"
-        );
-    }
-    if args.robots == Some(0) {
-        anyhow::bail!("--robots must be at least 1");
-    }
     let options = SimOptions {
         seed: args.seed,
         duration: args.duration,
@@ -95,9 +75,9 @@ pub(crate) fn run(args: &SimulateArgs) -> Result<ExitCode> {
         jitter_ms: args.jitter_ms,
         packet_loss: args.packet_loss,
     };
+    let simulation = Simulation::new(&args.scenario, &args.sets, options)?;
     let started = std::time::Instant::now();
-    let (run, summary) = write_log(&scenario, &options, &args.out, args.format)
-        .with_context(|| format!("writing {}", args.out.display()))?;
+    let (run, summary) = simulation.write(&args.out, args.format)?;
     if !args.quiet {
         println!(
             "{}: {} robots, {:.1} s simulated, {} messages on {} topics, seed {}, {} ({:.2} s)",

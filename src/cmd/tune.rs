@@ -3,18 +3,14 @@
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Arc;
 use std::time::Instant;
 
-use anyhow::{Context, Result};
-use meshwatch_analyze::{measure, rank, settings, to_csv, Grid, RateDistribution, Row};
-use meshwatch_analyze::{Replay, ReplayOptions, RobotTable};
-use meshwatch_analyze::{Report, ReportInput};
-use meshwatch_ingest::write_atomically;
-use rayon::prelude::*;
+use anyhow::Result;
+use meshwatch::{
+    check_settings, decode, parse_grids, sweep, sweep_plots, write_rows, SweepOptions,
+};
+use meshwatch_analyze::{settings, to_csv, Row};
 
-use crate::load::{load, opening_in_memory, Loaded};
 use crate::mission_args::MissionArgs;
 
 #[derive(clap::Args, Debug, Clone)]
@@ -57,78 +53,18 @@ impl TuneArgs {
     }
 }
 
-/// Replays one decoded log under one setting; with plots, also the alarm
-/// rates of its nominal pairs.
-fn replay_one(
-    log: &Loaded,
-    args: &TuneArgs,
-    setting: &[(String, String)],
-) -> Result<(Report, Option<RateDistribution>)> {
-    let mut setup = args.mission.setup(&log.info, setting)?;
-    let profile = args.mission.profile(&log.info)?;
-    let opening = opening_in_memory(log, &setup, profile);
-    opening.apply(&mut setup);
-    let setup = Arc::new(setup);
-    let mut replay = Replay::new(
-        setup.clone(),
-        profile,
-        RobotTable::new(&log.info.robots),
-        log.start_ns,
-        ReplayOptions {
-            series: args.plots(),
-            clocks: opening.clocks,
-            ..ReplayOptions::default()
-        },
-    );
-    for e in &log.events {
-        e.replay_into(&mut replay);
-    }
-    let analysis = replay.finish();
-    let rates = args.plots().then(|| {
-        let mut d = RateDistribution::new(setting);
-        d.add(&log.info.path, &analysis, &setup, log.info.truth.as_ref());
-        d
-    });
-    let report = Report::build(
-        &analysis,
-        &setup,
-        ReportInput {
-            logs: vec![log.info.path.clone()],
-            read: log.read,
-            unread: &log.unread,
-            truth: log.info.truth.as_ref(),
-            timing_fit: opening.timing.as_ref(),
-        },
-    );
-    Ok((report, rates))
-}
-
 /// Runs the sweep; writes and prints the table and the plots asked for.
 pub(crate) fn run(args: &TuneArgs) -> Result<Vec<Row>> {
-    let grids: Vec<Grid> = args
-        .grids
-        .iter()
-        .map(|g| Grid::parse(g).map_err(anyhow::Error::msg))
-        .collect::<Result<_>>()?;
+    let grids = parse_grids(&args.grids)?;
     let all = settings(&grids);
     let started = Instant::now();
-    let logs: Vec<Loaded> = args
-        .logs
-        .iter()
-        .map(|p| load(p).with_context(|| format!("decoding {}", p.display())))
-        .collect::<Result<_>>()?;
+    let logs = decode(&args.logs)?;
     let decoded = started.elapsed();
+    let mission = args.mission.options();
     // Check every setting against the first log's mission before the sweep,
     // so that a bad grid value fails at once, naming its key.
-    for s in &all {
-        meshwatch_analyze::Mission::layered(
-            logs[0].info.embedded_mission.as_deref(),
-            None,
-            &args.mission.sets_with(s),
-        )?;
-    }
+    check_settings(&logs[0], &mission, &all)?;
     let total = all.len() * logs.len();
-    let done = AtomicUsize::new(0);
     let terminal = !args.quiet && std::io::stderr().is_terminal();
     let bar = if terminal {
         let b = indicatif::ProgressBar::new(total as u64);
@@ -142,62 +78,29 @@ pub(crate) fn run(args: &TuneArgs) -> Result<Vec<Row>> {
     } else {
         indicatif::ProgressBar::hidden()
     };
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(args.jobs.unwrap_or(0))
-        .build()
-        .context("starting the worker threads")?;
-    let results: Vec<Result<(Row, Option<RateDistribution>)>> = pool.install(|| {
-        all.par_iter()
-            .map(|setting| {
-                let reports = logs
-                    .iter()
-                    .map(|log| {
-                        let r = replay_one(log, args, setting);
-                        let n = done.fetch_add(1, Ordering::Relaxed) + 1;
-                        bar.set_position(n as u64);
-                        if !terminal && !args.quiet && (n.is_multiple_of(10) || n == total) {
-                            eprintln!(
-                                "tune: {n}/{total} replays, {:.1} s",
-                                started.elapsed().as_secs_f64()
-                            );
-                        }
-                        r
-                    })
-                    .collect::<Result<Vec<_>>>()?;
-                let (reports, parts): (Vec<Report>, Vec<_>) = reports.into_iter().unzip();
-                let rates = parts.into_iter().flatten().reduce(|mut a, b| {
-                    a.merge(b);
-                    a
-                });
-                Ok((measure(setting, &reports), rates))
-            })
-            .collect()
-    });
+    let options = SweepOptions {
+        mission,
+        plots: args.plots(),
+        jobs: args.jobs,
+    };
+    let progress = |n: usize, total: usize| {
+        bar.set_position(n as u64);
+        if !terminal && !args.quiet && (n.is_multiple_of(10) || n == total) {
+            eprintln!(
+                "tune: {n}/{total} replays, {:.1} s",
+                started.elapsed().as_secs_f64()
+            );
+        }
+    };
+    let swept = sweep(&logs, &all, &options, &progress);
     bar.finish_and_clear();
-    let (mut rows, rates): (Vec<Row>, Vec<Option<RateDistribution>>) = results
-        .into_iter()
-        .collect::<Result<Vec<_>>>()?
-        .into_iter()
-        .unzip();
-    let rates: Vec<RateDistribution> = rates.into_iter().flatten().collect();
-    rank(&mut rows);
+    let swept = swept?;
     if let Some(out) = &args.out {
-        let bytes = match out.extension().and_then(|e| e.to_str()) {
-            Some("json") => serde_json::to_vec_pretty(&rows).expect("rows serialise"),
-            Some("csv") => to_csv(&rows).into_bytes(),
-            _ => anyhow::bail!("--out {}: expected a .csv or .json file", out.display()),
-        };
-        write_atomically(out, &bytes)?;
+        write_rows(&swept.rows, out)?;
     }
     if args.plots() {
-        let defaults = default_settings(&logs[0], args, &all)?;
-        let name = sweep_name(&args.logs, &grids);
-        let sweep = meshwatch_viz::Sweep {
-            rows: &rows,
-            rates: &rates,
-            defaults: &defaults,
-            name: &name,
-        };
+        let plots = sweep_plots(&logs[0], &args.logs, &grids, &options.mission, &all)?;
+        let sweep = plots.of(&swept);
         if let Some(rrd) = &args.rrd {
             let stats = meshwatch_viz::draw_sweep(&sweep, rrd)?;
             if !args.quiet {
@@ -219,7 +122,7 @@ pub(crate) fn run(args: &TuneArgs) -> Result<Vec<Row>> {
         }
     }
     if !args.quiet {
-        print!("{}", to_csv(&rows).replace(',', "\t"));
+        print!("{}", to_csv(&swept.rows).replace(',', "\t"));
         println!(
             "{} settings x {} logs: decoded once in {:.2} s, replayed in {:.2} s",
             all.len(),
@@ -228,43 +131,5 @@ pub(crate) fn run(args: &TuneArgs) -> Result<Vec<Row>> {
             (started.elapsed() - decoded).as_secs_f64()
         );
     }
-    Ok(rows)
-}
-
-/// The settings of the grid that leave the mission as it is (`--set` and
-/// the mission file applied, the grid not): the defaults the plots mark.
-fn default_settings(
-    log: &Loaded,
-    args: &TuneArgs,
-    all: &[Vec<(String, String)>],
-) -> Result<Vec<std::collections::BTreeMap<String, String>>> {
-    let file = args.mission.file_text()?;
-    let layered = |sets: &[String]| {
-        meshwatch_analyze::Mission::layered(
-            log.info.embedded_mission.as_deref(),
-            file.as_deref(),
-            sets,
-        )
-    };
-    let base = layered(&args.mission.sets)?;
-    let mut defaults = Vec::new();
-    for s in all {
-        if layered(&args.mission.sets_with(s))? == base {
-            defaults.push(s.iter().cloned().collect());
-        }
-    }
-    Ok(defaults)
-}
-
-/// The recording's name: the logs' file names and the grid's keys.
-fn sweep_name(logs: &[PathBuf], grids: &[Grid]) -> String {
-    let names: Vec<String> = logs
-        .iter()
-        .map(|p| {
-            p.file_name()
-                .map_or_else(|| p.display().to_string(), |n| n.to_string_lossy().into())
-        })
-        .collect();
-    let keys: Vec<&str> = grids.iter().map(|g| g.key.as_str()).collect();
-    format!("tune {} over {}", keys.join(" x "), names.join(", "))
+    Ok(swept.rows)
 }

@@ -1,0 +1,53 @@
+//! meshwatch, the application layer: the crates wired together, once, for
+//! the `meshwatch` CLI and the Python package (`python/`) alike.
+//!
+//! The crates below do the work: `meshwatch-ingest` reads recordings,
+//! `meshwatch-analyze` replays them through the detectors and reports,
+//! `meshwatch-viz` draws, `meshwatch-sim` simulates. This crate opens
+//! recordings and turns their records into replay events ([`open_log`],
+//! [`load`]), reads what a replay must know first ([`Opening`]), layers the
+//! mission ([`MissionOptions`]), and runs the commands' pipelines:
+//!
+//! - [`analyze`]: the streaming replay of recordings into a report
+//!   ([`Outcome`]), drawing as it goes ([`finish_drawing`]);
+//! - [`sweep`]: `tune`'s grid of settings replayed over decoded logs
+//!   ([`decode`], [`replay_one`]), the rows ranked;
+//! - [`describe`]: what recordings hold;
+//! - [`Simulation`]: a scenario recorded as a log.
+//!
+//! It prints nothing and shows no progress (its callers do, through
+//! [`Progress`] and `sweep`'s callback); errors are `anyhow` errors whose
+//! messages name the file, topic, time and field.
+//!
+//! ```no_run
+//! use meshwatch::{analyze, AnalyzeOptions};
+//! let options = AnalyzeOptions {
+//!     logs: vec!["sample_logs/paper_sim_n10.mcap".into()],
+//!     ..AnalyzeOptions::default()
+//! };
+//! let outcome = analyze(&options, None, &mut ())?;
+//! print!("{}", outcome.report.summary());
+//! # Ok::<(), anyhow::Error>(())
+//! ```
+
+#![warn(missing_docs)]
+
+mod describe;
+mod load;
+mod mission;
+mod pipeline;
+mod simulate;
+mod sweep;
+
+pub use describe::{damaged, describe};
+pub use load::{
+    classify, load, open_log, opening_in_memory, opening_of_files, reader_losses, Classified,
+    Loaded, LogInfo, Opening,
+};
+pub use mission::{MissionFile, MissionOptions};
+pub use pipeline::{analyze, finish_drawing, AnalyzeOptions, Outcome, Progress};
+pub use simulate::Simulation;
+pub use sweep::{
+    check_settings, decode, parse_grids, replay_one, rows_file, sweep, sweep_plots, write_rows,
+    Setting, SweepOptions, SweepPlots, Swept,
+};

@@ -1,0 +1,358 @@
+//! The streaming analysis: open the recordings, read their opening (clocks
+//! and timing rule), replay every record through the detectors as it is
+//! read, hand the detector series to a drawing piece by piece, and report.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use anyhow::{Context, Result};
+use meshwatch_analyze::{
+    Analysis, DetectorSetup, GroundTruth, MessageUse, PairSeries, Profile, Replay, ReplayOptions,
+    Report, ReportInput, RobotId, RobotTable, TopicRole,
+};
+use meshwatch_ingest::LogReader;
+use meshwatch_viz::{DrawInput, DrawStats, Drawing};
+
+use crate::load::{classify, open_log, opening_of_files, reader_losses, Classified};
+use crate::mission::MissionOptions;
+
+/// What to analyse, and how.
+#[derive(Clone, Debug, Default)]
+pub struct AnalyzeOptions {
+    /// Recordings: .mcap files, rosbag2 directories or .db3 files, merged by
+    /// log time when several.
+    pub logs: Vec<PathBuf>,
+    /// Directories of .msg files for types a recording carries no
+    /// definition of.
+    pub msg_paths: Vec<PathBuf>,
+    /// The mission and profile.
+    pub mission: MissionOptions,
+    /// Keep every pair's whole detector series ([`Outcome::take_series`]),
+    /// also the pieces a drawing was sent.
+    pub keep_series: bool,
+}
+
+/// Told how far the replay has come.
+pub trait Progress {
+    /// The replay starts; `total`: the messages the recordings declare,
+    /// when they do.
+    fn start(&mut self, total: Option<u64>) {
+        let _ = total;
+    }
+    /// `read` messages have been read (called every 4096).
+    fn read(&mut self, read: u64) {
+        let _ = read;
+    }
+    /// The replay is over.
+    fn finish(&mut self) {}
+}
+
+/// No progress shown.
+impl Progress for () {}
+
+/// A finished analysis with everything around it.
+pub struct Outcome {
+    /// What the replay found.
+    pub analysis: Analysis,
+    /// The report of it.
+    pub report: Report,
+    /// The detectors' numbers it ran with.
+    pub setup: Arc<DetectorSetup>,
+    /// The ground truth the recordings embed.
+    pub truth: Option<GroundTruth>,
+    /// Some input could not be used.
+    pub incomplete: bool,
+    /// With [`AnalyzeOptions::keep_series`]: the pieces of series sent to
+    /// the drawing (the rest is in the analysis).
+    drawn: Vec<PairSeries>,
+}
+
+impl Outcome {
+    /// With [`AnalyzeOptions::keep_series`]: every pair's whole series, by
+    /// observer then subject id (the pieces a drawing got, then what the
+    /// analysis kept). Take it after [`finish_drawing`], which draws what
+    /// the analysis kept.
+    pub fn take_series(&mut self) -> Vec<PairSeries> {
+        let mut whole: BTreeMap<(RobotId, RobotId), PairSeries> = BTreeMap::new();
+        let pieces = std::mem::take(&mut self.drawn)
+            .into_iter()
+            .chain(std::mem::take(&mut self.analysis.series));
+        for piece in pieces {
+            let key = (piece.observer, piece.subject);
+            match whole.get_mut(&key) {
+                None => {
+                    whole.insert(key, piece);
+                }
+                Some(w) => append(w, piece),
+            }
+        }
+        whole.into_values().collect()
+    }
+}
+
+/// `piece`, the next piece of `whole`'s pair, appended to it.
+fn append(whole: &mut PairSeries, piece: PairSeries) {
+    whole.t_s.extend(piece.t_s);
+    for q in 0..4 {
+        whole.a_plus[q].extend(&piece.a_plus[q]);
+        whole.a_minus[q].extend(&piece.a_minus[q]);
+        whole.s_plus[q].extend(&piece.s_plus[q]);
+        whole.s_minus[q].extend(&piece.s_minus[q]);
+        whole.residual[q].extend(&piece.residual[q]);
+    }
+    whole.switch_rate.extend(piece.switch_rate);
+    whole.verdict.extend(piece.verdict);
+}
+
+/// Detector samples a streamed drawing takes from the replay at a time
+/// (about 150 bytes each while held). `MESHWATCH_DRAW_PIECE` sets another
+/// (the tests draw a short log in many pieces).
+const DRAW_PIECE: usize = 1 << 17;
+
+fn draw_piece() -> usize {
+    std::env::var("MESHWATCH_DRAW_PIECE")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .filter(|&n| n > 0)
+        .unwrap_or(DRAW_PIECE)
+}
+
+/// Reads, replays and reports; with a `drawing`, the detector series are
+/// sent to it as the replay makes them ([`finish_drawing`] is the
+/// caller's, after this).
+pub fn analyze(
+    options: &AnalyzeOptions,
+    drawing: Option<&mut Drawing>,
+    progress: &mut dyn Progress,
+) -> Result<Outcome> {
+    let logs = &options.logs;
+    let replay_options = ReplayOptions {
+        series: drawing.is_some() || options.keep_series,
+        trails: drawing.is_some(),
+        ..Default::default()
+    };
+    let (reader, info) = open_log(logs, &options.msg_paths)?;
+    if let Some(d) = drawing.as_deref() {
+        d.check_observer(&info.robots)?;
+    }
+    let mut setup = options.mission.setup(&info, &[])?;
+    let profile = options.mission.profile(&info)?;
+    // What the replay must know first: the robots' clocks, and the timing
+    // rule when the mission leaves it to the log.
+    let opening = opening_of_files(logs, &options.msg_paths, &setup, profile, &info)?;
+    opening.apply(&mut setup);
+    let setup = Arc::new(setup);
+    progress.start(info.declared);
+    let replay_options = ReplayOptions {
+        clocks: opening.clocks,
+        ..replay_options
+    };
+    let run = replay(
+        reader,
+        Stream {
+            setup: setup.clone(),
+            profile,
+            robots: RobotTable::new(&info.robots),
+            options: replay_options,
+            keep: options.keep_series,
+        },
+        progress,
+        drawing,
+    )?;
+    progress.finish();
+    let Replayed {
+        analysis,
+        read,
+        mut unread,
+        reader,
+        drawn,
+    } = run;
+    reader_losses(&reader, &mut unread);
+    let report = Report::build(
+        &analysis,
+        &setup,
+        ReportInput {
+            logs: logs.iter().map(|p| p.display().to_string()).collect(),
+            read,
+            unread: &unread,
+            truth: info.truth.as_ref(),
+            timing_fit: opening.timing.as_ref(),
+        },
+    );
+    let incomplete = !(unread.is_complete() && analysis.messages.is_complete());
+    Ok(Outcome {
+        analysis,
+        report,
+        setup,
+        truth: info.truth,
+        incomplete,
+        drawn,
+    })
+}
+
+/// Finishes a drawing the replay streamed its series into: what each sink
+/// got.
+pub fn finish_drawing(outcome: &Outcome, drawing: Drawing) -> Result<Vec<DrawStats>> {
+    let name = drawing.name().to_string();
+    let what = drawing.describe();
+    let input = DrawInput {
+        analysis: &outcome.analysis,
+        report: &outcome.report,
+        setup: &outcome.setup,
+        truth: outcome.truth.as_ref(),
+        name: &name,
+    };
+    drawing
+        .finish(&input)
+        .with_context(|| format!("drawing to {what}"))
+}
+
+/// What the streaming replay is run with.
+struct Stream {
+    setup: Arc<DetectorSetup>,
+    profile: Profile,
+    robots: RobotTable,
+    options: ReplayOptions,
+    /// Keep the pieces sent to the drawing.
+    keep: bool,
+}
+
+struct Replayed {
+    analysis: Analysis,
+    read: u64,
+    unread: MessageUse,
+    reader: LogReader,
+    drawn: Vec<PairSeries>,
+}
+
+/// The role of each topic, found once per topic. A reader hands out one
+/// `Arc` per channel, so its address finds the role without a string
+/// compare; the `Arc`s are kept so that no address is reused.
+#[derive(Default)]
+struct Roles {
+    index: std::collections::HashMap<usize, usize>,
+    roles: Vec<(Arc<str>, Option<TopicRole>)>,
+}
+
+impl Roles {
+    fn of(&mut self, topic: &Arc<str>) -> &Option<TopicRole> {
+        let key = Arc::as_ptr(topic) as *const u8 as usize;
+        let i = *self.index.entry(key).or_insert_with(|| {
+            self.roles.push((topic.clone(), TopicRole::classify(topic)));
+            self.roles.len() - 1
+        });
+        &self.roles[i].1
+    }
+}
+
+/// Calls `f` on every record of `reader`, in order, reading into one
+/// [`Record`](meshwatch_ingest::Record) so that its buffers are reused.
+///
+/// Reading ahead on a second thread (decoding overlapping the replay) was
+/// measured and does not pay on this workload: the consumer's cache misses
+/// on records another core wrote cost more than the overlap saves
+/// (BENCHMARKS.md).
+fn for_each_record(
+    mut reader: LogReader,
+    mut f: impl FnMut(&meshwatch_ingest::Record) -> Result<()>,
+) -> Result<LogReader> {
+    let mut record = meshwatch_ingest::Record::default();
+    while let Some(item) = reader.next_into(&mut record) {
+        item?;
+        f(&record)?;
+    }
+    Ok(reader)
+}
+
+fn replay(
+    reader: LogReader,
+    stream: Stream,
+    progress: &mut dyn Progress,
+    mut drawing: Option<&mut Drawing>,
+) -> Result<Replayed> {
+    let Stream {
+        setup,
+        profile,
+        robots,
+        options,
+        keep,
+    } = stream;
+    let piece = draw_piece();
+    // A map piece is drawn at least every this many seconds of log, even
+    // when few detector samples come in (the tracks are held until then).
+    const MAP_PIECE_S: f64 = 300.0;
+    // The map is drawn up to this far behind the latest stamp, so that
+    // every broadcast, true pose and transition before the cut is in.
+    let margin = setup.mission.detector.restart_gap.max(2.0);
+    let mut map_cut = 0.0f64;
+    let mut replay: Option<Replay> = None;
+    let mut unread = MessageUse::default();
+    let mut read = 0u64;
+    let mut roles = Roles::default();
+    let mut drawn = Vec::new();
+    let reader = for_each_record(reader, |record| {
+        read += 1;
+        if read.is_multiple_of(4096) {
+            progress.read(read);
+        }
+        let replay = replay.get_or_insert_with(|| {
+            Replay::new(
+                setup.clone(),
+                profile,
+                robots.clone(),
+                record.log_time_ns,
+                options.clone(),
+            )
+        });
+        let role = roles.of(&record.topic);
+        let event = match classify(role, &record.topic, &record.message) {
+            Classified::Event(e) => e,
+            Classified::Ignored(reason) => {
+                unread.skip(reason);
+                return Ok(());
+            }
+            Classified::Unusable(reason) => {
+                replay.skip(reason);
+                return Ok(());
+            }
+        };
+        replay.push(event);
+        if let Some(d) = drawing.as_deref_mut() {
+            let map_due = options.trails && replay.latest_s() - margin - map_cut >= MAP_PIECE_S;
+            if replay.buffered_samples() >= piece || map_due {
+                let pieces = replay.take_series();
+                d.series(&setup, replay.robots(), replay.start_ns(), &pieces)
+                    .with_context(|| format!("drawing to {}", d.describe()))?;
+                if keep {
+                    drawn.extend(pieces);
+                }
+                // The map up to the margin behind, after the series (a pair
+                // counts in the robots' colours from its first sample).
+                let cut = replay.latest_s() - margin;
+                if options.trails && cut > map_cut {
+                    map_cut = cut;
+                    let tracks = replay.take_tracks(cut);
+                    d.map(
+                        &setup,
+                        replay.robots(),
+                        replay.start_ns(),
+                        replay.transitions(),
+                        &tracks,
+                        cut,
+                    )
+                    .with_context(|| format!("drawing to {}", d.describe()))?;
+                }
+            }
+        }
+        Ok(())
+    })?;
+    let replay = replay.unwrap_or_else(|| Replay::new(setup, profile, robots, 0, options));
+    Ok(Replayed {
+        analysis: replay.finish(),
+        read,
+        unread,
+        reader,
+        drawn,
+    })
+}
