@@ -20,6 +20,16 @@ pub struct TopicInfo {
     pub message_count: Option<u64>,
     /// Where the definition its messages are decoded with comes from.
     pub definition: DefinitionSource,
+    /// The message (serialization) encoding: `cdr` for ROS 2.
+    pub message_encoding: String,
+    /// The encoding of the definition the recording embeds (`ros2msg`,
+    /// `ros2idl`, `jsonschema`, ...); empty when it embeds none.
+    pub schema_encoding: String,
+    /// Why none of its messages can be decoded, when that is known without
+    /// reading them: a message encoding other than CDR, a definition that
+    /// contradicts the log schema's, no usable definition for dynamic
+    /// decoding.
+    pub undecodable: Option<String>,
 }
 
 /// Part of a recording that could not be read at all: a cut-off end, a chunk

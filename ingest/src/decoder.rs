@@ -4,8 +4,8 @@
 
 use std::sync::Arc;
 
-use crate::accounting::SkipCounter;
-use crate::definition::DefError;
+use crate::accounting::{SkipCounter, TopicInfo};
+use crate::definition::{service_event_schema, DefError};
 use crate::dynamic::decode_value;
 use crate::options::DecodeContext;
 use crate::record::{KnownType, Message, Record};
@@ -20,6 +20,15 @@ pub(crate) struct ChannelDecoder {
     definition: DefinitionSource,
     /// The embedded definition could not be used: why, and what was done.
     definition_error: Option<String>,
+    /// The message (serialization) encoding: `cdr` for ROS 2.
+    message_encoding: String,
+    /// The embedded definition's encoding; empty when there is none.
+    schema_encoding: String,
+    /// Decoded as the empty message its empty embedded definition says.
+    empty_embedded: bool,
+    /// Why it cannot be decoded and what meshwatch decodes, when longer
+    /// than the skip reason.
+    explained: Option<String>,
 }
 
 #[derive(Clone, Debug)]
@@ -37,9 +46,30 @@ enum Decoder {
 /// An embedded schema: its encoding (`ros2msg`, `ros2idl`) and text.
 pub(crate) type SchemaRef<'a> = Option<(&'a str, &'a [u8])>;
 
+/// Why messages of the message encoding `encoding` cannot be decoded.
+pub(crate) fn not_cdr(encoding: &str) -> String {
+    format!("message encoding {encoding:?} is not CDR (meshwatch decodes ROS 2 CDR, `cdr`)")
+}
+
+/// The definition encodings meshwatch parses.
+fn is_ros_schema_encoding(encoding: &str) -> bool {
+    matches!(encoding, "ros2msg" | "ros2idl" | "")
+}
+
 impl ChannelDecoder {
     /// `encoding` is the message (serialization) encoding, `cdr` for ROS 2;
-    /// `schema` the definition the recording embeds, if any.
+    /// `schema` the definition the recording embeds, if any. The topic is
+    /// exposed under the context's robot when it names one.
+    ///
+    /// A channel whose message encoding is not CDR is not decoded, and its
+    /// definition is not parsed (a JSON channel's `jsonschema` is no
+    /// definition meshwatch reads, and no fault of the recording). An
+    /// embedded definition that is empty (`std_msgs/msg/Empty`, 0 bytes) is
+    /// an empty message, unless meshwatch knows the type otherwise (then the
+    /// writer left it out). A service event channel (`pkg/srv/X_Event`)
+    /// whose definition is the `.srv` text (request `---` response), as
+    /// rosbag2 records them, is read as the event message rosidl generates
+    /// from it ([`service_event_schema`]).
     pub(crate) fn new(
         topic: &str,
         type_name: &str,
@@ -47,10 +77,35 @@ impl ChannelDecoder {
         schema: SchemaRef<'_>,
         ctx: &DecodeContext,
     ) -> Self {
-        let (schema_encoding, schema_text) = schema.unwrap_or(("ros2msg", b""));
-        let resolved = ctx
-            .registry
-            .resolve_schema(type_name, schema_encoding, schema_text);
+        let topic = ctx.exposed_topic(topic);
+        let schema_encoding = schema.map_or("", |(e, _)| e).to_owned();
+        let known = KnownType::from_type_name(type_name);
+        if encoding != "cdr" {
+            return Self::not_cdr(&topic, type_name, encoding, schema, schema_encoding, ctx);
+        }
+        let srv_text;
+        let schema = match schema {
+            Some((enc, text)) if enc == "ros2msg" || enc.is_empty() => {
+                match service_event_schema(type_name, &String::from_utf8_lossy(text)) {
+                    Some(t) => {
+                        srv_text = t;
+                        Some((enc, srv_text.as_bytes()))
+                    }
+                    None => schema,
+                }
+            }
+            _ => schema,
+        };
+        let empty_embedded = matches!(schema, Some((enc, text))
+            if is_ros_schema_encoding(enc) && text.iter().all(u8::is_ascii_whitespace))
+            && ctx.registry.get(type_name).is_none();
+        let (schema_enc, schema_text) = schema.unwrap_or(("ros2msg", b""));
+        let resolved = if empty_embedded {
+            ctx.registry.resolve_empty(type_name)
+        } else {
+            ctx.registry
+                .resolve_schema(type_name, schema_enc, schema_text)
+        };
         let definition = match &resolved {
             Ok((_, source)) => *source,
             Err(_) if !schema_text.is_empty() => DefinitionSource::Embedded,
@@ -59,7 +114,6 @@ impl ChannelDecoder {
                 .get(type_name)
                 .map_or(DefinitionSource::Missing, |(_, s)| s),
         };
-        let known = KnownType::from_type_name(type_name);
         let definition_error = match &resolved {
             Err(e) if !schema_text.is_empty() => Some(match known {
                 Some(_) => format!(
@@ -74,9 +128,7 @@ impl ChannelDecoder {
             }),
             _ => None,
         };
-        let decoder = if encoding != "cdr" {
-            Decoder::Unusable(format!("message encoding {encoding:?} is not CDR"))
-        } else if let Some(kind) = known {
+        let decoder = if let Some(kind) = known {
             known_decoder(kind, &resolved)
         } else {
             match resolved {
@@ -88,12 +140,81 @@ impl ChannelDecoder {
             }
         };
         ChannelDecoder {
-            topic: topic.into(),
+            topic: topic.as_ref().into(),
             type_name: type_name.into(),
             decoder,
             definition,
             definition_error,
+            message_encoding: encoding.to_owned(),
+            schema_encoding,
+            empty_embedded,
+            explained: None,
         }
+    }
+
+    /// A channel whose message encoding is not CDR: every message is
+    /// skipped, and its definition is not parsed.
+    fn not_cdr(
+        topic: &str,
+        type_name: &str,
+        encoding: &str,
+        schema: SchemaRef<'_>,
+        schema_encoding: String,
+        ctx: &DecodeContext,
+    ) -> Self {
+        let explained = if is_ros_schema_encoding(&schema_encoding) || schema.is_none() {
+            not_cdr(encoding)
+        } else {
+            format!(
+                "message encoding {encoding:?} is not CDR (its schema encoding is {schema_encoding:?}; \
+                 meshwatch decodes ROS 2 CDR, `cdr`, with ros2msg or ros2idl definitions)"
+            )
+        };
+        let definition = match schema {
+            Some((_, text)) if !text.is_empty() => DefinitionSource::Embedded,
+            _ => ctx
+                .registry
+                .get(type_name)
+                .map_or(DefinitionSource::Missing, |(_, s)| s),
+        };
+        ChannelDecoder {
+            topic: topic.into(),
+            type_name: type_name.into(),
+            decoder: Decoder::Unusable(format!("message encoding {encoding:?} is not CDR")),
+            explained: Some(explained),
+            definition,
+            definition_error: None,
+            message_encoding: encoding.to_owned(),
+            schema_encoding,
+            empty_embedded: false,
+        }
+    }
+
+    /// The topic as a recording declares it, with `count` messages.
+    pub(crate) fn topic_info(&self, count: Option<u64>) -> TopicInfo {
+        TopicInfo {
+            topic: self.topic.to_string(),
+            type_name: self.type_name.to_string(),
+            message_count: count,
+            definition: self.definition,
+            message_encoding: self.message_encoding.clone(),
+            schema_encoding: self.schema_encoding.clone(),
+            undecodable: self.unusable().map(str::to_owned),
+        }
+    }
+
+    /// Why none of this channel's messages can be decoded, when so.
+    pub(crate) fn unusable(&self) -> Option<&str> {
+        match &self.decoder {
+            Decoder::Unusable(why) => Some(self.explained.as_deref().unwrap_or(why)),
+            _ => None,
+        }
+    }
+
+    /// Whether decoding reads the payload (a type outside the log schema,
+    /// not decoded dynamically, passes as it is).
+    pub(crate) fn reads_payload(&self) -> bool {
+        matches!(self.decoder, Decoder::Known(_) | Decoder::Dynamic(_))
     }
 
     /// Why the recording's own definition of this channel's type could not
@@ -109,10 +230,6 @@ impl ChannelDecoder {
 
     pub(crate) fn type_name(&self) -> &str {
         &self.type_name
-    }
-
-    pub(crate) fn definition(&self) -> DefinitionSource {
-        self.definition
     }
 
     /// Decodes one payload into `record`; `false` with the failure counted.
@@ -152,6 +269,21 @@ impl ChannelDecoder {
             }
         };
         if let Err(e) = result {
+            if self.empty_embedded {
+                // An empty schema may also be a writer's "I have none".
+                let why = format!(
+                    "no usable definition: the recording's definition of {} is empty, but its payloads are not",
+                    self.type_name
+                );
+                skipped.add(
+                    &self.topic,
+                    &self.type_name,
+                    log_time_ns,
+                    why,
+                    e.to_string(),
+                );
+                return false;
+            }
             skipped.add(
                 &self.topic,
                 &self.type_name,

@@ -1,5 +1,10 @@
 //! Why a recording could not be read ([`ReadError`]) or written
 //! ([`WriteError`]).
+//!
+//! Each variant's text says what was being done and where; the error it
+//! wraps, if any, is its [`std::error::Error::source`] and is not repeated in
+//! its text: the CLI prints the whole chain, so a text that repeated its
+//! source printed the OS error twice.
 
 use std::path::{Path, PathBuf};
 
@@ -10,7 +15,7 @@ use crate::definition::DefError;
 #[derive(Debug, thiserror::Error)]
 pub enum ReadError {
     /// A file or directory could not be read.
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io {
         /// The file or directory.
         path: PathBuf,
@@ -27,16 +32,16 @@ pub enum ReadError {
         why: String,
     },
     /// A `.db3` that sqlite3 cannot read.
-    #[error("{path}: sqlite3: {source}")]
+    #[error("{path}: sqlite3")]
     Sqlite {
         /// The file or directory.
         path: PathBuf,
         /// What the underlying library said.
         #[source]
-        source: rusqlite::Error,
+        source: SqliteError,
     },
     /// A `metadata.yaml` that does not parse.
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Yaml {
         /// The file or directory.
         path: PathBuf,
@@ -45,7 +50,7 @@ pub enum ReadError {
         source: serde_yaml::Error,
     },
     /// A `--msg-path` directory with a definition that does not parse.
-    #[error("{path}: {source}")]
+    #[error("{}", definition_context(path, source))]
     Definition {
         /// The directory.
         path: PathBuf,
@@ -62,21 +67,104 @@ pub enum ReadError {
         storage: String,
     },
     /// Not a recording meshwatch knows.
-    #[error("{path}: not a recording meshwatch knows (expected an .mcap or .db3 file or a rosbag2 directory)")]
+    #[error("{path}: not a recording meshwatch knows (expected an .mcap or .db3 file, a file-compressed .mcap.zstd or .db3.zstd, or a rosbag2 directory)")]
     UnknownFormat {
         /// The file or directory.
         path: PathBuf,
+    },
+    /// A ROS 1 bag: what it is and how to convert it.
+    #[error("{path}: a ROS 1 bag (format {version}); meshwatch reads ROS 2 recordings: convert it first, e.g. `rosbags-convert --src {path} --dst DIR`, and give DIR")]
+    Ros1Bag {
+        /// The file.
+        path: PathBuf,
+        /// Its format version (`2.0`, `1.2`).
+        version: String,
+    },
+    /// A bag's `metadata.yaml` given instead of its directory.
+    #[error("{path}: the metadata.yaml of a rosbag2 bag; give the bag's directory instead: {dir}")]
+    MetadataYamlPath {
+        /// The file.
+        path: PathBuf,
+        /// The bag's directory.
+        dir: PathBuf,
+    },
+    /// A directory with no `metadata.yaml` and no storage file the
+    /// reindexer would take.
+    #[error("{}", no_storage_text(dir, recordings))]
+    NoStorageFiles {
+        /// The directory.
+        dir: PathBuf,
+        /// Other recordings found in it (files, `name/` for bags).
+        recordings: Vec<String>,
+    },
+    /// A directory without `metadata.yaml` whose storage files are not all
+    /// of one storage.
+    #[error("{dir}: no metadata.yaml, and its storage files mix sqlite3 and mcap ({}): give them as files", files.join(", "))]
+    MixedStorage {
+        /// The directory.
+        dir: PathBuf,
+        /// Its storage files.
+        files: Vec<String>,
+    },
+    /// A zstd-compressed storage file that cannot be decompressed, or
+    /// decompresses past the cap.
+    #[error("{path}: zstd-compressed storage that cannot be used: {why}")]
+    Decompression {
+        /// The compressed file.
+        path: PathBuf,
+        /// What is wrong.
+        why: String,
     },
     /// No recording was given.
     #[error("no recording given")]
     NoInput,
 }
 
+fn no_storage_text(dir: &Path, recordings: &[String]) -> String {
+    let mut text = format!(
+        "{}: a directory with no metadata.yaml and no storage files named NAME_N.db3 or \
+         NAME_N.mcap (as `ros2 bag reindex` looks for)",
+        dir.display()
+    );
+    if recordings.is_empty() {
+        text.push_str("; it holds no recording");
+    } else {
+        text.push_str(&format!(
+            "; it holds recordings: {}; give them as paths",
+            recordings.join(", ")
+        ));
+    }
+    text
+}
+
+/// The text of [`ReadError::Definition`]: the directory, unless the error
+/// it wraps names it already (the directory itself could not be read).
+fn definition_context(path: &Path, source: &DefError) -> String {
+    match source {
+        DefError::Io { path: p, .. } if Path::new(p) == path => "message definitions".to_owned(),
+        _ => format!("message definitions in {}", path.display()),
+    }
+}
+
+/// A sqlite error, ending the chain: rusqlite's own `source()` repeats its
+/// text when sqlite gave no message ("Error code 11: The database disk
+/// image is malformed" twice).
+#[derive(Debug)]
+pub struct SqliteError(pub rusqlite::Error);
+
+impl std::fmt::Display for SqliteError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.0.fmt(f)
+    }
+}
+
+impl std::error::Error for SqliteError {}
+
 /// Why writing a log failed.
 #[derive(Debug, thiserror::Error)]
 pub enum WriteError {
     /// A file or directory could not be written.
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io {
         /// The file or directory.
         path: PathBuf,
@@ -85,13 +173,13 @@ pub enum WriteError {
         source: std::io::Error,
     },
     /// The `mcap` crate's writer failed.
-    #[error("MCAP: {0}")]
+    #[error("MCAP")]
     Mcap(#[source] McapFailure),
     /// sqlite3 failed.
-    #[error("sqlite3: {0}")]
-    Sqlite(#[from] rusqlite::Error),
+    #[error("sqlite3")]
+    Sqlite(#[source] SqliteError),
     /// `metadata.yaml` could not be written.
-    #[error("metadata.yaml: {0}")]
+    #[error("metadata.yaml")]
     Yaml(#[from] serde_yaml::Error),
     /// A type with no bundled definition.
     #[error(transparent)]
@@ -118,6 +206,12 @@ pub enum WriteError {
         /// The destination.
         path: PathBuf,
     },
+}
+
+impl From<rusqlite::Error> for WriteError {
+    fn from(e: rusqlite::Error) -> Self {
+        WriteError::Sqlite(SqliteError(e))
+    }
 }
 
 impl WriteError {

@@ -12,23 +12,30 @@
 //! Main types:
 //! - [`LogWriter`] writes a recording in a [`Format`] (MCAP, rosbag2 with
 //!   sqlite3 or MCAP storage): messages of any [`RosMessage`], metadata maps.
-//! - [`open`] / [`open_with`] read one (an `.mcap`, a rosbag2 directory, a
-//!   `.db3` alone), [`open_many`] several merged by log time: a
-//!   [`LogReader`] gives the metadata, the topics, and [`Record`]s
-//!   (`topic`, `log_time_ns`, [`Message`]) through its iterator or, reusing
-//!   one record's allocations, [`LogReader::next_into`]. Messages it cannot
-//!   decode are counted in [`LogReader::skipped`], what it cannot read at
-//!   all in [`LogReader::losses`]; [`LogReader::accounting`] adds them up
-//!   against what the file declares.
+//! - [`open`] / [`open_with`] read one (an `.mcap`, a rosbag2 directory with
+//!   or without `metadata.yaml`, a `.db3` alone, a file-compressed
+//!   `.mcap.zstd` / `.db3.zstd`; bags compressed per message too),
+//!   [`open_many`] several merged by log time, each a path or a
+//!   [`LogSource`] (`NAME=PATH`: a robot's own recording, its `/odom`,
+//!   `/received`, `/status` read under `/NAME/`): a [`LogReader`] gives the
+//!   metadata, the topics, and [`Record`]s (`topic`, `log_time_ns`,
+//!   [`Message`]) through its iterator or, reusing one record's allocations,
+//!   [`LogReader::next_into`]. Messages it cannot decode are counted in
+//!   [`LogReader::skipped`], what it cannot read at all in
+//!   [`LogReader::losses`]; [`LogReader::accounting`] adds them up against
+//!   what the file declares. [`LogReader::inputs`] gives every input file's
+//!   size and SHA-256, hashed as it was read.
 //! - [`OpenOptions`]: a user's `.msg` directories (`--msg-path`), dynamic
 //!   decoding of types outside the log schema into [`Value`]s, the
-//!   decompressed chunk cap.
+//!   decompression caps (chunks, held chunks, whole files), hashing.
 //! - [`RosMessage`] is CDR encode / `decode_into` for `Broadcast`,
 //!   `Odometry`, `PoseStamped` and `Status`: the typed fast path.
 //! - [`MsgRegistry`] holds message definitions: bundled, a user's, and what a
 //!   recording embeds.
 //! - [`describe`] summarises recordings for `meshwatch info` ([`Info`],
-//!   [`render`]).
+//!   [`render`]) from what they say of themselves (an MCAP summary, a bag's
+//!   `metadata.yaml`), each figure with its source, or by reading every
+//!   message ([`describe_opts`], [`DescribeOptions::scan`]).
 //! - [`AtomicFile`] writes an output whole or not at all (a temporary file,
 //!   renamed): reports, tables, `.rrd` files and plots.
 //!
@@ -38,13 +45,16 @@
 //! `registry` (resolution of nested types), `cdr` (the wire format),
 //! `message` (the schema types on the wire), `dynamic` (value trees),
 //! `mcap_records` (sans-io MCAP framing) with `mcap_read` and `mcap_write`,
-//! `rosbag2` (bag directories, sqlite3 and MCAP storage); the reading front
-//! `read` over `record` (what it yields), `decoder` (one channel's
-//! payloads), `accounting` (the counts of messages read, and written),
+//! `rosbag2` (bag directories, sqlite3 and MCAP storage, `compression`:
+//! rosbag2's per-message and per-file zstd), `reindex` (bag directories
+//! without `metadata.yaml`); the reading front `read` over `detect` (what a
+//! file is, from its first bytes), `source` (`NAME=PATH`), `record` (what it
+//! yields), `decoder` (one channel's payloads), `accounting` (the counts of
+//! messages read, and written), `hash` (the inputs' SHA-256, as read),
 //! `merge` (several recordings as one) and `options`; the writing front
-//! `write`; `format` and `error`, which both fronts share; `info`; `atomic`,
-//! the one way an output file is written (whole or not at all), for every
-//! crate.
+//! `write`; `format` and `error`, which both fronts share; `info` over
+//! `summary_info` (what a recording says of itself); `atomic`, the one way
+//! an output file is written (whole or not at all), for every crate.
 //!
 //! Everything written is a pure function of the calls made: no clock is read.
 //!
@@ -77,9 +87,11 @@ mod bundled;
 mod cdr;
 mod decoder;
 mod definition;
+mod detect;
 mod dynamic;
 mod error;
 mod format;
+mod hash;
 mod info;
 mod mcap_read;
 mod mcap_records;
@@ -90,7 +102,10 @@ mod options;
 mod read;
 mod record;
 mod registry;
+mod reindex;
 mod rosbag2;
+mod source;
+mod summary_info;
 mod write;
 
 pub use accounting::{Accounting, Loss, Skipped, TopicCount, TopicInfo, Warning, WriteSummary};
@@ -102,12 +117,23 @@ pub use definition::{
     Field, FieldType, MsgSpec, Primitive,
 };
 pub use dynamic::{decode_value, decoded_budget, Value};
-pub use error::{McapFailure, ReadError, WriteError};
+pub use error::{McapFailure, ReadError, SqliteError, WriteError};
 pub use format::Format;
-pub use info::{describe, describe_with, render, FileInfo, Info, TopicSummary};
+pub use hash::InputFile;
+pub use info::{
+    describe, describe_opts, describe_with, render, DescribeOptions, FileInfo, Info, Sources,
+    TopicSummary,
+};
 pub use message::RosMessage;
-pub use options::{OpenOptions, DEFAULT_MAX_CHUNK_BYTES, DEFAULT_MAX_HELD_CHUNK_BYTES};
+pub use options::{
+    OpenOptions, DEFAULT_MAX_CHUNK_BYTES, DEFAULT_MAX_DECOMPRESSED_FILE_BYTES,
+    DEFAULT_MAX_HELD_CHUNK_BYTES,
+};
 pub use read::{open, open_many, open_with, LogReader};
 pub use record::{KnownType, Message, Record};
 pub use registry::{DefinitionSource, FieldKind, LayoutField, MsgLayout, MsgRegistry};
+pub use source::{
+    is_robot_name, is_unnamespaced_schema_topic, AsLogSource, LogSource, SourceError,
+    UNNAMESPACED_SCHEMA_LEAVES,
+};
 pub use write::LogWriter;

@@ -31,6 +31,7 @@ use std::sync::Arc;
 use crate::accounting::{Loss, SkipCounter, Skipped, TopicInfo, Warning};
 use crate::decoder::ChannelDecoder;
 use crate::error::ReadError;
+use crate::hash::{HashingFile, InputFile, InputHash};
 use crate::mcap_records::{
     self as rec, count_messages, decompress, decompress_partial, index_chunk, op, parse_channel,
     parse_chunk, parse_footer, parse_message, parse_metadata, parse_schema, ChunkError, MessageRef,
@@ -38,6 +39,9 @@ use crate::mcap_records::{
 };
 use crate::options::DecodeContext;
 use crate::record::Record;
+use crate::rosbag2::compression::{Decompressed, PayloadCodec, TempFile};
+use crate::rosbag2::metadata::BagInfo;
+use crate::summary_info::{seconds, Figure, PartFacts};
 
 /// A chunk as the summary indexes it.
 #[derive(Clone, Debug)]
@@ -82,10 +86,33 @@ struct SchemaInfo {
     data: Vec<u8>,
 }
 
+/// What the summary section gave, kept for [`McapReader::facts`].
+#[derive(Clone, Debug, Default)]
+struct SummaryFacts {
+    /// Statistics: message count, start and end log times.
+    stats: Option<(u64, u64, u64)>,
+    /// Least start and greatest end of the chunk indexes.
+    chunk_bounds: Option<(u64, u64)>,
+    /// Why there is no usable summary, when there is none.
+    missing: Option<String>,
+}
+
 /// An open MCAP file; iterate it for records.
 pub(crate) struct McapReader {
     path: PathBuf,
-    file: BufReader<File>,
+    file: BufReader<HashingFile>,
+    /// The input's hash record (also for a decompressed file, whose
+    /// compressed bytes were hashed when it was decompressed).
+    hash: Option<InputHash>,
+    /// The decompressed copy read, for a `.mcap.zstd`.
+    temp: Option<TempFile>,
+    /// Per-message zstd payloads ([`crate::rosbag2::compression`]).
+    codec: PayloadCodec,
+    /// Least and greatest log time of every message read.
+    seen: Option<(u64, u64)>,
+    summary_facts: SummaryFacts,
+    finished: bool,
+    distro: Option<String>,
     file_size: u64,
     ctx: Arc<DecodeContext>,
     mode: Mode,
@@ -114,13 +141,44 @@ pub(crate) struct McapReader {
 
 impl McapReader {
     /// Opens `path`, reads its summary (or, lacking one, scans its top-level
-    /// records once for metadata and channels) and gets ready to stream.
-    pub(crate) fn open(path: &Path, ctx: &Arc<DecodeContext>) -> Result<Self, ReadError> {
+    /// records once for metadata and channels) and gets ready to stream;
+    /// hashed as it is read when the context hashes inputs.
+    pub(crate) fn open_input(path: &Path, ctx: &Arc<DecodeContext>) -> Result<Self, ReadError> {
+        Self::open_named(path, path, ctx, ctx.input_hash(path, "mcap"), None)
+    }
+
+    /// A `.mcap.zstd` decompressed to `done`: read from there, named
+    /// `path`; its hash (of the compressed bytes) is already complete.
+    pub(crate) fn open_decompressed(
+        path: &Path,
+        done: Decompressed,
+        hash: Option<InputHash>,
+        ctx: &Arc<DecodeContext>,
+    ) -> Result<Self, ReadError> {
+        let mut r = Self::open_named(done.temp.path(), path, ctx, None, None)?;
+        r.hash = hash;
+        r.temp = Some(done.temp);
+        Ok(r)
+    }
+
+    /// Reads `open_path`, naming it `path` in what it reports; `hash` is
+    /// fed as it is read (complete once the reader is exhausted); `None`
+    /// for a look at its topics or summary.
+    pub(crate) fn open_named(
+        open_path: &Path,
+        path: &Path,
+        ctx: &Arc<DecodeContext>,
+        hash: Option<InputHash>,
+        temp: Option<TempFile>,
+    ) -> Result<Self, ReadError> {
         let io_err = |source| ReadError::Io {
             path: path.to_owned(),
             source,
         };
-        let mut file = BufReader::new(File::open(path).map_err(io_err)?);
+        let mut file = BufReader::new(HashingFile::new(
+            File::open(open_path).map_err(io_err)?,
+            hash.clone(),
+        ));
         let file_size = file.get_ref().metadata().map_err(io_err)?.len();
         let mut magic = [0u8; 8];
         if file.read_exact(&mut magic).is_err() || &magic != rec::MAGIC {
@@ -133,10 +191,24 @@ impl McapReader {
         let cap = ctx
             .max_chunk_bytes
             .max(crate::options::DEFAULT_MAX_CHUNK_BYTES);
-        let summary = read_summary(&mut file, file_size, cap).unwrap_or(None);
+        let (summary, missing) = match read_summary(&mut file, file_size, cap) {
+            Ok(Ok(s)) => (Some(s), None),
+            Ok(Err(why)) => (None, Some(why.to_owned())),
+            Err(e) => (None, Some(format!("the summary could not be read ({e})"))),
+        };
         let mut reader = McapReader {
             path: path.to_owned(),
             file,
+            hash,
+            temp,
+            codec: PayloadCodec::new(false, ctx.max_chunk_bytes),
+            seen: None,
+            summary_facts: SummaryFacts {
+                missing,
+                ..SummaryFacts::default()
+            },
+            finished: false,
+            distro: None,
             file_size,
             ctx: ctx.clone(),
             mode: Mode::Linear {
@@ -165,9 +237,153 @@ impl McapReader {
             Some(summary) if !summary.chunk_indexes.is_empty() => {
                 reader.load_summary(&summary)?;
             }
-            _ => reader.scan_top_level()?,
+            Some(summary) => {
+                // No chunk indexes (an unchunked file, or no messages):
+                // read linearly, but the statistics still say what it holds.
+                reader.summary_facts.stats = summary
+                    .stats
+                    .as_ref()
+                    .map(|s| (s.message_count, s.message_start_time, s.message_end_time));
+                if reader.summary_facts.stats.is_none() {
+                    reader.summary_facts.missing =
+                        Some("the summary has no statistics record".into());
+                }
+                reader.scan_top_level()?;
+            }
+            None => reader.scan_top_level()?,
         }
+        if reader
+            .rosbag2_field("compression_mode")
+            .is_some_and(|m| m.eq_ignore_ascii_case("message"))
+        {
+            reader.codec = PayloadCodec::new(true, ctx.max_chunk_bytes);
+        }
+        reader.distro = reader.rosbag2_field("ros_distro");
         Ok(reader)
+    }
+
+    /// A field of the bag metadata rosbag2 stores in the `rosbag2` metadata
+    /// record (`serialized_metadata`), when there is one; empty is none.
+    fn rosbag2_field(&self, field: &str) -> Option<String> {
+        let text = self.metadata.get("rosbag2")?.get("serialized_metadata")?;
+        let info = BagInfo::from_yaml_inner(text).ok()?;
+        let value = match field {
+            "ros_distro" => info.ros_distro?,
+            "compression_mode" => info.compression_mode,
+            "compression_format" => info.compression_format,
+            _ => return None,
+        };
+        (!value.trim().is_empty()).then_some(value)
+    }
+
+    /// `ros_distro` of the `rosbag2` metadata record, when it says (an
+    /// empty one says nothing).
+    pub(crate) fn distro(&self) -> Option<&str> {
+        self.distro.as_deref()
+    }
+
+    /// Per-message or per-file compression, when the file is compressed
+    /// beyond its chunks.
+    pub(crate) fn compression(&self) -> Option<String> {
+        if self.temp.is_some() {
+            return Some("zstd per file".into());
+        }
+        if self.codec.declared() {
+            return Some("zstd per message".into());
+        }
+        (self.codec.frames > 0).then(|| "zstd per message, not declared".into())
+    }
+
+    /// Sets whether the bag's metadata declares per-message compression.
+    pub(crate) fn declare_message_compression(&mut self, declared: bool) {
+        if declared {
+            self.codec = PayloadCodec::new(true, self.ctx.max_chunk_bytes);
+        }
+    }
+
+    /// Least and greatest log time of every message read so far.
+    pub(crate) fn seen_time_bounds(&self) -> Option<(u64, u64)> {
+        self.seen
+    }
+
+    /// The file read, with its hash once the reader is exhausted.
+    pub(crate) fn inputs(&self) -> Vec<InputFile> {
+        match &self.hash {
+            Some(h) => vec![h.get()],
+            None => vec![InputFile {
+                path: self.path.clone(),
+                role: "mcap".into(),
+                bytes: self.file_size,
+                sha256: None,
+                error: None,
+            }],
+        }
+    }
+
+    /// Hashes what is left of the file and notes per-message compression,
+    /// once: at the end of the stream.
+    fn finish_file(&mut self) {
+        if self.finished {
+            return;
+        }
+        self.finished = true;
+        self.file.get_mut().finish();
+        if let Some(note) = self.codec.note(false) {
+            self.warn(None, note);
+        }
+    }
+
+    /// What the summary says, without reading the data
+    /// ([`crate::summary_info`]).
+    pub(crate) fn facts(&self) -> PartFacts {
+        let f = &self.summary_facts;
+        let mut notes = Vec::new();
+        let (start, end) = match (f.stats, f.chunk_bounds) {
+            (Some((n, s, e)), Some((cs, ce))) => {
+                if n > 0 && (s != cs || e != ce) {
+                    notes.push(format!(
+                        "the statistics say log times {} to {}, the chunk indexes {} to {}: the wider span is taken",
+                        seconds(s),
+                        seconds(e),
+                        seconds(cs),
+                        seconds(ce)
+                    ));
+                }
+                let source = if s == cs && e == ce {
+                    "MCAP summary (statistics)"
+                } else {
+                    "MCAP summary (statistics and chunk indexes)"
+                };
+                if n == 0 {
+                    (None, None)
+                } else {
+                    (
+                        Some(Figure::new(s.min(cs), source)),
+                        Some(Figure::new(e.max(ce), source)),
+                    )
+                }
+            }
+            (Some((n, s, e)), None) if n > 0 => (
+                Some(Figure::new(s, "MCAP summary (statistics)")),
+                Some(Figure::new(e, "MCAP summary (statistics)")),
+            ),
+            (None, Some((cs, ce))) => (
+                Some(Figure::new(cs, "MCAP summary (chunk indexes)")),
+                Some(Figure::new(ce, "MCAP summary (chunk indexes)")),
+            ),
+            _ => (None, None),
+        };
+        PartFacts {
+            path: self.path.clone(),
+            message_count: f
+                .stats
+                .map(|(n, _, _)| Figure::new(n, "MCAP summary (statistics)")),
+            start,
+            end,
+            complete: f.missing.is_none() && f.stats.is_some(),
+            missing: f.missing.clone(),
+            notes,
+        }
     }
 
     fn io_error(&self, source: std::io::Error) -> ReadError {
@@ -180,6 +396,28 @@ impl McapReader {
     fn load_summary(&mut self, summary: &Summary) -> Result<(), ReadError> {
         let counts = summary.stats.as_ref().map(|s| &s.channel_message_counts);
         self.declared = summary.stats.as_ref().map(|s| s.message_count);
+        self.summary_facts.stats = summary
+            .stats
+            .as_ref()
+            .map(|s| (s.message_count, s.message_start_time, s.message_end_time));
+        if self.summary_facts.stats.is_none() {
+            self.summary_facts.missing = Some("the summary has no statistics record".into());
+        }
+        // A summary that points outside the file cannot be taken at its
+        // word (the reader counts what it loses there).
+        if summary.chunk_indexes.iter().any(|c| {
+            c.chunk_start_offset < 8
+                || c.chunk_start_offset
+                    .checked_add(c.chunk_length)
+                    .is_none_or(|e| e > self.file_size)
+        }) {
+            self.summary_facts.missing = Some("a chunk index points outside the file".into());
+        }
+        self.summary_facts.chunk_bounds = summary
+            .chunk_indexes
+            .iter()
+            .map(|c| (c.message_start_time, c.message_end_time))
+            .reduce(|a, b| (a.0.min(b.0), a.1.max(b.1)));
         for (id, schema) in &summary.schemas {
             self.schemas.insert(
                 *id,
@@ -336,7 +574,8 @@ impl McapReader {
         );
         if let Some(why) = decoder.definition_error() {
             let why = why.to_owned();
-            self.warn(Some(topic), why);
+            let topic = decoder.topic().to_owned();
+            self.warn(Some(&topic), why);
         }
         add_topic(&mut self.topics, &decoder, count);
         self.channels.insert(id, decoder);
@@ -760,9 +999,16 @@ impl McapReader {
                 self.out_of_order += 1;
             }
             self.last_time = m.log_time;
+            self.seen = Some(match self.seen {
+                Some((lo, hi)) => (lo.min(m.log_time), hi.max(m.log_time)),
+                None => (m.log_time, m.log_time),
+            });
             let data = &chunk.data[m.start..m.end];
             let ok = match self.channels.get(&m.channel_id) {
-                Some(chan) => chan.decode_into(&mut self.skipped, m.log_time, data, record),
+                Some(chan) => {
+                    self.codec
+                        .decode_into(chan, &mut self.skipped, m.log_time, data, record)
+                }
                 None => {
                     self.skipped.add(
                         &format!("<channel {}>", m.channel_id),
@@ -782,6 +1028,7 @@ impl McapReader {
                 return Some(Ok(()));
             }
         }
+        self.finish_file();
         None
     }
 }
@@ -796,37 +1043,38 @@ fn add_topic(topics: &mut Vec<TopicInfo>, decoder: &ChannelDecoder, count: Optio
                 (a, b) => a.or(b),
             };
         }
-        Err(i) => topics.insert(
-            i,
-            TopicInfo {
-                topic: decoder.topic().to_owned(),
-                type_name: decoder.type_name().to_owned(),
-                message_count: count,
-                definition: decoder.definition(),
-            },
-        ),
+        Err(i) => topics.insert(i, decoder.topic_info(count)),
     }
 }
 
 /// The summary section, when the file ends in a footer that points at one
-/// (its CRC checked when it has one) no larger than `cap`.
+/// (its CRC checked when it has one) no larger than `cap`; otherwise why
+/// there is none to use.
 fn read_summary(
-    file: &mut BufReader<File>,
+    file: &mut BufReader<HashingFile>,
     size: u64,
     cap: u64,
-) -> std::io::Result<Option<Summary>> {
+) -> std::io::Result<Result<Summary, &'static str>> {
     let Some(footer_at) = size.checked_sub(FOOTER_AND_MAGIC).filter(|&p| p >= 8) else {
-        return Ok(None);
+        return Ok(Err("the file is too short to end in a footer"));
     };
     let mut tail = [0u8; FOOTER_AND_MAGIC as usize];
     file.seek(SeekFrom::Start(footer_at))?;
     file.read_exact(&mut tail)?;
     let Some(footer) = parse_footer(&tail) else {
-        return Ok(None);
+        return Ok(Err(
+            "the file does not end in a footer (cut off or unfinished)",
+        ));
     };
     let start = footer.summary_start;
-    if start < 8 || start > footer_at || footer_at - start > cap {
-        return Ok(None);
+    if start == 0 {
+        return Ok(Err("the footer points at no summary section"));
+    }
+    if start < 8 || start > footer_at {
+        return Ok(Err("the footer points outside the file"));
+    }
+    if footer_at - start > cap {
+        return Ok(Err("the summary section is larger than the cap"));
     }
     // Record by record, never the whole section: the summary of an
     // hour-long log is 1.6 MB (its chunk indexes), which made the peak
@@ -840,29 +1088,30 @@ fn read_summary(
     while pos < footer_at {
         let mut head = [0u8; 9];
         if footer_at - pos < 9 {
-            return Ok(None);
+            return Ok(Err("the summary section's records break off"));
         }
         file.read_exact(&mut head)?;
         let len = u64::from_le_bytes(head[1..].try_into().expect("8 bytes"));
         let Some(end) = record_end(pos, len).filter(|&e| e <= footer_at) else {
-            return Ok(None);
+            return Ok(Err("the summary section's records break off"));
         };
         body.resize(len as usize, 0);
         file.read_exact(&mut body)?;
         crc.update(&head);
         crc.update(&body);
         if summary.add(head[0], &body, pos - start).is_err() {
-            return Ok(None); // malformed: the file is read linearly instead
+            // malformed: the file is read linearly instead
+            return Ok(Err("a summary record is malformed"));
         }
         pos = end;
     }
     if footer.summary_crc != 0 {
         crc.update(&tail[..9 + 16]);
         if crc.finalize() != footer.summary_crc {
-            return Ok(None);
+            return Ok(Err("the summary's CRC does not match"));
         }
     }
-    Ok(Some(summary))
+    Ok(Ok(summary))
 }
 
 /// Where the record at `pos` with body length `len` ends; `None` when that

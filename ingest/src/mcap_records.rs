@@ -253,6 +253,10 @@ pub(crate) struct MetadataIndexRecord {
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub(crate) struct StatisticsRecord {
     pub message_count: u64,
+    /// Log time of the earliest and the latest message (0 and 0 when the
+    /// file holds none; some writers leave a start of 0 as "unset").
+    pub message_start_time: u64,
+    pub message_end_time: u64,
     pub channel_message_counts: BTreeMap<u16, u64>,
 }
 
@@ -381,10 +385,14 @@ impl Summary {
                 let stats = (|| {
                     let message_count = c.u64()?;
                     // schema u16, channel, attachment, metadata, chunk
-                    // counts u32, message start and end times u64.
-                    c.take(2 + 4 * 4 + 8 + 8)?;
+                    // counts u32, then message start and end times u64.
+                    c.take(2 + 4 * 4)?;
+                    let message_start_time = c.u64()?;
+                    let message_end_time = c.u64()?;
                     Some(StatisticsRecord {
                         message_count,
+                        message_start_time,
+                        message_end_time,
                         channel_message_counts: c.u16_u64_map()?,
                     })
                 })()
@@ -454,23 +462,10 @@ pub(crate) fn decompress(
     match chunk.compression {
         "" => out.extend_from_slice(chunk.records),
         "zstd" => {
+            // The output buffer holds exactly the declared size.
             out.reserve_exact(size);
-            // The output buffer holds exactly the declared size: a frame
-            // that decompresses to more fails here instead of growing.
-            // One decompression context per thread: making one per chunk
-            // showed in profiles.
-            thread_local! {
-                static ZSTD: std::cell::RefCell<Option<zstd::bulk::Decompressor<'static>>> =
-                    const { std::cell::RefCell::new(None) };
-            }
-            ZSTD.with_borrow_mut(|d| {
-                let d = match d {
-                    Some(d) => d,
-                    None => d.insert(zstd::bulk::Decompressor::new()?),
-                };
-                d.decompress_to_buffer(chunk.records, out)
-            })
-            .map_err(|e| ChunkError::BadCompressed(e.to_string()))?;
+            zstd_into_capacity(chunk.records, out)
+                .map_err(|e| ChunkError::BadCompressed(e.to_string()))?;
         }
         "lz4" => {
             let decoder = lz4::Decoder::new(chunk.records)
@@ -499,6 +494,24 @@ pub(crate) fn decompress(
         }
     }
     Ok(())
+}
+
+/// Decompresses the zstd frame `data` into the room `out` has reserved, and
+/// never past it: a frame that decompresses to more fails instead of
+/// growing. One decompression context per thread: making one per chunk
+/// showed in profiles.
+pub(crate) fn zstd_into_capacity(data: &[u8], out: &mut Vec<u8>) -> std::io::Result<usize> {
+    thread_local! {
+        static ZSTD: std::cell::RefCell<Option<zstd::bulk::Decompressor<'static>>> =
+            const { std::cell::RefCell::new(None) };
+    }
+    ZSTD.with_borrow_mut(|d| {
+        let d = match d {
+            Some(d) => d,
+            None => d.insert(zstd::bulk::Decompressor::new()?),
+        };
+        d.decompress_to_buffer(data, out)
+    })
 }
 
 /// Decompresses as much of a cut-off chunk as its bytes allow (at most `cap`).

@@ -45,6 +45,10 @@ impl<R: Part> Merged<R> {
                         x.message_count = match (x.message_count, t.message_count) {
                             (Some(a), Some(b)) => Some(a + b),
                             _ => None,
+                        };
+                        // Decodable in one part is decodable.
+                        if t.undecodable.is_none() {
+                            x.undecodable = None;
                         }
                     }
                     None => topics.push(t.clone()),

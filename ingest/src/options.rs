@@ -1,10 +1,12 @@
 //! How recordings are opened ([`OpenOptions`]), and what every channel
 //! decoder of one open shares ([`DecodeContext`]).
 
-use std::path::PathBuf;
+use std::borrow::Cow;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use crate::error::ReadError;
+use crate::hash::InputHash;
 use crate::registry::MsgRegistry;
 
 /// How recordings are opened.
@@ -26,7 +28,18 @@ pub struct OpenOptions {
     /// chunk, and warns with the count of messages that came out of
     /// log-time order. At least one chunk is always held.
     pub max_held_chunk_bytes: u64,
+    /// The most bytes a file-compressed bag (`.db3.zstd`, `.mcap.zstd`)
+    /// may decompress to, all its files together, in temporary files
+    /// (removed when the reader is dropped); past it the open fails.
+    pub max_decompressed_file_bytes: u64,
+    /// Hash every input file (SHA-256) while it is read, for
+    /// [`LogReader::inputs`](crate::LogReader::inputs). On by default.
+    pub hash_inputs: bool,
 }
+
+/// 4 GiB of temporary files for a file-compressed bag: an hour of a
+/// 30-robot fleet log is 1.2 GB; a zstd bomb cannot fill a disk.
+pub const DEFAULT_MAX_DECOMPRESSED_FILE_BYTES: u64 = 4 << 30;
 
 /// 64 MiB: far above any recorder's chunk size (rosbag2 and Foxglove write
 /// a few MiB), low enough that a hostile file cannot exhaust memory.
@@ -42,6 +55,8 @@ impl Default for OpenOptions {
             decode_other: false,
             max_chunk_bytes: DEFAULT_MAX_CHUNK_BYTES,
             max_held_chunk_bytes: DEFAULT_MAX_HELD_CHUNK_BYTES,
+            max_decompressed_file_bytes: DEFAULT_MAX_DECOMPRESSED_FILE_BYTES,
+            hash_inputs: true,
         }
     }
 }
@@ -53,6 +68,32 @@ pub(crate) struct DecodeContext {
     pub(crate) decode_other: bool,
     pub(crate) max_chunk_bytes: u64,
     pub(crate) max_held_chunk_bytes: u64,
+    pub(crate) max_decompressed_file_bytes: u64,
+    pub(crate) hash_inputs: bool,
+    /// The robot un-namespaced schema topics are exposed under
+    /// ([`LogSource`](crate::LogSource)).
+    pub(crate) robot: Option<String>,
+}
+
+impl DecodeContext {
+    /// This context for a recording assigned to `robot`.
+    pub(crate) fn with_robot(&self, robot: &str) -> Self {
+        DecodeContext {
+            registry: self.registry.clone(),
+            robot: Some(robot.to_owned()),
+            ..*self
+        }
+    }
+
+    /// The name a topic of the recording is exposed under.
+    pub(crate) fn exposed_topic<'a>(&self, topic: &'a str) -> Cow<'a, str> {
+        crate::source::exposed_topic(self.robot.as_deref(), topic)
+    }
+
+    /// The hash record of an input, when inputs are hashed.
+    pub(crate) fn input_hash(&self, path: &Path, role: &str) -> Option<InputHash> {
+        self.hash_inputs.then(|| InputHash::new(path, role))
+    }
 }
 
 impl OpenOptions {
@@ -76,6 +117,9 @@ impl OpenOptions {
             decode_other: self.decode_other,
             max_chunk_bytes: self.max_chunk_bytes,
             max_held_chunk_bytes: self.max_held_chunk_bytes,
+            max_decompressed_file_bytes: self.max_decompressed_file_bytes,
+            hash_inputs: self.hash_inputs,
+            robot: None,
         }))
     }
 }

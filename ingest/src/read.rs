@@ -1,5 +1,6 @@
 //! [`open`]: a recording as its metadata and a stream of decoded records;
-//! [`open_many`]: several, merged into one log-time-ordered stream.
+//! [`open_many`]: several, merged into one log-time-ordered stream, each a
+//! path or a [`LogSource`] (`NAME=PATH`).
 //!
 //! Messages whose type is not in the log schema come through as
 //! [`Message::Other`] (or, with [`OpenOptions::decode_other`], as a
@@ -14,13 +15,18 @@ use std::path::Path;
 use std::sync::Arc;
 
 use crate::accounting::{Accounting, Loss, SkipCounter, Skipped, TopicInfo, Warning};
+use crate::detect::{refuse, sniff, FileKind};
 use crate::error::ReadError;
 use crate::format::Format;
+use crate::hash::InputFile;
 use crate::mcap_read::McapReader;
 use crate::merge::{Merged, Part};
 use crate::options::{DecodeContext, OpenOptions};
 use crate::record::Record;
+use crate::rosbag2::compression::{decompress_file, decompressed_name};
 use crate::rosbag2::Rosbag2Reader;
+use crate::source::{AsLogSource, LogSource};
+use crate::summary_info::PartFacts;
 
 /// The sources a [`LogReader`] reads from.
 enum Source {
@@ -35,30 +41,39 @@ enum Source {
 pub struct LogReader {
     source: Source,
     yielded: u64,
+    /// The robot it was opened for ([`LogSource::robot`]).
+    robot: Option<String>,
 }
 
-/// Opens a recording: a rosbag2 directory (with `metadata.yaml`), an
-/// `.mcap` file, or a rosbag2 `.db3` given alone. The file's first bytes
-/// decide, not its name.
+/// Opens a recording: a rosbag2 directory (with `metadata.yaml`, or
+/// without one: its storage files found and ordered as `ros2 bag reindex`
+/// does), an `.mcap` file, a rosbag2 `.db3` given alone, or a
+/// file-compressed `.mcap.zstd` / `.db3.zstd` (decompressed to a temporary
+/// file, within [`OpenOptions::max_decompressed_file_bytes`]). The file's
+/// first bytes decide, not its name; a ROS 1 bag or a `metadata.yaml` is
+/// refused with what to do.
 pub fn open(path: impl AsRef<Path>) -> Result<LogReader, ReadError> {
     open_with(path, &OpenOptions::default())
 }
 
 /// [`open`] with options (a user's message definitions, dynamic decoding).
 pub fn open_with(path: impl AsRef<Path>, options: &OpenOptions) -> Result<LogReader, ReadError> {
-    open_in(path.as_ref(), &options.context()?)
+    open_in(&LogSource::path(path.as_ref()), &options.context()?)
 }
 
 /// Opens several recordings (one per robot is common) as one stream, merged
-/// by log time (ties keep the order of `paths`). One path is [`open_with`].
-pub fn open_many<P: AsRef<Path>>(
-    paths: &[P],
+/// by log time (ties keep the order of `sources`). One is [`open_with`].
+/// A source is a path, or a [`LogSource`] that assigns a recording's
+/// un-namespaced schema topics to a robot (`tb1=run/tb1.mcap`: `/odom` is
+/// read as `/tb1/odom`).
+pub fn open_many<S: AsLogSource>(
+    sources: &[S],
     options: &OpenOptions,
 ) -> Result<LogReader, ReadError> {
     let ctx = options.context()?;
-    let mut readers = paths
+    let mut readers = sources
         .iter()
-        .map(|p| open_in(p.as_ref(), &ctx))
+        .map(|s| open_in(&s.to_log_source(), &ctx))
         .collect::<Result<Vec<_>, _>>()?;
     match readers.len() {
         0 => Err(ReadError::NoInput),
@@ -66,48 +81,56 @@ pub fn open_many<P: AsRef<Path>>(
         _ => Ok(LogReader {
             source: Source::Merged(Box::new(Merged::new(readers))),
             yielded: 0,
+            robot: None,
         }),
     }
 }
 
-fn open_in(path: &Path, ctx: &Arc<DecodeContext>) -> Result<LogReader, ReadError> {
-    let io_err = |source| ReadError::Io {
-        path: path.to_owned(),
-        source,
+fn open_in(src: &LogSource, ctx: &Arc<DecodeContext>) -> Result<LogReader, ReadError> {
+    let ctx = &match &src.robot {
+        Some(robot) => Arc::new(ctx.with_robot(robot)),
+        None => ctx.clone(),
     };
+    let path = src.path.as_path();
     let source = if path.is_dir() {
         Source::Rosbag2(Box::new(Rosbag2Reader::open_dir(path, ctx)?))
     } else {
-        let mut magic = [0u8; 16];
-        let mut file = std::fs::File::open(path).map_err(io_err)?;
-        let n = read_up_to(&mut file, &mut magic).map_err(io_err)?;
-        let magic = &magic[..n];
-        if magic.starts_with(MCAP_MAGIC) {
-            Source::Mcap(Box::new(McapReader::open(path, ctx)?))
-        } else if magic.starts_with(SQLITE_MAGIC) {
-            Source::Rosbag2(Box::new(Rosbag2Reader::open_db3(path, ctx)?))
-        } else {
-            return Err(ReadError::UnknownFormat {
-                path: path.to_owned(),
-            });
+        match sniff(path)? {
+            FileKind::Mcap => Source::Mcap(Box::new(McapReader::open_input(path, ctx)?)),
+            FileKind::Sqlite => Source::Rosbag2(Box::new(Rosbag2Reader::open_db3(path, ctx)?)),
+            FileKind::Zstd => open_compressed_file(path, ctx)?,
+            other => return Err(refuse(path, other)),
         }
     };
-    Ok(LogReader { source, yielded: 0 })
+    Ok(LogReader {
+        source,
+        yielded: 0,
+        robot: src.robot.clone(),
+    })
 }
 
-const MCAP_MAGIC: &[u8] = b"\x89MCAP0\r\n";
-const SQLITE_MAGIC: &[u8] = b"SQLite format 3\0";
-
-fn read_up_to(file: &mut std::fs::File, buf: &mut [u8]) -> std::io::Result<usize> {
-    use std::io::Read;
-    let mut n = 0;
-    while n < buf.len() {
-        match file.read(&mut buf[n..])? {
-            0 => break,
-            k => n += k,
-        }
+/// A lone `.mcap.zstd` or `.db3.zstd`: decompressed to a temporary file,
+/// then read as what it holds.
+fn open_compressed_file(path: &Path, ctx: &Arc<DecodeContext>) -> Result<Source, ReadError> {
+    let hash = ctx.input_hash(path, "zstd");
+    let done = decompress_file(
+        path,
+        &decompressed_name(path),
+        ctx.max_decompressed_file_bytes,
+        hash.as_ref(),
+    )?;
+    match sniff(done.temp.path())? {
+        FileKind::Mcap => Ok(Source::Mcap(Box::new(McapReader::open_decompressed(
+            path, done, hash, ctx,
+        )?))),
+        FileKind::Sqlite => Ok(Source::Rosbag2(Box::new(
+            Rosbag2Reader::open_db3_decompressed(path, done, hash, ctx)?,
+        ))),
+        _ => Err(ReadError::Decompression {
+            path: path.to_owned(),
+            why: "it decompresses to neither an MCAP file nor a sqlite3 database".into(),
+        }),
     }
-    Ok(n)
 }
 
 impl LogReader {
@@ -216,12 +239,66 @@ impl LogReader {
         }
     }
 
-    /// The ROS distribution that wrote a rosbag2 bag, when it says.
+    /// The ROS distribution that wrote a rosbag2 bag (its `metadata.yaml`,
+    /// or what its storage stores: the sqlite `metadata` or `schema` table,
+    /// an MCAP's `rosbag2` metadata record), when it says; an empty one
+    /// says nothing.
     pub fn distro(&self) -> Option<&str> {
         match &self.source {
-            Source::Mcap(_) => None,
+            Source::Mcap(r) => r.distro(),
             Source::Rosbag2(r) => r.distro(),
             Source::Merged(m) => m.readers.iter().find_map(LogReader::distro),
+        }
+    }
+
+    /// How the recording is compressed beyond its MCAP chunks, when it is:
+    /// `zstd per message` or `zstd per file` (rosbag2's compression
+    /// modes), with `, not declared` when only the payloads said so.
+    pub fn compression(&self) -> Option<String> {
+        match &self.source {
+            Source::Mcap(r) => r.compression(),
+            Source::Rosbag2(r) => r.compression(),
+            Source::Merged(m) => m.readers.iter().find_map(LogReader::compression),
+        }
+    }
+
+    /// The robot the recording was opened for ([`LogSource::robot`]).
+    pub fn robot(&self) -> Option<&str> {
+        self.robot.as_deref()
+    }
+
+    /// The least and the greatest log time of every message read so far,
+    /// decoded or not (complete once the stream has ended).
+    pub fn seen_time_bounds(&self) -> Option<(u64, u64)> {
+        match &self.source {
+            Source::Mcap(r) => r.seen_time_bounds(),
+            Source::Rosbag2(r) => r.seen_time_bounds(),
+            Source::Merged(m) => m
+                .readers
+                .iter()
+                .filter_map(LogReader::seen_time_bounds)
+                .reduce(|a, b| (a.0.min(b.0), a.1.max(b.1))),
+        }
+    }
+
+    /// Every input file read (storage files, `metadata.yaml`), with its
+    /// size and SHA-256, hashed as it was read. The hashes are complete
+    /// once the stream has ended; before that, or with
+    /// [`OpenOptions::hash_inputs`] off, `sha256` is `None`.
+    pub fn inputs(&self) -> Vec<InputFile> {
+        match &self.source {
+            Source::Mcap(r) => r.inputs(),
+            Source::Rosbag2(r) => r.inputs(),
+            Source::Merged(m) => m.readers.iter().flat_map(LogReader::inputs).collect(),
+        }
+    }
+
+    /// What each recording says of itself, without reading its messages.
+    pub(crate) fn facts(&self) -> Vec<PartFacts> {
+        match &self.source {
+            Source::Mcap(r) => vec![r.facts()],
+            Source::Rosbag2(r) => vec![r.facts()],
+            Source::Merged(m) => m.readers.iter().flat_map(LogReader::facts).collect(),
         }
     }
 

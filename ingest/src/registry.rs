@@ -233,13 +233,22 @@ impl MsgRegistry {
     pub fn resolve(&self, name: &str) -> Result<Arc<MsgLayout>, DefError> {
         let full =
             full_type_name(name).ok_or_else(|| DefError::BadTypeName { name: name.into() })?;
+        self.resolve_over(&full, &HashMap::new())
+    }
+
+    /// Resolves the type `full` from `overlay` first, then this registry.
+    fn resolve_over(
+        &self,
+        full: &str,
+        overlay: &HashMap<String, Arc<MsgSpec>>,
+    ) -> Result<Arc<MsgLayout>, DefError> {
         Resolver {
-            overlay: &HashMap::new(),
+            overlay,
             base: self,
             memo: HashMap::new(),
             stack: Vec::new(),
         }
-        .resolve(&full, "the channel")
+        .resolve(full, "the channel")
     }
 
     /// Resolves `name` from a schema a recording embeds (`encoding` ros2msg
@@ -269,14 +278,29 @@ impl MsgRegistry {
                 None => DefinitionSource::Missing,
             }
         };
-        let layout = Resolver {
-            overlay: &overlay,
-            base: self,
-            memo: HashMap::new(),
-            stack: Vec::new(),
-        }
-        .resolve(&full, "the channel")?;
-        Ok((layout, source))
+        Ok((self.resolve_over(&full, &overlay)?, source))
+    }
+
+    /// Resolves `name` as an empty message: what a recording that embeds
+    /// an empty definition for it (`std_msgs/msg/Empty`, 0 bytes) says.
+    pub(crate) fn resolve_empty(
+        &self,
+        name: &str,
+    ) -> Result<(Arc<MsgLayout>, DefinitionSource), DefError> {
+        let full =
+            full_type_name(name).ok_or_else(|| DefError::BadTypeName { name: name.into() })?;
+        let overlay = HashMap::from([(
+            full.clone(),
+            Arc::new(MsgSpec {
+                name: full.clone(),
+                fields: Vec::new(),
+                constants: Vec::new(),
+            }),
+        )]);
+        Ok((
+            self.resolve_over(&full, &overlay)?,
+            DefinitionSource::Embedded,
+        ))
     }
 }
 

@@ -11,6 +11,7 @@ mod ros2idl;
 mod ros2msg;
 
 pub use ros2idl::parse_idl;
+pub(crate) use ros2msg::service_event_schema;
 pub use ros2msg::{parse_msg, parse_msg_schema};
 
 use std::fmt;

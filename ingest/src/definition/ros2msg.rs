@@ -53,6 +53,68 @@ pub fn parse_msg_schema(name: &str, text: &str) -> Result<Vec<MsgSpec>, DefError
     Ok(specs)
 }
 
+/// `service_msgs/msg/ServiceEventInfo` (Iron on), which every service event
+/// message starts with. (`client_gid` was `char[16]` before Jazzy: the same
+/// 16 bytes on the wire.)
+const SERVICE_EVENT_INFO: &str = "\
+uint8 REQUEST_SENT = 0
+uint8 REQUEST_RECEIVED = 1
+uint8 RESPONSE_SENT = 2
+uint8 RESPONSE_RECEIVED = 3
+uint8 event_type
+builtin_interfaces/Time stamp
+uint8[16] client_gid
+int64 sequence_number
+";
+
+/// The ros2msg schema of a service event type `pkg/srv/X_Event` when
+/// `text` is the `.srv` text of `X` (request, a `---` line, response), as
+/// rosbag2 records service events: the event message rosidl generates,
+/// `ServiceEventInfo info`, `X_Request[<=1] request`, `X_Response[<=1]
+/// response`, with those types as sections. `None` when `name` is no
+/// service event type or `text` has no `---` line (or two: an action).
+pub(crate) fn service_event_schema(name: &str, text: &str) -> Option<String> {
+    let full = full_type_name(name)?;
+    let mut parts = full.split('/');
+    let (pkg, kind, ty) = (parts.next()?, parts.next()?, parts.next()?);
+    let base = ty.strip_suffix("_Event")?;
+    if kind != "srv" || base.is_empty() {
+        return None;
+    }
+    // The .srv text, then any `MSG:` sections a writer appended.
+    let (own, rest) = match text.lines().position(is_separator) {
+        Some(i) => {
+            let lines: Vec<&str> = text.lines().collect();
+            (lines[..i].join("\n"), lines[i..].join("\n"))
+        }
+        None => (text.to_owned(), String::new()),
+    };
+    let mut split = own.split_terminator('\n').collect::<Vec<_>>().into_iter();
+    let request: Vec<&str> = split.by_ref().take_while(|l| l.trim() != "---").collect();
+    let response: Vec<&str> = split.collect();
+    if request.len() == own.split_terminator('\n').count()
+        || response.iter().any(|l| l.trim() == "---")
+    {
+        return None;
+    }
+    let sep = "=".repeat(80);
+    let mut out = format!(
+        "service_msgs/msg/ServiceEventInfo info\n\
+         {pkg}/srv/{base}_Request[<=1] request\n\
+         {pkg}/srv/{base}_Response[<=1] response\n\
+         {sep}\nMSG: service_msgs/msg/ServiceEventInfo\n{SERVICE_EVENT_INFO}\
+         {sep}\nMSG: {pkg}/srv/{base}_Request\n{}\n\
+         {sep}\nMSG: {pkg}/srv/{base}_Response\n{}\n",
+        request.join("\n"),
+        response.join("\n"),
+    );
+    if !rest.is_empty() {
+        out.push_str(&rest);
+        out.push('\n');
+    }
+    Some(out)
+}
+
 /// Parses one `.msg` text of type `name` (no sections).
 pub fn parse_msg(name: &str, text: &str) -> Result<MsgSpec, DefError> {
     let full = full_type_name(name).ok_or_else(|| DefError::BadTypeName { name: name.into() })?;

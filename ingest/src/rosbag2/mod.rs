@@ -3,8 +3,11 @@
 //!
 //! Written as Jazzy writes them (metadata version 9, sqlite schema version 4
 //! with `message_definitions`), one storage file per bag. Read from metadata
-//! version 4 on, sqlite3 storage opened read-only.
+//! version 1 on (fields added later default), sqlite3 storage opened
+//! read-only; compressed bags ([`compression`]) and directories without
+//! `metadata.yaml` ([`crate::reindex`]) too.
 
+pub(crate) mod compression;
 pub(crate) mod metadata;
 mod read;
 mod sqlite;

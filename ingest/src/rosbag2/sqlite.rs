@@ -332,6 +332,45 @@ impl SqliteReader {
         rows.collect()
     }
 
+    /// The rows of `messages` (sqlite counts them on its smallest index,
+    /// `timestamp_idx` where it exists, not through the payloads).
+    pub(crate) fn count_rows(&self) -> Result<u64, rusqlite::Error> {
+        if self.cut.is_some() {
+            // The index may have lost pages the rows still have.
+            return Err(rusqlite::Error::InvalidQuery);
+        }
+        self.conn
+            .query_row("SELECT count(*) FROM messages", [], |row| {
+                row.get::<_, i64>(0)
+            })
+            .map(|n| n as u64)
+    }
+
+    /// The least and the greatest `timestamp` of `messages` (an index
+    /// lookup where `timestamp_idx` exists); `None` when it is empty.
+    pub(crate) fn time_bounds(&self) -> Result<Option<(i64, i64)>, rusqlite::Error> {
+        // Two queries: sqlite answers a lone min() or max() from the index,
+        // both in one by scanning (0.15 s against 0.01 s on 690 000 rows).
+        let one = |sql| {
+            self.conn
+                .query_row(sql, [], |row| row.get::<_, Option<i64>>(0))
+        };
+        Ok(one("SELECT min(timestamp) FROM messages")?
+            .zip(one("SELECT max(timestamp) FROM messages")?))
+    }
+
+    /// The first 4 bytes of the first stored payload, when there is one:
+    /// enough to tell a zstd frame from CDR.
+    pub(crate) fn first_payload_head(&self) -> Result<Option<Vec<u8>>, rusqlite::Error> {
+        self.conn
+            .query_row(
+                "SELECT substr(data, 1, 4) FROM messages ORDER BY id LIMIT 1",
+                [],
+                |row| row.get::<_, Vec<u8>>(0),
+            )
+            .optional()
+    }
+
     /// The next message in (timestamp, id) order (rowid order in a cut
     /// file). An error comes after the rows read before it, and ends them.
     pub(crate) fn next_row(&mut self) -> Result<Option<SqliteRow>, rusqlite::Error> {

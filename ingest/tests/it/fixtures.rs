@@ -176,3 +176,38 @@ pub(crate) fn message_json(m: &meshwatch_ingest::Message) -> Option<Value> {
         Message::Other { .. } | Message::Value { .. } => return None,
     })
 }
+
+/// An error as the CLI prints it (`{:#}`: each source after a `: `),
+/// asserting that no part of the chain repeats another: no text of the
+/// chain holds another's, and no segment of 12 or more characters stands
+/// twice.
+pub(crate) fn assert_no_repeat(e: &dyn std::error::Error) -> String {
+    let mut parts = vec![e.to_string()];
+    let mut source = e.source();
+    while let Some(s) = source {
+        parts.push(s.to_string());
+        source = s.source();
+    }
+    let text = parts.join(": ");
+    for (i, a) in parts.iter().enumerate() {
+        for b in &parts[i + 1..] {
+            assert!(
+                a.is_empty() || !b.contains(a.as_str()),
+                "{text:?}: {a:?} repeats in {b:?}"
+            );
+            assert!(
+                b.is_empty() || !a.contains(b.as_str()),
+                "{text:?}: {b:?} repeats in {a:?}"
+            );
+        }
+    }
+    let mut segments: Vec<&str> = Vec::new();
+    for seg in text.split(": ") {
+        assert!(
+            !segments.contains(&seg) || seg.len() < 12,
+            "{text:?} repeats {seg:?}"
+        );
+        segments.push(seg);
+    }
+    text
+}

@@ -59,6 +59,9 @@ fn each_form_of_a_log_describes_the_same_robots_and_counts() {
             "count": STEPS,
             "declared": STEPS,
             "definition": "embedded",
+            "message_encoding": "cdr",
+            "schema_encoding": "ros2msg",
+            "undecodable": null,
         })
     );
     let text = render(&infos[1]);
