@@ -11,3 +11,7 @@ pub(crate) const INCOMPLETE: u8 = 2;
 /// the start (see the report's `model_fit`), so what its observers decided
 /// of it is not an accusation. It outranks `INCOMPLETE`.
 pub(crate) const DOUBTS: u8 = 3;
+/// The analysis ran, but no observer judged any teammate: one robot only,
+/// or nothing a residual could be computed from (the summary says which).
+/// The report and drawing are written. It outranks the others.
+pub(crate) const NOTHING_JUDGED: u8 = 4;

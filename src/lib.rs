@@ -21,8 +21,9 @@
 //!
 //! ```no_run
 //! use meshwatch::{analyze, AnalyzeOptions};
+//! use meshwatch_ingest::LogSource;
 //! let options = AnalyzeOptions {
-//!     logs: vec!["sample_logs/paper_sim_n10.mcap".into()],
+//!     logs: vec![LogSource::path("sample_logs/paper_sim_n10.mcap")],
 //!     ..AnalyzeOptions::default()
 //! };
 //! let outcome = analyze(&options, None, &mut ())?;
@@ -45,7 +46,7 @@ pub use load::{
     Loaded, LogInfo, Opening,
 };
 pub use mission::{MissionFile, MissionOptions};
-pub use pipeline::{analyze, finish_drawing, AnalyzeOptions, Outcome, Progress};
+pub use pipeline::{analyze, finish_drawing, recording_name, AnalyzeOptions, Outcome, Progress};
 pub use simulate::Simulation;
 pub use sweep::{
     check_settings, decode, parse_grids, replay_one, rows_file, sweep, sweep_plots, write_rows,

@@ -4,7 +4,7 @@
 //! must know of a log before it starts ([`Opening`]): each robot's clock,
 //! and the timing rule when the mission says `auto`.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::Arc;
 
 use anyhow::{Context, Result};
@@ -14,7 +14,7 @@ use meshwatch_analyze::{
     ClockMap, ClockProbe, DetectorSetup, LogEvent, LostCount, MessageUse, OwnedEvent, Profile,
     RobotTable, TimingFit, TimingProbe, Unused,
 };
-use meshwatch_ingest::{KnownType, LogReader, Message, OpenOptions};
+use meshwatch_ingest::{KnownType, LogReader, LogSource, Message, OpenOptions};
 
 /// What a recording says about itself before its messages are read.
 pub struct LogInfo {
@@ -46,15 +46,14 @@ impl LogInfo {
 }
 
 /// Opens recordings (merged by log time when several) and reads what they
-/// say about themselves.
-pub fn open_log(paths: &[PathBuf], msg_paths: &[PathBuf]) -> Result<(LogReader, LogInfo)> {
+/// say about themselves. The reader's errors name the file they concern.
+pub fn open_log(sources: &[LogSource], msg_paths: &[PathBuf]) -> Result<(LogReader, LogInfo)> {
     let options = OpenOptions {
         msg_paths: msg_paths.to_vec(),
         ..OpenOptions::default()
     };
-    let names: Vec<String> = paths.iter().map(|p| p.display().to_string()).collect();
-    let reader = meshwatch_ingest::open_many(paths, &options)
-        .with_context(|| format!("opening {}", names.join(", ")))?;
+    let names: Vec<String> = sources.iter().map(LogSource::to_string).collect();
+    let reader = meshwatch_ingest::open_many(sources, &options)?;
     let path = names.join(" + ");
     let meta = reader.metadata().get("meshwatch");
     let embedded_mission = meta.and_then(|m| m.get("mission")).cloned();
@@ -77,8 +76,7 @@ pub fn open_log(paths: &[PathBuf], msg_paths: &[PathBuf]) -> Result<(LogReader, 
     // reading it once (the damaged-file path only).
     let mut topic_names: Vec<String> = reader.topics().iter().map(|t| t.topic.clone()).collect();
     if topic_names.is_empty() {
-        let mut scan = meshwatch_ingest::open_many(paths, &options)
-            .with_context(|| format!("opening {}", names.join(", ")))?;
+        let mut scan = meshwatch_ingest::open_many(sources, &options)?;
         let mut seen = std::collections::BTreeSet::new();
         for record in &mut scan {
             let record = record?;
@@ -218,8 +216,8 @@ pub struct Loaded {
 }
 
 /// Decodes a whole recording into memory.
-pub fn load(path: &Path) -> Result<Loaded> {
-    let (mut reader, info) = open_log(&[path.to_path_buf()], &[])?;
+pub fn load(source: &LogSource) -> Result<Loaded> {
+    let (mut reader, info) = open_log(std::slice::from_ref(source), &[])?;
     let mut events = Vec::new();
     let mut log_times = Vec::new();
     let mut unread = MessageUse::default();
@@ -282,7 +280,7 @@ const CLOCK_MESSAGES: usize = 2000;
 /// The opening of recordings read from their files: one short pass for the
 /// clocks, one for the timing rule (each stops as soon as it knows).
 pub fn opening_of_files(
-    paths: &[PathBuf],
+    sources: &[LogSource],
     msg_paths: &[PathBuf],
     setup: &DetectorSetup,
     profile: Profile,
@@ -290,7 +288,7 @@ pub fn opening_of_files(
 ) -> Result<Opening> {
     let mut probe = ClockProbe::default();
     let mut start_ns = None;
-    each_event(paths, msg_paths, |log_time_ns, event| {
+    each_event(sources, msg_paths, |log_time_ns, event| {
         start_ns.get_or_insert(log_time_ns);
         Ok(match event.clock() {
             Some((owner, stamp)) => {
@@ -307,7 +305,7 @@ pub fn opening_of_files(
             let mut probe =
                 start_ns.map(|start| TimingProbe::new(setup, profile, &robots, start, &clocks));
             if let Some(p) = probe.as_mut() {
-                each_event(paths, msg_paths, |_, event| Ok(p.push(event)))?;
+                each_event(sources, msg_paths, |t, event| Ok(p.push(event, t)))?;
             }
             probe.map(TimingProbe::finish)
         }
@@ -329,9 +327,11 @@ pub fn opening_in_memory(log: &Loaded, setup: &DetectorSetup, profile: Profile) 
     let timing = setup.mission.model.timing.rule().is_none().then(|| {
         let robots = RobotTable::new(&log.info.robots);
         let mut probe = TimingProbe::new(setup, profile, &robots, log.start_ns, &clocks);
-        for e in log.events.iter().filter_map(OwnedEvent::event) {
-            if !probe.push(e) {
-                break;
+        for (e, &t) in log.events.iter().zip(&log.log_times) {
+            if let Some(e) = e.event() {
+                if !probe.push(e, t) {
+                    break;
+                }
             }
         }
         probe.finish()
@@ -342,11 +342,11 @@ pub fn opening_in_memory(log: &Loaded, setup: &DetectorSetup, profile: Profile) 
 /// Calls `f` on the log time and replay event of each record of the
 /// recordings, in order, until it returns false.
 fn each_event(
-    paths: &[PathBuf],
+    sources: &[LogSource],
     msg_paths: &[PathBuf],
     mut f: impl FnMut(u64, LogEvent<'_>) -> Result<bool>,
 ) -> Result<()> {
-    let (mut reader, _) = open_log(paths, msg_paths)?;
+    let (mut reader, _) = open_log(sources, msg_paths)?;
     let mut roles: std::collections::HashMap<Arc<str>, Option<TopicRole>> = Default::default();
     let mut record = meshwatch_ingest::Record::default();
     while let Some(item) = reader.next_into(&mut record) {

@@ -11,7 +11,7 @@ use meshwatch_analyze::{
     Analysis, DetectorSetup, GroundTruth, MessageUse, PairSeries, Profile, Replay, ReplayOptions,
     Report, ReportInput, RobotId, RobotTable, TopicRole,
 };
-use meshwatch_ingest::LogReader;
+use meshwatch_ingest::{is_unnamespaced_schema_topic, LogReader, LogSource};
 use meshwatch_viz::{DrawInput, DrawStats, Drawing};
 
 use crate::load::{classify, open_log, opening_of_files, reader_losses, Classified};
@@ -21,8 +21,9 @@ use crate::mission::MissionOptions;
 #[derive(Clone, Debug, Default)]
 pub struct AnalyzeOptions {
     /// Recordings: .mcap files, rosbag2 directories or .db3 files, merged by
-    /// log time when several.
-    pub logs: Vec<PathBuf>,
+    /// log time when several; a `NAME=PATH` source reads PATH's
+    /// un-namespaced schema topics as robot NAME's.
+    pub logs: Vec<LogSource>,
     /// Directories of .msg files for types a recording carries no
     /// definition of.
     pub msg_paths: Vec<PathBuf>,
@@ -133,6 +134,7 @@ pub fn analyze(
         ..Default::default()
     };
     let (reader, info) = open_log(logs, &options.msg_paths)?;
+    let hint = unnamespaced_hint(logs, &reader);
     if let Some(d) = drawing.as_deref() {
         d.check_observer(&info.robots)?;
     }
@@ -173,13 +175,15 @@ pub fn analyze(
         &analysis,
         &setup,
         ReportInput {
-            logs: logs.iter().map(|p| p.display().to_string()).collect(),
+            logs: logs.iter().map(LogSource::to_string).collect(),
             read,
             unread: &unread,
             truth: info.truth.as_ref(),
             timing_fit: opening.timing.as_ref(),
         },
     );
+    let mut report = report;
+    report.hints.extend(hint);
     let incomplete = !(unread.is_complete() && analysis.messages.is_complete());
     Ok(Outcome {
         analysis,
@@ -189,6 +193,43 @@ pub fn analyze(
         incomplete,
         drawn,
     })
+}
+
+/// What to do when a recording has the log schema's topics without a robot
+/// namespace (a robot that recorded itself, given as a plain path): the
+/// `NAME=PATH` form.
+fn unnamespaced_hint(logs: &[LogSource], reader: &LogReader) -> Option<String> {
+    let bare: Vec<&str> = reader
+        .topics()
+        .iter()
+        .map(|t| t.topic.as_str())
+        .filter(|t| is_unnamespaced_schema_topic(t))
+        .collect();
+    let example = logs.iter().find(|l| l.robot.is_none())?;
+    (!bare.is_empty()).then(|| {
+        format!(
+            "{} has no robot namespace, so no robot's topics were read from it; give the \
+             recording as NAME=PATH (e.g. tb3={}) to read them as robot NAME's",
+            bare.join(", "),
+            example.path.display()
+        )
+    })
+}
+
+/// The name a drawing of `logs` is given: the log's file name (the first,
+/// when several were merged).
+pub fn recording_name(logs: &[LogSource]) -> String {
+    let file_name = |l: &LogSource| {
+        l.path.file_name().map_or_else(
+            || l.path.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        )
+    };
+    match logs.len() {
+        0 => "meshwatch".to_string(),
+        1 => file_name(&logs[0]),
+        n => format!("{} (+{} more)", file_name(&logs[0]), n - 1),
+    }
 }
 
 /// Finishes a drawing the replay streamed its series into: what each sink
@@ -317,7 +358,7 @@ fn replay(
                 return Ok(());
             }
         };
-        replay.push(event);
+        replay.push_at(event, record.log_time_ns);
         if let Some(d) = drawing.as_deref_mut() {
             let map_due = options.trails && replay.latest_s() - margin - map_cut >= MAP_PIECE_S;
             if replay.buffered_samples() >= piece || map_due {

@@ -4,7 +4,7 @@
 //! meshwatch-analyze, and the plots' inputs.
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 
@@ -13,7 +13,7 @@ use meshwatch_analyze::{
     measure, rank, to_csv, Grid, Mission, RateDistribution, Replay, ReplayOptions, Report,
     ReportInput, RobotTable, Row,
 };
-use meshwatch_ingest::write_atomically;
+use meshwatch_ingest::{write_atomically, LogSource};
 use rayon::prelude::*;
 
 use crate::load::{load, opening_in_memory, Loaded};
@@ -30,12 +30,9 @@ pub fn parse_grids(specs: &[String]) -> Result<Vec<Grid>> {
         .collect()
 }
 
-/// Decodes every recording into memory (`decoding PATH: ...` on failure).
-pub fn decode(paths: &[PathBuf]) -> Result<Vec<Loaded>> {
-    paths
-        .iter()
-        .map(|p| load(p).with_context(|| format!("decoding {}", p.display())))
-        .collect()
+/// Decodes every recording into memory (the reader's errors name the file).
+pub fn decode(sources: &[LogSource]) -> Result<Vec<Loaded>> {
+    sources.iter().map(load).collect()
 }
 
 /// Checks every setting against `log`'s mission and the overrides (not the
@@ -88,8 +85,8 @@ pub fn replay_one(
             ..ReplayOptions::default()
         },
     );
-    for e in &log.events {
-        e.replay_into(&mut replay);
+    for (e, &t) in log.events.iter().zip(&log.log_times) {
+        e.replay_into(&mut replay, t);
     }
     let analysis = replay.finish();
     let rates = plots.then(|| {
@@ -210,14 +207,14 @@ impl SweepPlots {
 /// The plots' defaults (against `log`'s mission) and name.
 pub fn sweep_plots(
     log: &Loaded,
-    paths: &[PathBuf],
+    sources: &[LogSource],
     grids: &[Grid],
     mission: &MissionOptions,
     all: &[Setting],
 ) -> Result<SweepPlots> {
     Ok(SweepPlots {
         defaults: default_settings(log, mission, all)?,
-        name: sweep_name(paths, grids),
+        name: sweep_name(sources, grids),
     })
 }
 
@@ -240,12 +237,14 @@ fn default_settings(
     Ok(defaults)
 }
 
-fn sweep_name(logs: &[PathBuf], grids: &[Grid]) -> String {
+fn sweep_name(logs: &[LogSource], grids: &[Grid]) -> String {
     let names: Vec<String> = logs
         .iter()
-        .map(|p| {
-            p.file_name()
-                .map_or_else(|| p.display().to_string(), |n| n.to_string_lossy().into())
+        .map(|l| {
+            l.path.file_name().map_or_else(
+                || l.path.display().to_string(),
+                |n| n.to_string_lossy().into(),
+            )
         })
         .collect();
     let keys: Vec<&str> = grids.iter().map(|g| g.key.as_str()).collect();

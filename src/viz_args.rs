@@ -3,6 +3,8 @@
 
 use std::path::PathBuf;
 
+use meshwatch_ingest::LogSource;
+
 use meshwatch_viz::{DrawOptions, Drawing, Sink};
 
 /// `--rrd`, `--spawn`, `--connect`, `--observer`.
@@ -51,7 +53,7 @@ impl VizArgs {
 impl VizArgs {
     /// A drawing into every sink the flags ask for (none: `None`), for the
     /// recordings `logs`.
-    pub(crate) fn drawing(&self, logs: &[PathBuf]) -> Option<Drawing> {
+    pub(crate) fn drawing(&self, logs: &[LogSource]) -> Option<Drawing> {
         if !self.wanted() {
             return None;
         }
@@ -59,22 +61,10 @@ impl VizArgs {
             observer: self.observer.clone(),
             residuals: self.residuals,
         };
-        Some(Drawing::new(self.sinks(), &recording_name(logs), options))
-    }
-}
-
-/// The recording's name: the log's file name (the first, when several were
-/// merged).
-fn recording_name(logs: &[PathBuf]) -> String {
-    let file_name = |l: &PathBuf| {
-        l.file_name().map_or_else(
-            || l.display().to_string(),
-            |n| n.to_string_lossy().into_owned(),
-        )
-    };
-    match logs.len() {
-        0 => "meshwatch".to_string(),
-        1 => file_name(&logs[0]),
-        n => format!("{} (+{} more)", file_name(&logs[0]), n - 1),
+        Some(Drawing::new(
+            self.sinks(),
+            &meshwatch::recording_name(logs),
+            options,
+        ))
     }
 }

@@ -109,10 +109,10 @@ impl TimingProbe {
         }
     }
 
-    /// Feeds one record of the opening; false once the opening is complete
+    /// Feeds one record of the opening, logged at `log_time_ns`; false once the opening is complete
     /// (the record is then not used): 30 s and 2000 residuals,
     /// longer while the rules cannot be told apart, up to 120 s.
-    pub fn push(&mut self, event: LogEvent<'_>) -> bool {
+    pub fn push(&mut self, event: LogEvent<'_>, log_time_ns: u64) -> bool {
         if self.settled {
             return false;
         }
@@ -135,7 +135,7 @@ impl TimingProbe {
             }
         }
         for (_, r) in &mut self.replays {
-            r.push(event);
+            r.push_at(event, log_time_ns);
         }
         let now = self.replays[0].1.latest_s();
         if self.first.is_none() && self.replays[0].1.residuals() > 0 {

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 
 use anyhow::Result;
 use meshwatch::{finish_drawing, AnalyzeOptions, Outcome, Progress};
-use meshwatch_ingest::write_atomically;
+use meshwatch_ingest::{write_atomically, LogSource};
 
 use crate::exit;
 use crate::mission_args::MissionArgs;
@@ -14,9 +14,13 @@ use crate::mission_args::MissionArgs;
 /// What `analyze` was asked to do.
 #[derive(clap::Args, Debug, Clone)]
 pub(crate) struct AnalyzeArgs {
-    /// Recordings: .mcap files, rosbag2 directories or .db3 files. Default:
-    /// the bundled paper_sim_n10 sample.
-    pub logs: Vec<PathBuf>,
+    /// Recordings: .mcap files, rosbag2 directories or .db3 files, merged
+    /// by log time when several (one file per robot, say). NAME=PATH reads
+    /// PATH's /odom, /received and /status (no robot namespace: a robot
+    /// that recorded itself) as robot NAME's. Default: the bundled
+    /// paper_sim_n10 sample.
+    #[arg(value_parser = LogSource::parse)]
+    pub logs: Vec<LogSource>,
     #[command(flatten)]
     pub mission: MissionArgs,
     /// Write the JSON report here.
@@ -33,11 +37,13 @@ pub(crate) struct AnalyzeArgs {
     pub viz: crate::viz_args::VizArgs,
 }
 
-/// The exit code of an analysis: 3 when the model did not fit some robot
-/// (analysed, with doubts), else 2 when some input could not be used, else
-/// 0.
+/// The exit code of an analysis: 4 when no pair was judged, else 3 when the
+/// model did not fit some robot (analysed, with doubts), else 2 when some
+/// input could not be used, else 0.
 fn code(outcome: &Outcome) -> u8 {
-    if outcome.report.has_doubts() {
+    if outcome.report.nothing_judged().is_some() {
+        exit::NOTHING_JUDGED
+    } else if outcome.report.has_doubts() {
         exit::DOUBTS
     } else if outcome.incomplete {
         exit::INCOMPLETE
@@ -60,9 +66,9 @@ pub(crate) fn bundled_sample() -> Result<PathBuf> {
 
 impl AnalyzeArgs {
     /// The recordings to read: as given, or the bundled sample.
-    pub(crate) fn resolved_logs(&self) -> Result<Vec<PathBuf>> {
+    pub(crate) fn resolved_logs(&self) -> Result<Vec<LogSource>> {
         if self.logs.is_empty() {
-            Ok(vec![bundled_sample()?])
+            Ok(vec![LogSource::path(bundled_sample()?)])
         } else {
             Ok(self.logs.clone())
         }
@@ -71,7 +77,7 @@ impl AnalyzeArgs {
 
 /// `meshwatch analyze`: replays, reports, draws what the viewer flags ask
 /// for, prints the summary; exit 2 when some input could not be used, 3
-/// with doubts.
+/// with doubts, 4 when no pair was judged.
 pub(crate) fn run(args: AnalyzeArgs) -> Result<ExitCode> {
     let logs = args.resolved_logs()?;
     let mut drawing = args.viz.drawing(&logs);

@@ -4,17 +4,19 @@
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use meshwatch::{load, opening_in_memory};
 use meshwatch_analyze::{Replay, ReplayOptions, RobotTable};
-use meshwatch_ingest::write_atomically;
+use meshwatch_ingest::{write_atomically, LogSource};
 
 use crate::mission_args::MissionArgs;
 
 #[derive(clap::Args, Debug, Clone)]
 pub(crate) struct CalibrateArgs {
-    /// A recording with a segment known to be nominal.
-    pub log: PathBuf,
+    /// A recording with a segment known to be nominal (NAME=PATH as for
+    /// analyze).
+    #[arg(value_parser = LogSource::parse)]
+    pub log: LogSource,
     /// Start of the nominal segment, s from the log's first message.
     #[arg(long, default_value_t = 0.0)]
     pub from: f64,
@@ -30,7 +32,7 @@ pub(crate) struct CalibrateArgs {
 
 /// Replays the segment and prints (and writes) the calibration.
 pub(crate) fn run(args: &CalibrateArgs) -> Result<std::process::ExitCode> {
-    let log = load(&args.log).with_context(|| format!("decoding {}", args.log.display()))?;
+    let log = load(&args.log)?;
     let mission = args.mission.options();
     let mut setup = mission.setup(&log.info, &[])?;
     let profile = mission.profile(&log.info)?;
@@ -50,8 +52,8 @@ pub(crate) fn run(args: &CalibrateArgs) -> Result<std::process::ExitCode> {
             ..Default::default()
         },
     );
-    for e in &log.events {
-        e.replay_into(&mut replay);
+    for (e, &t) in log.events.iter().zip(&log.log_times) {
+        e.replay_into(&mut replay, t);
     }
     let analysis = replay.finish();
     let stats = analysis.window_stats.expect("a window was asked for");

@@ -10,14 +10,16 @@ use meshwatch::{
     check_settings, decode, parse_grids, sweep, sweep_plots, write_rows, SweepOptions,
 };
 use meshwatch_analyze::{settings, to_csv, Row};
+use meshwatch_ingest::LogSource;
 
 use crate::mission_args::MissionArgs;
 
 #[derive(clap::Args, Debug, Clone)]
 pub(crate) struct TuneArgs {
-    /// Recordings to replay under every setting.
-    #[arg(required = true)]
-    pub logs: Vec<PathBuf>,
+    /// Recordings to replay under every setting, each on its own (NAME=PATH
+    /// as for analyze).
+    #[arg(required = true, value_parser = LogSource::parse)]
+    pub logs: Vec<LogSource>,
     /// KEY=V1,V2,... or KEY=A..B:STEP over detector.*, signature.* or model
     /// keys (repeatable: the settings are the Cartesian product).
     #[arg(long = "grid", value_name = "KEY=VALUES", required = true)]

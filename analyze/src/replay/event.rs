@@ -122,10 +122,11 @@ impl OwnedEvent {
         }
     }
 
-    /// Feeds the event to a replay.
-    pub fn replay_into(&self, replay: &mut Replay) {
+    /// Feeds the event, logged at `log_time_ns`, to a replay
+    /// ([`Replay::push_at`]).
+    pub fn replay_into(&self, replay: &mut Replay, log_time_ns: u64) {
         match self.event() {
-            Some(e) => replay.push(e),
+            Some(e) => replay.push_at(e, log_time_ns),
             None => {
                 if let OwnedEvent::Unusable { reason } = self {
                     replay.skip(reason.clone());

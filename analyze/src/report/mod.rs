@@ -55,6 +55,10 @@ pub struct Report {
     #[serde(skip_serializing_if = "Option::is_none")]
     /// The score against ground truth, when the log has it.
     pub score: Option<Score>,
+    /// What the caller found the user could do to get more out of the logs
+    /// (for example the `NAME=PATH` form for a robot's own recording).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub hints: Vec<String>,
 }
 
 /// What the report says of one robot at the end.
@@ -518,6 +522,7 @@ impl Report {
             model_fit,
             clocks: a.clocks.clone(),
             score,
+            hints: Vec::new(),
         }
     }
 
@@ -525,6 +530,34 @@ impl Report {
     /// but its verdicts about those robots are not accusations.
     pub fn has_doubts(&self) -> bool {
         !self.model_fit.misfit_robots.is_empty()
+    }
+
+    /// Why no observer judged any teammate, when none did: the log had
+    /// nothing the detectors could work on.
+    pub fn nothing_judged(&self) -> Option<String> {
+        if self
+            .robots
+            .values()
+            .any(|r| r.verdict != RobotVerdict::Unobserved)
+        {
+            return None;
+        }
+        let no_residual: u64 = self.messages.no_residual.values().sum();
+        Some(match (self.robots.len(), self.profile) {
+            (0, _) => "the log names no robot".to_string(),
+            (1, _) => format!(
+                "{} is the only robot: an observer judges the teammates it hears, and it has none",
+                self.robots.keys().next().map_or("", String::as_str)
+            ),
+            (_, "received") => format!(
+                "no observer received a broadcast it could predict ({no_residual} messages gave \
+                 no residual: see messages.no_residual)"
+            ),
+            _ => format!(
+                "no robot's odometry overlapped a teammate's in time and range ({no_residual} \
+                 messages gave no residual: see messages.no_residual)"
+            ),
+        })
     }
 }
 

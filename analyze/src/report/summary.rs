@@ -28,6 +28,12 @@ impl Report {
             bounds_name(p.bounds_source),
             p.false_isolations_per_pair_hour
         );
+        if let Some(why) = self.nothing_judged() {
+            let _ = writeln!(o, "\nno pair judged: {why}");
+        }
+        for h in &self.hints {
+            let _ = writeln!(o, "hint: {h}");
+        }
         let fit = &self.model_fit;
         if !fit.misfit_robots.is_empty() {
             let _ = writeln!(
