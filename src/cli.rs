@@ -37,6 +37,10 @@ pub(crate) enum Command {
     /// segment known to be nominal, next to the theory, and a mission
     /// fragment with the calibrated values.
     Calibrate(cmd::calibrate::CalibrateArgs),
+    /// Re-read the files a report names, check their SHA-256, re-run the
+    /// analysis with the mission as it was applied, and say whether the
+    /// report is reproduced or name its first difference.
+    Verify(cmd::verify::VerifyArgs),
 }
 
 /// Runs one command; the exit code says whether everything read was used.
@@ -51,5 +55,6 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode> {
             Ok(ExitCode::from(exit::OK))
         }
         Command::View(args) => cmd::view::run(args),
+        Command::Verify(args) => cmd::verify::run(&args),
     }
 }

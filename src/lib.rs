@@ -39,8 +39,16 @@ mod mission;
 mod pipeline;
 mod simulate;
 mod sweep;
+mod verify;
 
 pub use describe::{damaged, describe};
+pub use verify::{verify, Verdict as VerifyVerdict};
+
+/// meshwatch's version.
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");
+/// The git commit meshwatch was built from (`build.rs`), when it was built
+/// from a git checkout.
+pub const COMMIT: Option<&str> = option_env!("MESHWATCH_GIT_COMMIT");
 pub use load::{
     classify, load, open_log, opening_in_memory, opening_of_files, reader_losses, Classified,
     Loaded, LogInfo, Opening,

@@ -8,8 +8,8 @@ use std::sync::Arc;
 
 use anyhow::{Context, Result};
 use meshwatch_analyze::{
-    Analysis, DetectorSetup, GroundTruth, MessageUse, PairSeries, Profile, Replay, ReplayOptions,
-    Report, ReportInput, RobotId, RobotTable, TopicRole,
+    Analysis, DetectorSetup, GroundTruth, InputDigest, MessageUse, PairSeries, Profile, Provenance,
+    Replay, ReplayOptions, Report, ReportInput, RobotId, RobotTable, TopicRole,
 };
 use meshwatch_ingest::{is_unnamespaced_schema_topic, LogReader, LogSource};
 use meshwatch_viz::{DrawInput, DrawStats, Drawing};
@@ -184,6 +184,7 @@ pub fn analyze(
     );
     let mut report = report;
     report.hints.extend(hint);
+    report.provenance = Some(provenance(&reader, &setup, options));
     let incomplete = !(unread.is_complete() && analysis.messages.is_complete());
     Ok(Outcome {
         analysis,
@@ -193,6 +194,33 @@ pub fn analyze(
         incomplete,
         drawn,
     })
+}
+
+/// Where the report came from: every input's size and SHA-256 (hashed by
+/// the reader as it read), the build, and the mission as applied.
+fn provenance(reader: &LogReader, setup: &DetectorSetup, options: &AnalyzeOptions) -> Provenance {
+    Provenance {
+        version: crate::VERSION.to_string(),
+        commit: crate::COMMIT.map(str::to_string),
+        inputs: reader
+            .inputs()
+            .into_iter()
+            .map(|i| InputDigest {
+                path: i.path.display().to_string(),
+                role: i.role,
+                bytes: i.bytes,
+                sha256: i.sha256,
+                error: i.error,
+            })
+            .collect(),
+        mission: setup.mission.to_toml_string(),
+        profile_asked: options.mission.profile.clone(),
+        msg_paths: options
+            .msg_paths
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect(),
+    }
 }
 
 /// What to do when a recording has the log schema's topics without a robot

@@ -74,8 +74,9 @@ pub use replay::{
 };
 pub use report::{
     overall_verdicts, overall_verdicts_of, Accusation, DisagreementReport, EventReport, Fidelity,
-    MessageReport, ModelFitReport, NeighborSetReport, ObjectReport, PairFitReport, Parameters,
-    Report, ReportInput, RobotReport, RobotVerdict, Score, ScoreDefinitions, TimingReport,
+    InputDigest, MessageReport, ModelFitReport, NeighborSetReport, ObjectReport, PairFitReport,
+    Parameters, Provenance, Report, ReportInput, RobotReport, RobotVerdict, Score,
+    ScoreDefinitions, TimingReport,
 };
 pub use schema::{Broadcast, Header, Odometry, Pose, PoseStamped, Status, Time, TopicRole};
 pub use setup::{DetectorSetup, SetupSummary};

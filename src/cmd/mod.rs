@@ -5,4 +5,5 @@ pub(crate) mod calibrate;
 pub(crate) mod info;
 pub(crate) mod simulate;
 pub(crate) mod tune;
+pub(crate) mod verify;
 pub(crate) mod view;

@@ -59,6 +59,47 @@ pub struct Report {
     /// (for example the `NAME=PATH` form for a robot's own recording).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub hints: Vec<String>,
+    /// What a reviewer needs to trust the report and reproduce it: every
+    /// input's size and SHA-256, the build, the mission as applied. Set by
+    /// the caller that read the files (`meshwatch verify` re-runs from it).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub provenance: Option<Provenance>,
+}
+
+/// Where a report came from, enough to reproduce it.
+#[derive(Clone, Debug, Serialize, serde::Deserialize, PartialEq, Eq)]
+pub struct Provenance {
+    /// meshwatch's version.
+    pub version: String,
+    /// The git commit meshwatch was built from, when it was built from a
+    /// git checkout.
+    pub commit: Option<String>,
+    /// Every file read, in the order the readers opened them.
+    pub inputs: Vec<InputDigest>,
+    /// The mission in force, exactly as applied (the log's embedded
+    /// mission, the mission file and every `--set`, layered), as TOML.
+    pub mission: String,
+    /// The profile asked for (`None`: chosen from the log).
+    pub profile_asked: Option<String>,
+    /// The directories of .msg files given.
+    pub msg_paths: Vec<String>,
+}
+
+/// One input file: its size and SHA-256, hashed while it was read.
+#[derive(Clone, Debug, Serialize, serde::Deserialize, PartialEq, Eq)]
+pub struct InputDigest {
+    /// The file, as the reader opened it.
+    pub path: String,
+    /// What it is to the reader (`mcap`, `sqlite3`, `metadata.yaml`, ...).
+    pub role: String,
+    /// Its size in bytes.
+    pub bytes: u64,
+    /// Lower-case hex SHA-256 of its bytes; `None` when it could not be
+    /// hashed (`error` says why).
+    pub sha256: Option<String>,
+    /// Why it has no hash, when it has none.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub error: Option<String>,
 }
 
 /// What the report says of one robot at the end.
@@ -523,6 +564,7 @@ impl Report {
             clocks: a.clocks.clone(),
             score,
             hints: Vec::new(),
+            provenance: None,
         }
     }
 
