@@ -18,3 +18,4 @@ mod rrd;
 mod simulate;
 mod truncated;
 mod tune;
+mod verify;
