@@ -7,6 +7,7 @@
 #[path = "../common/mod.rs"]
 mod common;
 mod cut;
+mod edges;
 mod mcap;
 
 mod analyze;
@@ -14,6 +15,7 @@ mod foxglove;
 mod hostile;
 mod independent;
 mod odometry_profile;
+mod realdata;
 mod rrd;
 mod simulate;
 mod truncated;
