@@ -24,7 +24,8 @@ pub struct LogInfo {
     pub embedded_mission: Option<String>,
     /// The ground truth the log embeds, when it does.
     pub truth: Option<GroundTruth>,
-    /// Robots named by the schema topics.
+    /// Robots named by the schema topics, each once, in the order their
+    /// first topic appears.
     pub robots: Vec<String>,
     /// The log has `/<r>/received` topics.
     pub has_received: bool,
@@ -89,11 +90,17 @@ pub fn open_log(sources: &[LogSource], msg_paths: &[PathBuf]) -> Result<(LogRead
         .iter()
         .filter_map(|t| TopicRole::classify(t))
         .collect();
+    let mut robots: Vec<String> = Vec::new();
+    for r in &roles {
+        if !robots.iter().any(|n| n == r.robot()) {
+            robots.push(r.robot().to_string());
+        }
+    }
     let info = LogInfo {
         path,
         embedded_mission,
         truth,
-        robots: roles.iter().map(|r| r.robot().to_string()).collect(),
+        robots,
         has_received: roles.iter().any(|r| matches!(r, TopicRole::Received(_))),
         declared: reader.topics().iter().map(|t| t.message_count).sum(),
     };

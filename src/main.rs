@@ -4,12 +4,14 @@
 //! outcomes to exit codes; the crates are wired together in the `meshwatch`
 //! library (`src/lib.rs`), which the Python package uses too. `cli` holds
 //! the command line, `cmd` one module per subcommand, `mission_args` and
-//! `viz_args` the flags several commands share, `exit` the exit codes.
+//! `viz_args` the flags several commands share, `exit` the exit codes,
+//! `out` standard output that a closed pipe does not make panic.
 
 mod cli;
 mod cmd;
 mod exit;
 mod mission_args;
+mod out;
 mod viz_args;
 
 use std::process::ExitCode;

@@ -10,6 +10,7 @@ use meshwatch_ingest::{write_atomically, LogSource};
 
 use crate::exit;
 use crate::mission_args::MissionArgs;
+use crate::out::{say, sayln};
 
 /// What `analyze` was asked to do.
 #[derive(clap::Args, Debug, Clone)]
@@ -100,9 +101,9 @@ pub(crate) fn run(args: AnalyzeArgs) -> Result<ExitCode> {
         finish_drawing(&outcome, drawing)?;
     }
     if !args.quiet {
-        print!("{}", outcome.report.summary());
+        say!("{}", outcome.report.summary())?;
         if let Some(p) = &args.report {
-            println!("report: {}", p.display());
+            sayln!("report: {}", p.display())?;
         }
     }
     Ok(ExitCode::from(code(&outcome)))

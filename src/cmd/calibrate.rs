@@ -10,6 +10,7 @@ use meshwatch_analyze::{Replay, ReplayOptions, RobotTable};
 use meshwatch_ingest::{write_atomically, LogSource};
 
 use crate::mission_args::MissionArgs;
+use crate::out::say;
 
 #[derive(clap::Args, Debug, Clone)]
 pub(crate) struct CalibrateArgs {
@@ -57,8 +58,45 @@ pub(crate) fn run(args: &CalibrateArgs) -> Result<std::process::ExitCode> {
     }
     let analysis = replay.finish();
     let stats = analysis.window_stats.expect("a window was asked for");
-    let c = meshwatch_analyze::Calibration::new(&stats, &setup, args.from, to.min(analysis.end_s));
-    print!("{}", c.render());
+    let end = to.min(analysis.end_s);
+    if stats.samples.iter().all(|&n| n == 0) {
+        let robots = &log.info.robots;
+        let why = if robots.len() < 2 {
+            format!(
+                "the log has {} robot{} ({}), and an observer needs a teammate to judge",
+                robots.len(),
+                if robots.len() == 1 { "" } else { "s" },
+                robots.join(", ")
+            )
+        } else if analysis.monitored.values().any(|&n| n > 0) {
+            format!(
+                "each pair's first {} samples (3 ell) are left out while its detectors settle, \
+                 and no pair had more within the segment: end it later",
+                (3.0 * setup.mission.detector.ell) as u64
+            )
+        } else {
+            "no observer computed a teammate's residual there (`meshwatch analyze` counts \
+             the messages that gave none under messages.no_residual)"
+                .to_string()
+        };
+        anyhow::bail!(
+            "{}: no alarm-rate sample from {:.1} s to {:.1} s, so nothing to calibrate: {why}",
+            log.info.path,
+            args.from,
+            end.max(args.from)
+        );
+    }
+    let c = meshwatch_analyze::Calibration::new(&stats, &setup, args.from, end);
+    anyhow::ensure!(
+        !c.fragment.contains("NaN") && !c.fragment.contains("inf"),
+        "{}: the segment from {:.1} s to {:.1} s gives no usable calibration (its fragment \
+         would read {:?}): widen the segment",
+        log.info.path,
+        args.from,
+        end,
+        c.fragment.trim()
+    );
+    say!("{}", c.render())?;
     if let Some(out) = &args.out {
         write_atomically(out, &serde_json::to_vec_pretty(&c).expect("serialises"))?;
     }

@@ -7,6 +7,7 @@ use anyhow::Result;
 use meshwatch_ingest::LogSource;
 
 use crate::exit;
+use crate::out::{say, sayln};
 
 #[derive(clap::Args, Debug)]
 pub(crate) struct InfoArgs {
@@ -32,12 +33,12 @@ pub(crate) struct InfoArgs {
 pub(crate) fn run(args: &InfoArgs) -> Result<ExitCode> {
     let info = meshwatch::describe(&args.logs, &args.msg_paths, args.scan)?;
     if args.json {
-        println!(
+        sayln!(
             "{}",
             serde_json::to_string_pretty(&info).expect("info serialises")
-        );
+        )?;
     } else {
-        print!("{}", meshwatch_ingest::render(&info));
+        say!("{}", meshwatch_ingest::render(&info))?;
     }
     Ok(ExitCode::from(if meshwatch::damaged(&info) {
         exit::INCOMPLETE

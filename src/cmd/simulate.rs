@@ -10,6 +10,7 @@ use meshwatch_sim::SimOptions;
 use meshwatch_sim::{Convention, Phases};
 
 use crate::exit;
+use crate::out::sayln;
 
 #[derive(clap::Args, Debug)]
 pub(crate) struct SimulateArgs {
@@ -79,7 +80,7 @@ pub(crate) fn run(args: &SimulateArgs) -> Result<ExitCode> {
     let started = std::time::Instant::now();
     let (run, summary) = simulation.write(&args.out, args.format)?;
     if !args.quiet {
-        println!(
+        sayln!(
             "{}: {} robots, {:.1} s simulated, {} messages on {} topics, seed {}, {} ({:.2} s)",
             args.out.display(),
             run.names.len(),
@@ -89,9 +90,9 @@ pub(crate) fn run(args: &SimulateArgs) -> Result<ExitCode> {
             run.seed,
             args.format.name(),
             started.elapsed().as_secs_f64()
-        );
+        )?;
         for d in &run.truth.discoveries {
-            println!("  {} discovered {} at {:.1} s", d.robot, d.object, d.t_s);
+            sayln!("  {} discovered {} at {:.1} s", d.robot, d.object, d.t_s)?;
         }
     }
     Ok(ExitCode::from(exit::OK))

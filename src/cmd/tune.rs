@@ -13,6 +13,7 @@ use meshwatch_analyze::{settings, to_csv, Row};
 use meshwatch_ingest::LogSource;
 
 use crate::mission_args::MissionArgs;
+use crate::out::{say, sayln};
 
 #[derive(clap::Args, Debug, Clone)]
 pub(crate) struct TuneArgs {
@@ -124,14 +125,35 @@ pub(crate) fn run(args: &TuneArgs) -> Result<Vec<Row>> {
         }
     }
     if !args.quiet {
-        print!("{}", to_csv(&swept.rows).replace(',', "\t"));
-        println!(
+        say!("{}", to_csv(&swept.rows).replace(',', "\t"))?;
+        sayln!(
             "{} settings x {} logs: decoded once in {:.2} s, replayed in {:.2} s",
             all.len(),
             logs.len(),
             decoded.as_secs_f64(),
             (started.elapsed() - decoded).as_secs_f64()
-        );
+        )?;
+        let unscored: Vec<&str> = logs
+            .iter()
+            .filter(|l| l.info.truth.is_none())
+            .map(|l| l.info.path.as_str())
+            .collect();
+        if !unscored.is_empty() {
+            sayln!(
+                "note: {} of {} logs carry no ground truth ({}): their isolations are counted \
+                 (column isolated) but cannot be scored, so detected, missed, false isolations \
+                 and delays come from the {} scored logs only{}",
+                unscored.len(),
+                logs.len(),
+                unscored.join(", "),
+                logs.len() - unscored.len(),
+                if unscored.len() == logs.len() {
+                    "; with none, no setting is on the Pareto front"
+                } else {
+                    ""
+                }
+            )?;
+        }
     }
     Ok(swept.rows)
 }

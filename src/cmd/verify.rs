@@ -7,6 +7,7 @@ use anyhow::Result;
 use meshwatch::VerifyVerdict;
 
 use crate::exit;
+use crate::out::sayln;
 
 #[derive(clap::Args, Debug)]
 pub(crate) struct VerifyArgs {
@@ -20,18 +21,18 @@ pub(crate) fn run(args: &VerifyArgs) -> Result<ExitCode> {
     let name = args.report.display();
     let (code, notes) = match &verdict {
         VerifyVerdict::Reproduced { inputs, notes } => {
-            println!(
+            sayln!(
                 "reproduced: {name} ({inputs} input files, their SHA-256 as recorded; the same report)"
-            );
+            )?;
             (exit::OK, notes)
         }
         VerifyVerdict::Differs { first, notes } => {
-            println!("not reproduced: {name}: first difference: {first}");
+            sayln!("not reproduced: {name}: first difference: {first}")?;
             (exit::INCOMPLETE, notes)
         }
     };
     for n in notes {
-        println!("note: {n}");
+        sayln!("note: {n}")?;
     }
     Ok(ExitCode::from(code))
 }

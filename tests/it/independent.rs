@@ -404,3 +404,35 @@ fn a_mission_whose_damping_is_not_the_fleets_is_a_model_misfit_never_an_accusati
         "the summary leads with it:\n{stdout}"
     );
 }
+
+#[test]
+fn a_sweep_over_a_log_without_ground_truth_says_what_it_cannot_score() {
+    let Some(python) = python() else { return };
+    // fleetgen keeps its truth beside the bag (truth.json), not in it.
+    let g = generate(&python, "unscored", &["--duration", "40"]);
+    let out = meshwatch()
+        .arg("tune")
+        .arg(&g.bag)
+        .arg("--mission")
+        .arg(&g.mission)
+        .args(["--grid", "detector.tau=2,3"])
+        .output()
+        .expect("runs");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}");
+    assert!(
+        text.contains("1 of 1 logs carry no ground truth") && text.contains("Pareto front"),
+        "{text}"
+    );
+    // Every row: no scored log, never on the front.
+    let rows: Vec<&str> = text
+        .lines()
+        .filter(|l| l.starts_with("2\t") || l.starts_with("3\t"))
+        .collect();
+    assert_eq!(rows.len(), 2, "{text}");
+    for row in rows {
+        let cells: Vec<&str> = row.split('\t').collect();
+        assert_eq!(cells[2], "0", "scored_logs: {row}");
+        assert_eq!(cells.last(), Some(&"false"), "pareto: {row}");
+    }
+}
