@@ -169,6 +169,7 @@ pub fn analyze(
         mut unread,
         reader,
         drawn,
+        log_span_s,
     } = run;
     reader_losses(&reader, &mut unread);
     let report = Report::build(
@@ -183,6 +184,10 @@ pub fn analyze(
         },
     );
     let mut report = report;
+    if analysis.robots.is_empty() {
+        // No robot's stamp was read: the log's own span is its duration.
+        report.duration_s = log_span_s;
+    }
     report.hints.extend(hint);
     report.provenance = Some(provenance(&reader, &setup, options));
     let incomplete = !(unread.is_complete() && analysis.messages.is_complete());
@@ -293,6 +298,8 @@ struct Replayed {
     unread: MessageUse,
     reader: LogReader,
     drawn: Vec<PairSeries>,
+    /// From the first log time to the last, s.
+    log_span_s: f64,
 }
 
 /// The role of each topic, found once per topic. A reader hands out one
@@ -360,8 +367,11 @@ fn replay(
     let mut read = 0u64;
     let mut roles = Roles::default();
     let mut drawn = Vec::new();
+    let mut log_times: Option<(u64, u64)> = None;
     let reader = for_each_record(reader, |record| {
         read += 1;
+        let t = record.log_time_ns;
+        log_times = Some(log_times.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
         if read.is_multiple_of(4096) {
             progress.read(read);
         }
@@ -423,5 +433,6 @@ fn replay(
         unread,
         reader,
         drawn,
+        log_span_s: log_times.map_or(0.0, |(first, last)| last.saturating_sub(first) as f64 / 1e9),
     })
 }

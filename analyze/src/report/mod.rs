@@ -211,7 +211,8 @@ pub struct ModelFitReport {
 pub struct TimingReport {
     /// The rule in force.
     pub rule: Timing,
-    /// `mission` (set there) or `auto` (found in the log's opening).
+    /// `mission` (set there), `auto` (found in the log's opening) or
+    /// `default` (left to the log, which had nothing to find it from).
     pub chosen_by: &'static str,
     /// With `auto`: the probe's numbers for every rule.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -724,6 +725,9 @@ fn model_fit(
             rule: setup.timing,
             chosen_by: if timing_fit.is_some() {
                 "auto"
+            } else if setup.mission.model.timing.rule().is_none() {
+                // Left to the log, which had nothing to find it from.
+                "default"
             } else {
                 "mission"
             },

@@ -136,6 +136,9 @@ impl Report {
 /// How the timing rule came to be.
 fn timing_note(t: &TimingReport) -> String {
     match &t.fit {
+        None if t.chosen_by == "default" => {
+            "the default: the log had nothing to find it from".to_string()
+        }
         None => "set by the mission".to_string(),
         Some(f) => {
             let other = f
