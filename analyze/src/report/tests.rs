@@ -176,7 +176,7 @@ fn the_summary_says_who_was_isolated_when_and_who_saw_the_signature() {
         "{summary}"
     );
     assert!(
-        summary.starts_with("2 robots, 3.0 s, received profile, timing same_step (set by the mission); tau 3, ell 10"),
+        summary.starts_with("2 robots, 3.0 s, received profile, timing same_step (the default: the log had nothing to find it from); tau 3, ell 10"),
         "{summary}"
     );
 }
