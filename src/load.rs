@@ -48,9 +48,21 @@ impl LogInfo {
 
 /// Opens recordings (merged by log time when several) and reads what they
 /// say about themselves. The reader's errors name the file they concern.
+/// Every input is hashed as it is read (the report's provenance).
 pub fn open_log(sources: &[LogSource], msg_paths: &[PathBuf]) -> Result<(LogReader, LogInfo)> {
+    open_hashed(sources, msg_paths, true)
+}
+
+/// [`open_log`], hashing the inputs or not: the short passes of the opening
+/// need no hash, the main pass makes it.
+fn open_hashed(
+    sources: &[LogSource],
+    msg_paths: &[PathBuf],
+    hash_inputs: bool,
+) -> Result<(LogReader, LogInfo)> {
     let options = OpenOptions {
         msg_paths: msg_paths.to_vec(),
+        hash_inputs,
         ..OpenOptions::default()
     };
     let names: Vec<String> = sources.iter().map(LogSource::to_string).collect();
@@ -77,7 +89,11 @@ pub fn open_log(sources: &[LogSource], msg_paths: &[PathBuf]) -> Result<(LogRead
     // reading it once (the damaged-file path only).
     let mut topic_names: Vec<String> = reader.topics().iter().map(|t| t.topic.clone()).collect();
     if topic_names.is_empty() {
-        let mut scan = meshwatch_ingest::open_many(sources, &options)?;
+        let scan_options = OpenOptions {
+            hash_inputs: false,
+            ..options.clone()
+        };
+        let mut scan = meshwatch_ingest::open_many(sources, &scan_options)?;
         let mut seen = std::collections::BTreeSet::new();
         for record in &mut scan {
             let record = record?;
@@ -353,7 +369,7 @@ fn each_event(
     msg_paths: &[PathBuf],
     mut f: impl FnMut(u64, LogEvent<'_>) -> Result<bool>,
 ) -> Result<()> {
-    let (mut reader, _) = open_log(sources, msg_paths)?;
+    let (mut reader, _) = open_hashed(sources, msg_paths, false)?;
     let mut roles: std::collections::HashMap<Arc<str>, Option<TopicRole>> = Default::default();
     let mut record = meshwatch_ingest::Record::default();
     while let Some(item) = reader.next_into(&mut record) {
