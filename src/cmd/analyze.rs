@@ -97,13 +97,23 @@ pub(crate) fn run(args: AnalyzeArgs) -> Result<ExitCode> {
         let json = serde_json::to_vec_pretty(&outcome.report).expect("a report serialises");
         write_atomically(out, &json)?;
     }
-    if let Some(drawing) = drawing {
-        finish_drawing(&outcome, drawing)?;
-    }
+    let drawn = match drawing {
+        Some(drawing) => finish_drawing(&outcome, drawing)?,
+        None => Vec::new(),
+    };
     if !args.quiet {
         say!("{}", outcome.report.summary())?;
         if let Some(p) = &args.report {
             sayln!("report: {}", p.display())?;
+        }
+        for d in &drawn {
+            let view = if d.observer.is_empty() {
+                "no robot: the first view is the report".to_string()
+            } else {
+                format!("first view: {}'s (--observer to choose)", d.observer)
+            };
+            let size = d.bytes.map_or(String::new(), |b| format!(", {b} bytes"));
+            sayln!("drawing: {}, {view}{size}", d.sink)?;
         }
     }
     Ok(ExitCode::from(code(&outcome)))
