@@ -18,6 +18,7 @@ mod odometry_profile;
 mod realdata;
 mod rrd;
 mod simulate;
+mod stamps;
 mod truncated;
 mod tune;
 mod verify;

@@ -231,7 +231,7 @@ pub(crate) fn bad_times(v: &Value, span_s: f64) -> Vec<String> {
 /// The venv's `rerun` (scripts/pyenv.sh makes it; beside
 /// `MESHWATCH_PYTHON` when that is set), or `None` with a note: the
 /// recordings are checked without it.
-fn rerun() -> Option<PathBuf> {
+pub(crate) fn rerun() -> Option<PathBuf> {
     let python = std::env::var_os("MESHWATCH_PYTHON")
         .map(PathBuf::from)
         .unwrap_or_else(|| repo_root().join(".venv/bin/python"));
