@@ -11,7 +11,7 @@ use meshwatch_analyze::{
     Analysis, DetectorSetup, GroundTruth, InputDigest, MessageUse, PairSeries, Profile, Provenance,
     Replay, ReplayOptions, Report, ReportInput, RobotId, RobotTable, TopicRole,
 };
-use meshwatch_ingest::{is_unnamespaced_schema_topic, LogReader, LogSource};
+use meshwatch_ingest::{is_unnamespaced_schema_topic, suggested_robot_name, LogReader, LogSource};
 use meshwatch_viz::{DrawInput, DrawStats, Drawing};
 
 use crate::load::{classify, open_log, opening_of_files, reader_losses, Classified};
@@ -242,8 +242,9 @@ fn unnamespaced_hint(logs: &[LogSource], reader: &LogReader) -> Option<String> {
     (!bare.is_empty()).then(|| {
         format!(
             "{} has no robot namespace, so no robot's topics were read from it; give the \
-             recording as NAME=PATH (e.g. tb3={}) to read them as robot NAME's",
+             recording as NAME=PATH (e.g. {}={}) to read them as robot NAME's",
             bare.join(", "),
+            suggested_robot_name(&example.path),
             example.path.display()
         )
     })

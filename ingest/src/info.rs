@@ -522,9 +522,10 @@ pub fn render(info: &Info) -> String {
         if !f.unnamespaced_schema_topics.is_empty() {
             let _ = writeln!(
                 out,
-                "hint      {} in {} has no robot namespace: give it as NAME=PATH (e.g. tb3={}) to read it as robot NAME's",
+                "hint      {} in {} has no robot namespace: give it as NAME=PATH (e.g. {}={}) to read it as robot NAME's",
                 f.unnamespaced_schema_topics.join(", "),
                 f.path.display(),
+                crate::source::suggested_robot_name(&f.path),
                 f.path.display()
             );
         }

@@ -133,7 +133,7 @@ pub use read::{open, open_many, open_with, LogReader};
 pub use record::{KnownType, Message, Record};
 pub use registry::{DefinitionSource, FieldKind, LayoutField, MsgLayout, MsgRegistry};
 pub use source::{
-    is_robot_name, is_unnamespaced_schema_topic, AsLogSource, LogSource, SourceError,
-    UNNAMESPACED_SCHEMA_LEAVES,
+    is_robot_name, is_unnamespaced_schema_topic, suggested_robot_name, AsLogSource, LogSource,
+    SourceError, UNNAMESPACED_SCHEMA_LEAVES,
 };
 pub use write::LogWriter;

@@ -137,6 +137,16 @@ pub fn is_robot_name(name: &str) -> bool {
         && !name.contains("__")
 }
 
+/// A robot name to suggest for a recording given without one (`NAME=PATH`):
+/// its file or directory name without extension when that is a valid robot
+/// name (`tb1.mcap` -> `tb1`), else `tb3`.
+pub fn suggested_robot_name(path: &Path) -> String {
+    path.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .filter(|s| is_robot_name(s))
+        .unwrap_or_else(|| "tb3".to_string())
+}
+
 /// Whether `topic` is one of the log schema's per-robot topics written
 /// without a namespace (`/odom`, `/received`, `/status`, or without the
 /// leading `/`).

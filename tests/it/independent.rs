@@ -20,9 +20,12 @@ use serde_json::Value;
 
 use crate::common::{meshwatch, python, repo_root, scratch};
 
-/// What fleetgen wrote: the bag, its mission file and its truth.
+/// What fleetgen wrote: the bag, its mission file and its truth; with
+/// `--per-robot`, one bag per robot (`dir/<robot>`, topics without a
+/// namespace), given to meshwatch as `robot=dir/robot` each.
 struct Generated {
     bag: PathBuf,
+    logs: Vec<String>,
     mission: PathBuf,
     truth: Value,
 }
@@ -43,10 +46,26 @@ fn generate(python: &Path, case: &str, args: &[&str]) -> Generated {
         String::from_utf8_lossy(&out.stderr)
     );
     let truth = std::fs::read_to_string(dir.join("truth.json")).expect("fleetgen wrote its truth");
+    let truth: Value = serde_json::from_str(&truth).expect("the truth is JSON");
+    let bag = dir.join("bag");
+    let logs = if args.contains(&"--per-robot") {
+        truth["robots"]
+            .as_array()
+            .expect("robots")
+            .iter()
+            .map(|r| {
+                let r = r.as_str().expect("a name");
+                format!("{r}={}", dir.join(r).display())
+            })
+            .collect()
+    } else {
+        vec![bag.display().to_string()]
+    };
     Generated {
-        bag: dir.join("bag"),
+        bag,
+        logs,
         mission: dir.join("mission.toml"),
-        truth: serde_json::from_str(&truth).expect("the truth is JSON"),
+        truth,
     }
 }
 
@@ -56,7 +75,7 @@ fn analyze(g: &Generated) -> Value {
     let report = g.bag.with_file_name("report.json");
     let out = meshwatch()
         .arg("analyze")
-        .arg(&g.bag)
+        .args(&g.logs)
         .arg("--mission")
         .arg(&g.mission)
         .arg("--report")
@@ -67,8 +86,8 @@ fn analyze(g: &Generated) -> Value {
     assert_eq!(
         out.status.code(),
         Some(0),
-        "analyze {}:\n{stdout}\n{}",
-        g.bag.display(),
+        "analyze {:?}:\n{stdout}\n{}",
+        g.logs,
         String::from_utf8_lossy(&out.stderr)
     );
     serde_json::from_str(&std::fs::read_to_string(&report).expect("the report")).expect("JSON")
@@ -265,6 +284,23 @@ fn lost_packets_in_received_broadcasts_find_the_attacked_robot_alone() {
             "sqlite3",
         ],
         &["same_step"],
+    );
+}
+
+#[test]
+fn one_bag_per_robot_with_topics_without_a_namespace_given_as_name_path_finds_the_attacked_robot_alone(
+) {
+    check_attack(
+        &["--per-robot", "--timing", "async", "--profile", "odometry"],
+        &["latest_before", "same_step"],
+    );
+}
+
+#[test]
+fn one_bag_per_robot_of_received_broadcasts_finds_the_attacked_robot_alone() {
+    check_attack(
+        &["--per-robot", "--timing", "async", "--profile", "received"],
+        &["latest_before", "same_step"],
     );
 }
 
