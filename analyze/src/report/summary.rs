@@ -141,20 +141,45 @@ fn timing_note(t: &TimingReport) -> String {
         }
         None => "set by the mission".to_string(),
         Some(f) => {
+            let own = f.candidates.iter().find(|c| c.rule == t.rule);
+            // Rules that read the very same broadcasts here (the same step
+            // and the latest before, when no stamps coincide) are twins of
+            // the rule chosen, not rivals.
+            let twin = |c: &&crate::probe::RuleFit| {
+                own.is_some_and(|o| {
+                    o.residuals == c.residuals
+                        && o.sign_imbalance == c.sign_imbalance
+                        && o.positive_share == c.positive_share
+                })
+            };
+            let twins: Vec<&str> = f
+                .candidates
+                .iter()
+                .filter(|c| c.rule != t.rule && twin(c))
+                .map(|c| c.rule.as_str())
+                .collect();
             let other = f
                 .candidates
                 .iter()
-                .filter(|c| c.rule != t.rule && c.sign_imbalance.is_finite())
+                .filter(|c| c.rule != t.rule && !twin(c) && c.sign_imbalance.is_finite())
                 .min_by(|a, b| a.sign_imbalance.total_cmp(&b.sign_imbalance));
-            let own = f.candidates.iter().find(|c| c.rule == t.rule);
+            let same = if twins.is_empty() {
+                String::new()
+            } else {
+                format!(
+                    ", where {} {} the same broadcasts",
+                    twins.join(" and "),
+                    if twins.len() == 1 { "reads" } else { "read" }
+                )
+            };
             match (f.decided, own, other) {
                 (true, Some(own), Some(other)) => format!(
-                    "found in the log: sign imbalance {:.2}, against {:.2} for {}",
+                    "found in the log{same}: sign imbalance {:.3}, against {:.3} for {}",
                     own.sign_imbalance,
                     other.sign_imbalance,
                     other.rule.as_str()
                 ),
-                (true, _, _) => "found in the log".to_string(),
+                (true, _, _) => format!("found in the log{same}"),
                 (false, _, _) => "the log's opening did not settle it".to_string(),
             }
         }
