@@ -15,8 +15,9 @@ impl Report {
         let t = &self.model_fit.timing;
         let _ = writeln!(
             o,
-            "{} robots, {:.1} s, {} profile, timing {} ({}); tau {}, ell {}, bounds [{:.4}, {:.4}] ({}: {:.3} false isolations per pair-hour expected)",
+            "{} robot{}, {:.1} s, {} profile, timing {} ({}); tau {}, ell {}, bounds [{:.4}, {:.4}] ({}: {:.3} false isolations per pair-hour expected)",
             self.robots.len(),
+            if self.robots.len() == 1 { "" } else { "s" },
             self.duration_s,
             self.profile,
             t.rule.as_str(),
