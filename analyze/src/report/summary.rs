@@ -128,6 +128,8 @@ impl Report {
             self.messages.read, self.messages.used, skipped
         );
         for (reason, n) in &self.messages.skipped {
+            // A warning loses no message: it has no count.
+            let n = if *n == 0 { "-".to_string() } else { n.to_string() };
             let _ = writeln!(o, "  {n:>8}  {reason}");
         }
         o
