@@ -438,8 +438,10 @@ fn merge(
     let batches = import_table(&pieces)?;
     let (batch, csv, notes) = run(py, move || {
         let keys = sorted_keys(&settings);
-        let pieces = tables::pieces_from(&batches, &keys)?;
-        let (rows, notes) = pieces::merge(&settings, &logs, pieces);
+        let empty = pieces::empty_report();
+        let definitions = pieces::score_definitions(&empty);
+        let pieces = tables::pieces_from(&batches, &keys, &definitions)?;
+        let (rows, notes) = pieces::merge(&settings, &logs, pieces, &empty);
         Ok((
             tables::rows(&rows, &keys)?,
             meshwatch_analyze::to_csv(&rows),

@@ -103,8 +103,9 @@ pub(crate) struct MergeNotes {
 }
 
 /// The report of an empty log with (empty) ground truth: every field a
-/// piece does not carry, and the score's definitions.
-fn empty_report() -> Report {
+/// piece does not carry, and the score's definitions. Made once per merge
+/// (the default mission's setup costs about 80 ms in a debug build).
+pub(crate) fn empty_report() -> Report {
     let setup = std::sync::Arc::new(DetectorSetup::new(&Mission::default()));
     let analysis = Replay::new(
         setup.clone(),
@@ -158,12 +159,15 @@ fn report_of(piece: &PieceScore, empty: &Report) -> Report {
     r
 }
 
-/// The definitions every score carries (the library's own).
-pub(crate) fn score_definitions() -> ScoreDefinitions {
-    empty_report()
+/// The definitions every score carries (the library's own), from
+/// [`empty_report`].
+pub(crate) fn score_definitions(empty: &Report) -> ScoreDefinitions {
+    empty
         .score
+        .as_ref()
         .expect("a report with ground truth has a score")
         .definitions
+        .clone()
 }
 
 fn setting_key(s: &[(String, String)]) -> Vec<(String, String)> {
@@ -181,8 +185,8 @@ pub(crate) fn merge(
     settings: &[Setting],
     logs: &[String],
     pieces: Vec<Piece>,
+    empty: &Report,
 ) -> (Vec<Row>, MergeNotes) {
-    let empty = empty_report();
     let mut by: HashMap<(Vec<(String, String)>, String), Piece> = HashMap::new();
     for p in pieces {
         by.insert((setting_key(&p.setting), p.log.clone()), p);
@@ -198,7 +202,7 @@ pub(crate) fn merge(
                 Some(Piece {
                     outcome: Err(e), ..
                 }) => notes.errors.push((log.clone(), s.clone(), e.clone())),
-                Some(Piece { outcome: Ok(p), .. }) => reports.push(report_of(p, &empty)),
+                Some(Piece { outcome: Ok(p), .. }) => reports.push(report_of(p, empty)),
             }
         }
         rows.push(measure(s, &reports));

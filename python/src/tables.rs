@@ -15,7 +15,9 @@ use arrow_array::types::{ArrowPrimitiveType, Float64Type, Int64Type, UInt64Type}
 use arrow_array::{Array, ArrayRef, RecordBatch};
 use arrow_schema::{DataType, Field, Schema, SchemaRef};
 use meshwatch::Setting;
-use meshwatch_analyze::{Evidence, PairSeries, RobotId, Row, Score, Verdict, ELEMENTS};
+use meshwatch_analyze::{
+    Evidence, PairSeries, RobotId, Row, Score, ScoreDefinitions, Verdict, ELEMENTS,
+};
 
 use crate::calls::Analyzed;
 use crate::pieces::{Piece, PieceScore};
@@ -645,7 +647,11 @@ fn primitives<T: ArrowPrimitiveType>(
 
 /// Pieces back from batches of [`pieces_schema`] (as read from Parquet and
 /// cast to it).
-pub(crate) fn pieces_from(batches: &[RecordBatch], keys: &[String]) -> Result<Vec<Piece>> {
+pub(crate) fn pieces_from(
+    batches: &[RecordBatch],
+    keys: &[String],
+    definitions: &ScoreDefinitions,
+) -> Result<Vec<Piece>> {
     let mut out = Vec::new();
     for b in batches {
         let col = |name: &str| -> Result<&ArrayRef> {
@@ -714,7 +720,6 @@ pub(crate) fn pieces_from(batches: &[RecordBatch], keys: &[String]) -> Result<Ve
         let promised = fl("promised_per_pair_hour")?;
         let isolated_by = st("isolated_by_json")?;
         let delays = st("detection_delay_s_json")?;
-        let definitions = crate::pieces::score_definitions();
         let (attacked, detected, missed) = (list("attacked")?, list("detected")?, list("missed")?);
         let false_isolations = u("false_isolations")?;
         let fiph = fl("false_isolations_per_pair_hour")?;
