@@ -6,7 +6,7 @@
 //! `metadata.yaml` (its first key `rosbag2_bagfile_information`).
 
 use std::io::Read;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use crate::error::ReadError;
 use crate::rosbag2::compression::is_zstd_frame;
@@ -93,15 +93,44 @@ pub(crate) fn refuse(path: &Path, kind: FileKind) -> ReadError {
                 None => Path::new(".").to_owned(),
             },
         },
-        _ => ReadError::UnknownFormat {
-            path: path.to_owned(),
+        _ => match sqlite_companion(path) {
+            Some(db3) => ReadError::SqliteCompanion {
+                path: path.to_owned(),
+                db3,
+            },
+            None => ReadError::UnknownFormat {
+                path: path.to_owned(),
+            },
         },
     }
+}
+
+/// The `.db3` a SQLite write-ahead log or shared-memory file belongs to
+/// (`x.db3-wal`, `x.db3-shm`): sqlite reads them beside it.
+fn sqlite_companion(path: &Path) -> Option<PathBuf> {
+    let name = path.file_name()?.to_str()?;
+    let db3 = name
+        .strip_suffix("-wal")
+        .or_else(|| name.strip_suffix("-shm"))?;
+    db3.ends_with(".db3").then(|| path.with_file_name(db3))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_sqlite_journal_names_its_storage_file() {
+        assert_eq!(
+            sqlite_companion(Path::new("bag/run_0.db3-wal")),
+            Some(PathBuf::from("bag/run_0.db3"))
+        );
+        assert_eq!(
+            sqlite_companion(Path::new("run_0.db3-shm")),
+            Some(PathBuf::from("run_0.db3"))
+        );
+        assert_eq!(sqlite_companion(Path::new("notes-wal")), None);
+    }
 
     #[test]
     fn magic_bytes_name_the_kind() {

@@ -72,6 +72,15 @@ pub enum ReadError {
         /// The file or directory.
         path: PathBuf,
     },
+    /// A SQLite write-ahead log or shared-memory file, given instead of the
+    /// `.db3` it belongs to.
+    #[error("{path}: a SQLite journal file of {db3}, not a recording: give {db3} (or its bag directory); sqlite reads this file beside it")]
+    SqliteCompanion {
+        /// The file given.
+        path: PathBuf,
+        /// The storage file it belongs to.
+        db3: PathBuf,
+    },
     /// A ROS 1 bag: what it is and how to convert it.
     #[error("{path}: a ROS 1 bag (format {version}); meshwatch reads ROS 2 recordings: convert it first, e.g. `rosbags-convert --src {path} --dst DIR`, and give DIR")]
     Ros1Bag {
