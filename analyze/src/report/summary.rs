@@ -129,7 +129,11 @@ impl Report {
         );
         for (reason, n) in &self.messages.skipped {
             // A warning loses no message: it has no count.
-            let n = if *n == 0 { "-".to_string() } else { n.to_string() };
+            let n = if *n == 0 {
+                "-".to_string()
+            } else {
+                n.to_string()
+            };
             let _ = writeln!(o, "  {n:>8}  {reason}");
         }
         o
