@@ -91,12 +91,6 @@ fn header(m: &mut Message) -> Option<&mut Header> {
     }
 }
 
-/// Whether the replay checks `topic`'s stamps against a robot's clock
-/// (every schema topic but the simulator's ground truth).
-fn on_a_robot_clock(topic: &str) -> bool {
-    !topic.starts_with("/ground_truth/")
-}
-
 /// A rewritten base log: the records, and what its report must say.
 struct Variant {
     name: &'static str,
@@ -113,8 +107,9 @@ struct Variant {
 }
 
 /// The base log with the stamp of record `i` of `n` set by `f` (`None`
-/// keeps it); every changed stamp on a robot's clock counts as planted
-/// when `wild`.
+/// keeps it); every changed stamp counts as planted when `wild` (each is
+/// on a robot's clock: a true pose on its robot's, with which the replay
+/// puts it on the log's time base).
 fn restamped(
     name: &'static str,
     wild: bool,
@@ -131,7 +126,7 @@ fn restamped(
             if let Some(h) = header(&mut m) {
                 if let Some((sec, nanosec)) = f(i, n, (h.stamp.sec, h.stamp.nanosec)) {
                     (h.stamp.sec, h.stamp.nanosec) = (sec, nanosec);
-                    planted += u64::from(wild && on_a_robot_clock(topic));
+                    planted += u64::from(wild);
                 }
             }
             (topic.clone(), *t, m)
@@ -170,13 +165,13 @@ fn relogged(
     }
 }
 
-/// The one record, half-way through, that a single wild stamp is planted
-/// on: the first broadcast from there (a message every observer hears).
-fn halfway_broadcast() -> usize {
+/// The record, half-way through, that a single wild stamp is planted on:
+/// the first from there that `pick` picks.
+fn halfway(pick: impl Fn(&str, &Message) -> bool) -> usize {
     let records = &base().records;
     (records.len() / 2..records.len())
-        .find(|&i| matches!(records[i].2, Message::Broadcast(_)))
-        .expect("the base log has broadcasts in its second half")
+        .find(|&i| pick(&records[i].0, &records[i].2))
+        .expect("the base log has such a record in its second half")
 }
 
 /// A fixed permutation of `records` (a linear congruential shuffle: no
@@ -236,7 +231,9 @@ const KNOWN_BUGS: &[&str] = &["chunks_out_of_order", "fast_clock"];
 
 fn variants() -> Vec<Variant> {
     let half = |i: usize, n: usize| i >= n / 2;
-    let one = halfway_broadcast();
+    // A broadcast (a message every observer hears), a true pose.
+    let one = halfway(|_, m| matches!(m, Message::Broadcast(_)));
+    let truth = halfway(|topic, _| topic.starts_with("/ground_truth/"));
     vec![
         restamped("back_to_zero", true, |i, n, _| half(i, n).then_some((0, 0))),
         restamped("negative", true, |i, n, (s, ns)| {
@@ -244,6 +241,9 @@ fn variants() -> Vec<Variant> {
         }),
         restamped("int32_max", true, |i, _, _| {
             (i == one).then_some((i32::MAX, u32::MAX))
+        }),
+        restamped("truth_stamp_int32_max", true, |i, _, _| {
+            (i == truth).then_some((i32::MAX, 0))
         }),
         restamped("truncated_2_pow_62_ns", true, |i, _, _| {
             (i == one).then_some(TRUNCATED_2_POW_62)
@@ -669,18 +669,13 @@ fn every_variant_is_drawn_in_process_within_the_limit() {
 #[test]
 fn the_variants_plant_what_they_say() {
     let n = base().records.len() as u64;
-    let on_clock = base()
-        .records
-        .iter()
-        .filter(|(topic, _, _)| on_a_robot_clock(topic))
-        .count() as u64;
     let planted: BTreeMap<&str, u64> = variants()
         .iter()
         .filter_map(|v| Some((v.name, v.planted?)))
         .collect();
     assert_eq!(n, 1200);
     assert!(
-        (1..=on_clock / 2 + 1).contains(&planted["back_to_zero"]),
+        (1..=n / 2 + 1).contains(&planted["back_to_zero"]),
         "{planted:?}"
     );
     assert_eq!(planted["int32_max"], 1);

@@ -187,9 +187,16 @@ impl Replay {
     /// record whose header stamp left its robot's clock (more than 10 s from
     /// what the log times allow since the robot's previous stamp) is set
     /// aside and counted instead, so that one wild stamp cannot stretch the
-    /// log's time axis.
+    /// log's time axis. A true pose is held to its robot's clock too: its
+    /// stamp is put on the log's time base with that robot's offset (a
+    /// simulator stamps both on one clock), and one at the largest `int32`
+    /// second would stretch the axis as much.
     pub fn push_at(&mut self, event: LogEvent<'_>, log_time_ns: u64) {
-        if let Some((owner, stamp)) = event.clock().filter(|(o, _)| !o.is_empty()) {
+        let clock = match event {
+            LogEvent::GroundTruth { robot, msg } => Some((robot, msg.header.stamp)),
+            _ => event.clock(),
+        };
+        if let Some((owner, stamp)) = clock.filter(|(o, _)| !o.is_empty()) {
             let id = self.robot(owner);
             let offset = self.clock_offset[id as usize];
             let mapped = stamp.as_nanos().saturating_add(offset);
@@ -594,7 +601,7 @@ impl Replay {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::schema::Header;
+    use crate::schema::{Header, PoseStamped};
 
     fn broadcast(sender: &str, receiver: &str, ns: i64) -> Broadcast {
         Broadcast {
@@ -658,5 +665,43 @@ mod tests {
             BTreeMap::from([(Unused::ReceivedInOdometryProfile, 1)])
         );
         assert_eq!(a.end_s, 0.0, "a skipped broadcast moves no clock");
+    }
+
+    #[test]
+    fn a_true_pose_stamped_off_its_robots_clock_is_set_aside_and_moves_no_clock() {
+        let mut r = replay(Profile::Received);
+        let pose = |ns: i64| PoseStamped {
+            header: Header {
+                stamp: Time::from_nanos(ns),
+                frame_id: "world".into(),
+            },
+            ..PoseStamped::default()
+        };
+        r.push_at(
+            LogEvent::GroundTruth {
+                robot: "r1",
+                msg: &pose(1_000_000_000),
+            },
+            1_000_000_000,
+        );
+        // At the largest int32 second, a second of log time later.
+        r.push_at(
+            LogEvent::GroundTruth {
+                robot: "r1",
+                msg: &pose(i64::from(i32::MAX) * 1_000_000_000),
+            },
+            2_000_000_000,
+        );
+        let a = r.finish();
+        assert_eq!(a.messages.used, 1);
+        assert_eq!(a.end_s, 1.0, "the wild stamp does not stretch the axis");
+        assert!(
+            a.messages
+                .skipped
+                .keys()
+                .any(|u| matches!(u, Unused::StampOffClock { robot, .. } if &**robot == "r1")),
+            "{:?}",
+            a.messages.skipped
+        );
     }
 }
