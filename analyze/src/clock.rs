@@ -97,7 +97,20 @@ impl ClockProbe {
             .into_iter()
             .map(|(r, mut v)| {
                 v.sort_unstable();
-                (r, v[v.len() / 2])
+                // When at least half the samples agree with the log's clock,
+                // it is the robot's: a tie with stamps off it (at 0 from
+                // half-way through a short opening) must not map the
+                // robot's good stamps away.
+                let on_log: Vec<i64> = v
+                    .iter()
+                    .copied()
+                    .filter(|o| o.abs() <= MAPPED_ABOVE_NS)
+                    .collect();
+                if 2 * on_log.len() >= v.len() && !on_log.is_empty() {
+                    (r, on_log[on_log.len() / 2])
+                } else {
+                    (r, v[v.len() / 2])
+                }
             })
             .collect();
         measured.sort_by_key(|(_, o)| *o);
@@ -177,6 +190,24 @@ mod tests {
         assert_eq!(m.robots["tb1"].shared_with, 2);
         let mapped = 928_000_000_000 + m.offset_ns("tb1");
         assert!((mapped - WALL as i64).abs() < 10_000_000);
+    }
+
+    #[test]
+    fn half_the_stamps_at_zero_leave_the_robot_on_the_logs_clock() {
+        let mut p = ClockProbe::default();
+        for k in 0..SAMPLES as u64 {
+            let log = WALL + k * 100_000_000;
+            let stamp = if k < SAMPLES as u64 / 2 {
+                log - 2_000_000
+            } else {
+                0
+            };
+            p.push("robot1", stamp as i64, log, 0);
+        }
+        let m = p.finish();
+        assert_eq!(m.robots["robot1"].clock, "log");
+        assert_eq!(m.offset_ns("robot1"), 0);
+        assert_eq!(m.robots["robot1"].measured_ns, 2_000_000);
     }
 
     #[test]

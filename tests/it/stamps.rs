@@ -101,6 +101,10 @@ struct Variant {
     /// Every stamp keeps to its robot's clock (mapped onto the log's time
     /// base): the report's duration is the base log's.
     honest: bool,
+    /// What the report must find every robot's clock to be: `log` (the
+    /// base's wall clock, whatever was planted) or `mapped` (simulation
+    /// time); `None`: not checked.
+    clock: Option<&'static str>,
     /// Written byte by byte in chunks of this many records, the chunks in
     /// reverse order, with no summary (else: `LogWriter`, one chunk).
     reversed_chunks: Option<usize>,
@@ -137,6 +141,7 @@ fn restamped(
         records,
         planted: Some(planted),
         honest: !wild,
+        clock: Some(if wild { "log" } else { "mapped" }),
         reversed_chunks: None,
     }
 }
@@ -161,6 +166,7 @@ fn relogged(
         records,
         planted: Some(0),
         honest: true,
+        clock: Some("log"),
         reversed_chunks: None,
     }
 }
@@ -204,6 +210,7 @@ fn fast_clock() -> Variant {
     Variant {
         planted: None,
         honest: false,
+        clock: None,
         ..restamped("fast_clock", false, move |_, _, (sec, nanosec)| {
             let t = i64::from(sec) * 1_000_000_000 + i64::from(nanosec);
             let fast = t0 + (t - t0) * 20;
@@ -222,6 +229,7 @@ fn no_records() -> Variant {
     Variant {
         records: vec![],
         honest: false,
+        clock: None,
         ..relogged("no_records", |_, _, t| t, |_| {})
     }
 }
@@ -439,6 +447,17 @@ fn check_variant(v: &Variant, log: &Path, dir: &Path) -> Vec<String> {
                 }
                 if r["messages"]["read"] != v.records.len() {
                     extra.push(format!("read {} messages", r["messages"]["read"]));
+                }
+                let clocks = r["clocks"]["robots"]
+                    .as_object()
+                    .cloned()
+                    .unwrap_or_default();
+                let wrong: Vec<_> = clocks
+                    .iter()
+                    .filter(|(_, c)| v.clock.is_some_and(|k| c["clock"] != k))
+                    .collect();
+                if !wrong.is_empty() {
+                    extra.push(format!("clocks {wrong:?}, expected {:?}", v.clock));
                 }
                 let duration = r["duration_s"].as_f64().unwrap_or(f64::NAN);
                 let (first, last) = (
