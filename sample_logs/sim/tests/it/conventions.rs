@@ -104,7 +104,7 @@ fn analyse(log: &Path) -> Analysed {
     each_event(log, |t, ev| {
         probe
             .get_or_insert_with(|| TimingProbe::new(&setup, Profile::Received, &robots, t, &clocks))
-            .push(ev)
+            .push(ev, t)
     });
     let fit = probe.expect("a log with messages").finish();
     setup.timing = fit.chosen;
@@ -130,7 +130,7 @@ fn analyse(log: &Path) -> Analysed {
                     ReplayOptions::default(),
                 )
             })
-            .push(ev);
+            .push_at(ev, t);
         true
     });
     Analysed {
