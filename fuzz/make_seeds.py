@@ -24,7 +24,7 @@ from mcap.writer import CompressionType, Writer
 
 FUZZ = Path(__file__).resolve().parent
 ROOT = FUZZ.parent
-TARGETS = ["ros2msg", "ros2idl", "cdr_typed", "cdr_dynamic", "mcap_ingest", "rosbag2_ingest", "mission_toml"]
+TARGETS = ["ros2msg", "ros2idl", "cdr_typed", "cdr_dynamic", "mcap_ingest", "rosbag2_ingest", "mission_toml", "analyze_replay"]
 TYPE_BYTE = {
     "meshwatch_msgs/msg/Broadcast": 0,
     "nav_msgs/msg/Odometry": 1,
@@ -94,6 +94,66 @@ def mcap_variants(src: Path, out: Path):
         yield path
 
 
+def rewritten(src: Path, dst: Path, stamp=None, log_time=None, topic=None, order=None) -> Path:
+    """A copy of an MCAP with its header stamps (bytes 4..12 of each CDR
+    payload: every type of the log schema starts with a std_msgs/Header),
+    log times or topics changed: `stamp(i, n, (sec, nanosec))`,
+    `log_time(i, n, t)` and `topic(name)` return the new value or None to
+    keep it; `order(records)` reorders the records."""
+    with open(src, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        messages = list(reader.iter_messages())
+        metadata = list(reader.iter_metadata())
+    with open(dst, "wb") as f:
+        w = Writer(f, compression=CompressionType.NONE, chunk_size=4096)
+        w.start(profile="ros2", library="make_seeds")
+        schema_ids = {sid: w.register_schema(s.name, s.encoding, s.data) for sid, s in summary.schemas.items()}
+        channel_ids = {}
+        for cid, c in summary.channels.items():
+            name = (topic and topic(c.topic)) or c.topic
+            channel_ids[cid] = w.register_channel(name, c.message_encoding, schema_ids[c.schema_id], c.metadata)
+        for m in metadata:
+            w.add_metadata(m.name, m.metadata)
+        n = len(messages)
+        records = []
+        for i, (_schema, channel, message) in enumerate(messages):
+            data = bytearray(message.data)
+            new = stamp and stamp(i, n, struct.unpack_from("<iI", data, 4))
+            if new:
+                struct.pack_into("<iI", data, 4, *new)
+            t = (log_time and log_time(i, n, message.log_time)) or message.log_time
+            records.append((channel_ids[channel.id], t, bytes(data), message.publish_time))
+        if order:
+            records = order(records)
+        for channel, t, data, publish in records:
+            w.add_message(channel, t, data, publish)
+        w.finish()
+    return dst
+
+
+def replay_seeds(small: Path, tmp: Path, out: Path):
+    """analyze_replay: the small log, and the hostile stamps and log times
+    of tests/it/stamps.rs on it (a header stamp is int32 s + uint32 ns)."""
+    put(out, "analyze_replay", "sim-small.mcap", small.read_bytes())
+    half = lambda i, n: i >= n // 2
+    variants = {
+        "stamps-back-to-zero": dict(stamp=lambda i, n, s: (0, 0) if half(i, n) else None),
+        "stamps-negative": dict(stamp=lambda i, n, s: (-s[0], s[1]) if half(i, n) else None),
+        "stamp-int32-max": dict(stamp=lambda i, n, s: (2**31 - 1, 2**32 - 1) if i == n // 2 else None),
+        "stamps-sim-time": dict(stamp=lambda i, n, s: (s[0] - 1_767_224_000, s[1])),
+        "stamps-fast-clock": dict(stamp=lambda i, n, s: (s[0] + 19 * i // 8, s[1])),
+        "log-time-2-pow-62": dict(log_time=lambda i, n, t: 2**62 if i == n // 2 else None),
+        "log-times-reversed": dict(order=lambda r: r[::-1]),
+        # A robot that recorded itself (/odom, /received, /status with no
+        # namespace): no robot of the log schema, as the Nav2 run.
+        "no-robot-namespace": dict(topic=lambda t: "/" + t.split("/")[-1] if t.startswith("/robot") else None),
+    }
+    for name, change in variants.items():
+        path = rewritten(small, tmp / f"{name}.mcap", **change)
+        put(out, "analyze_replay", f"{name}.mcap", path.read_bytes())
+
+
 def main(meshwatch: str, out: Path):
     out.mkdir(parents=True, exist_ok=True)
     for target in TARGETS:
@@ -114,6 +174,7 @@ def main(meshwatch: str, out: Path):
         put(out, "mcap_ingest", "turtlebot-tail.mcap", sample[:8] + sample[-8192:])
         for path in mcap_variants(small, tmp):
             put(out, "mcap_ingest", path.name, path.read_bytes())
+        replay_seeds(small, tmp, out)
 
         # Schemas and payloads of each type, from the small log.
         with open(small, "rb") as f:
