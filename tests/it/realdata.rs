@@ -14,8 +14,8 @@
 //!
 //! The commands run on a few threads at once: the whole file (119
 //! recordings, 361 runs of the debug binary, `rerun rrd verify` of 117
-//! files) took 23 s on 2 cores with a release build beside (load 6); the
-//! slowest single run 0.7 s.
+//! files) takes 17-23 s on 2 cores with a build or a fuzzer beside (load
+//! 3-6); the slowest single run 0.7 s.
 
 use std::os::unix::process::ExitStatusExt;
 use std::path::{Path, PathBuf};
@@ -137,8 +137,8 @@ impl Run {
     }
 
     /// What is wrong with how the run ended: a panic, a signal, a timeout,
-    /// an exit code outside 0-4, a failure (1) without a one-line error
-    /// that names `path`.
+    /// a NaN printed, an exit code outside 0-4, a failure (1) without a
+    /// one-line error that names `path`.
     pub(crate) fn problems(&self, path: &Path, limit: Duration) -> Vec<String> {
         let mut problems = Vec::new();
         if self.timed_out {
@@ -149,6 +149,10 @@ impl Run {
         }
         if self.code == Some(101) || self.stderr.contains("panicked") {
             problems.push("panicked".into());
+        }
+        // JSON cannot hold a NaN (serde_json writes null): the texts can.
+        if self.stdout.contains("NaN") || self.stderr.contains("NaN") {
+            problems.push("prints NaN".into());
         }
         match self.code {
             Some(0 | 2 | 3 | 4) => {}
