@@ -22,7 +22,7 @@ set -euo pipefail
 
 root="$(cd "$(dirname "$0")/.." && pwd)"
 fuzz="$root/fuzz"
-all_targets=(ros2msg ros2idl cdr_typed cdr_dynamic mcap_ingest rosbag2_ingest mission_toml)
+all_targets=(ros2msg ros2idl cdr_typed cdr_dynamic mcap_ingest rosbag2_ingest mission_toml analyze_replay)
 seconds=30
 regressions=1
 keep_going=0

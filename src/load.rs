@@ -251,7 +251,9 @@ pub fn load(source: &LogSource) -> Result<Loaded> {
     for record in &mut reader {
         let record = record?;
         read += 1;
-        start_ns.get_or_insert(record.log_time_ns);
+        // The earliest log time, not the first read: a recording without a
+        // summary may hold its chunks out of order.
+        start_ns = Some(start_ns.map_or(record.log_time_ns, |s: u64| s.min(record.log_time_ns)));
         let (role, robot) = roles.entry(record.topic.clone()).or_insert_with(|| {
             let role = TopicRole::classify(&record.topic);
             let robot: Arc<str> = role.as_ref().map_or("", |r| r.robot()).into();
@@ -286,6 +288,10 @@ pub struct Opening {
     pub clocks: ClockMap,
     /// The timing rule found, when the mission leaves it to the log.
     pub timing: Option<TimingFit>,
+    /// The earliest log time the opening read, ns: the replay's time origin
+    /// when it comes before the first record (a recording without a summary
+    /// whose chunks are out of order).
+    pub start_ns: Option<u64>,
 }
 
 impl Opening {
@@ -312,7 +318,7 @@ pub fn opening_of_files(
     let mut probe = ClockProbe::default();
     let mut start_ns = None;
     each_event(sources, msg_paths, |log_time_ns, event| {
-        start_ns.get_or_insert(log_time_ns);
+        start_ns = Some(start_ns.map_or(log_time_ns, |s: u64| s.min(log_time_ns)));
         Ok(match event.clock() {
             Some((owner, stamp)) => {
                 probe.push(owner, stamp.as_nanos(), log_time_ns, CLOCK_MESSAGES)
@@ -333,7 +339,11 @@ pub fn opening_of_files(
             probe.map(TimingProbe::finish)
         }
     };
-    Ok(Opening { clocks, timing })
+    Ok(Opening {
+        clocks,
+        timing,
+        start_ns,
+    })
 }
 
 /// The opening of a recording decoded into memory.
@@ -359,7 +369,11 @@ pub fn opening_in_memory(log: &Loaded, setup: &DetectorSetup, profile: Profile) 
         }
         probe.finish()
     });
-    Opening { clocks, timing }
+    Opening {
+        clocks,
+        timing,
+        start_ns: Some(log.start_ns),
+    }
 }
 
 /// Calls `f` on the log time and replay event of each record of the

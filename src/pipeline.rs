@@ -146,6 +146,7 @@ pub fn analyze(
     opening.apply(&mut setup);
     let setup = Arc::new(setup);
     progress.start(info.declared);
+    let opening_start = opening.start_ns;
     let replay_options = ReplayOptions {
         clocks: opening.clocks,
         ..replay_options
@@ -158,6 +159,7 @@ pub fn analyze(
             robots: RobotTable::new(&info.robots),
             options: replay_options,
             keep: options.keep_series,
+            start_ns: opening_start,
         },
         progress,
         drawing,
@@ -291,6 +293,8 @@ struct Stream {
     options: ReplayOptions,
     /// Keep the pieces sent to the drawing.
     keep: bool,
+    /// The earliest log time the opening saw, ns.
+    start_ns: Option<u64>,
 }
 
 struct Replayed {
@@ -354,6 +358,7 @@ fn replay(
         robots,
         options,
         keep,
+        start_ns,
     } = stream;
     let piece = draw_piece();
     // A map piece is drawn at least every this many seconds of log, even
@@ -381,7 +386,7 @@ fn replay(
                 setup.clone(),
                 profile,
                 robots.clone(),
-                record.log_time_ns,
+                start_ns.map_or(record.log_time_ns, |s| s.min(record.log_time_ns)),
                 options.clone(),
             )
         });

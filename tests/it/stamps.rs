@@ -235,7 +235,7 @@ fn no_records() -> Variant {
 }
 
 /// The variants the product gets wrong today (see the ignored test).
-const KNOWN_BUGS: &[&str] = &["chunks_out_of_order", "fast_clock"];
+const KNOWN_BUGS: &[&str] = &["fast_clock"];
 
 fn variants() -> Vec<Variant> {
     let half = |i: usize, n: usize| i >= n / 2;
@@ -626,12 +626,10 @@ fn hostile_stamps_and_log_times_through_every_command() {
 /// Reproduce: `cargo test --test it stamps::known -- --ignored`, or by hand
 /// with the files this writes under target/tmp/meshwatch/stamps-known/.
 #[test]
-#[ignore = "bug: (1) chunks_out_of_order: an MCAP without summary whose chunks \
-            come latest first is analysed over 0.6 s of its 7.9 s (the replay's \
-            time origin is the first record read, so every earlier stamp falls \
-            before 0 s; calibrate then finds no sample); (2) fast_clock: stamps \
-            running 20x the log's clock are all accepted (the guard bounds each \
-            step, not the drift), and the report's times reach 150 s of an 8 s log"]
+#[ignore = "limitation: fast_clock: stamps running 20x the log's clock are all \
+            accepted (the guard bounds each step, not the drift; telling a fast clock \
+            from latency needs the clock's rate, which the clock map does not \
+            measure), and the report's times reach 150 s of an 8 s log"]
 fn known_stamp_bugs_through_every_command() {
     assert_variants_pass("stamps-known", |name| KNOWN_BUGS.contains(&name));
 }

@@ -4,11 +4,15 @@
 //! single one would otherwise stretch the log's time axis over years.
 //!
 //! A robot's clock may run slower than the log's (a simulation below real
-//! time) but not faster, and not backwards by much: each stamp, on the
-//! log's time base ([`crate::ClockMap`]), must lie within [`SLACK_NS`] of
-//! the window its previous accepted stamp and the log times between them
-//! allow. The first stamp is compared with its own log time, which the clock
-//! map has put it near.
+//! time), and not backwards by much: each stamp, on the log's time base
+//! ([`crate::ClockMap`]), must lie within [`SLACK_NS`] of the window its
+//! previous accepted stamp and the log times between them allow. The first
+//! stamp is compared with its own log time, which the clock map has put it
+//! near. The bound is per step: a clock that runs steadily faster than the
+//! log's by less than the slack a step (a simulation faster than real time
+//! recorded on the wall clock) is followed, and its times run past the
+//! log's end; telling that from latency needs the clock's rate, which the
+//! clock map does not measure (a known limitation).
 
 use std::collections::BTreeMap;
 
