@@ -11,8 +11,8 @@ use anyhow::{Context, Result};
 use meshwatch_analyze::GroundTruth;
 use meshwatch_analyze::TopicRole;
 use meshwatch_analyze::{
-    ClockMap, ClockProbe, DetectorSetup, LogEvent, LostCount, MessageUse, OwnedEvent, Profile,
-    RobotTable, TimingFit, TimingProbe, Unused,
+    Analysis, ClockMap, ClockProbe, DetectorSetup, LogEvent, LostCount, MessageUse, OwnedEvent,
+    Profile, Replay, ReplayOptions, RobotTable, TimingFit, TimingProbe, Unused,
 };
 use meshwatch_ingest::{KnownType, LogReader, LogSource, Message, OpenOptions};
 
@@ -236,6 +236,29 @@ pub struct Loaded {
     pub read: u64,
     /// Ignored and undecodable messages, by reason.
     pub unread: MessageUse,
+}
+
+impl Loaded {
+    /// Replays the decoded events under `setup` (its clocks set in
+    /// `options`), each with its log time.
+    pub fn replay(
+        &self,
+        setup: Arc<DetectorSetup>,
+        profile: Profile,
+        options: ReplayOptions,
+    ) -> Analysis {
+        let mut replay = Replay::new(
+            setup,
+            profile,
+            RobotTable::new(&self.info.robots),
+            self.start_ns,
+            options,
+        );
+        for (e, &t) in self.events.iter().zip(&self.log_times) {
+            e.replay_into(&mut replay, t);
+        }
+        replay.finish()
+    }
 }
 
 /// Decodes a whole recording into memory.

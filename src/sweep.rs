@@ -10,8 +10,7 @@ use std::sync::Arc;
 
 use anyhow::{Context, Result};
 use meshwatch_analyze::{
-    measure, rank, to_csv, Grid, Mission, RateDistribution, Replay, ReplayOptions, Report,
-    ReportInput, RobotTable, Row,
+    measure, rank, to_csv, Grid, Mission, RateDistribution, ReplayOptions, Report, ReportInput, Row,
 };
 use meshwatch_ingest::{write_atomically, LogSource};
 use rayon::prelude::*;
@@ -74,21 +73,15 @@ pub fn replay_one(
     let opening = opening_in_memory(log, &setup, profile);
     opening.apply(&mut setup);
     let setup = Arc::new(setup);
-    let mut replay = Replay::new(
+    let analysis = log.replay(
         setup.clone(),
         profile,
-        RobotTable::new(&log.info.robots),
-        log.start_ns,
         ReplayOptions {
             series: plots,
             clocks: opening.clocks,
             ..ReplayOptions::default()
         },
     );
-    for (e, &t) in log.events.iter().zip(&log.log_times) {
-        e.replay_into(&mut replay, t);
-    }
-    let analysis = replay.finish();
     let rates = plots.then(|| {
         let mut d = RateDistribution::new(setting);
         d.add(&log.info.path, &analysis, &setup, log.info.truth.as_ref());

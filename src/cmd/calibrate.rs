@@ -6,7 +6,7 @@ use std::sync::Arc;
 
 use anyhow::Result;
 use meshwatch::{load, opening_in_memory};
-use meshwatch_analyze::{Replay, ReplayOptions, RobotTable};
+use meshwatch_analyze::ReplayOptions;
 use meshwatch_ingest::{write_atomically, LogSource};
 
 use crate::mission_args::MissionArgs;
@@ -42,21 +42,15 @@ pub(crate) fn run(args: &CalibrateArgs) -> Result<std::process::ExitCode> {
     let setup = Arc::new(setup);
     let to = args.to.unwrap_or(f64::INFINITY);
     anyhow::ensure!(to > args.from, "--to must come after --from");
-    let mut replay = Replay::new(
+    let analysis = log.replay(
         setup.clone(),
         profile,
-        RobotTable::new(&log.info.robots),
-        log.start_ns,
         ReplayOptions {
             window: Some((args.from, to)),
             clocks: opening.clocks,
             ..Default::default()
         },
     );
-    for (e, &t) in log.events.iter().zip(&log.log_times) {
-        e.replay_into(&mut replay, t);
-    }
-    let analysis = replay.finish();
     let stats = analysis.window_stats.expect("a window was asked for");
     let end = to.min(analysis.end_s);
     if stats.samples.iter().all(|&n| n == 0) {
