@@ -58,7 +58,11 @@ impl Report {
                 let _ = writeln!(o, "  to make it fit: {r}");
             }
         }
-        let _ = writeln!(o, "\nrobots:");
+        if self.robots.is_empty() {
+            let _ = writeln!(o, "\nrobots: none");
+        } else {
+            let _ = writeln!(o, "\nrobots:");
+        }
         let mut names: Vec<&String> = self.robots.keys().collect();
         names.sort_by(|a, b| crate::replay::natural_cmp(a, b));
         for n in names {
