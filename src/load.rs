@@ -317,6 +317,13 @@ pub struct Opening {
     pub start_ns: Option<u64>,
 }
 
+/// The replay's time origin when the first record read is logged at
+/// `first_log_time_ns`: the earlier of it and the earliest log time the
+/// opening saw (`Opening::start_ns`).
+pub(crate) fn time_origin(opening_start_ns: Option<u64>, first_log_time_ns: u64) -> u64 {
+    opening_start_ns.map_or(first_log_time_ns, |s| s.min(first_log_time_ns))
+}
+
 impl Opening {
     /// `setup` with the timing rule found, when one was.
     pub fn apply(&self, setup: &mut DetectorSetup) {

@@ -14,7 +14,7 @@ use meshwatch_analyze::{
 use meshwatch_ingest::{is_unnamespaced_schema_topic, suggested_robot_name, LogReader, LogSource};
 use meshwatch_viz::{DrawInput, DrawStats, Drawing};
 
-use crate::load::{classify, open_log, opening_of_files, reader_losses, Classified};
+use crate::load::{classify, open_log, opening_of_files, reader_losses, time_origin, Classified};
 use crate::mission::MissionOptions;
 
 /// What to analyse, and how.
@@ -174,7 +174,7 @@ pub fn analyze(
         log_span_s,
     } = run;
     reader_losses(&reader, &mut unread);
-    let report = Report::build(
+    let mut report = Report::build(
         &analysis,
         &setup,
         ReportInput {
@@ -185,7 +185,6 @@ pub fn analyze(
             timing_fit: opening.timing.as_ref(),
         },
     );
-    let mut report = report;
     if analysis.robots.is_empty() {
         // No robot's stamp was read: the log's own span is its duration.
         report.duration_s = log_span_s;
@@ -386,7 +385,7 @@ fn replay(
                 setup.clone(),
                 profile,
                 robots.clone(),
-                start_ns.map_or(record.log_time_ns, |s| s.min(record.log_time_ns)),
+                time_origin(start_ns, record.log_time_ns),
                 options.clone(),
             )
         });

@@ -71,6 +71,7 @@ fn analyze(path: &Path) -> anyhow::Result<()> {
     let profile = mission::MissionOptions::default().profile(&info)?;
     let opening = load::opening_of_files(&logs, &[], &setup, profile, &info)?;
     opening.apply(&mut setup);
+    let opening_start = opening.start_ns;
     let setup = Arc::new(setup);
     let options = ReplayOptions {
         series: true,
@@ -91,7 +92,7 @@ fn analyze(path: &Path) -> anyhow::Result<()> {
         item?;
         read += 1;
         let r = replay.get_or_insert_with(|| {
-            let start = record.log_time_ns;
+            let start = load::time_origin(opening_start, record.log_time_ns);
             Replay::new(
                 setup.clone(),
                 profile,
