@@ -2,7 +2,7 @@
 //! by the streaming analysis ([`analyze`](crate::analyze)) and the sweep
 //! (decoded once with [`load`], replayed many times); and what a replay
 //! must know of a log before it starts ([`Opening`]): each robot's clock,
-//! and the timing rule when the mission says `auto`.
+//! the timing rule when the mission says `auto`, and the noise levels.
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -11,8 +11,9 @@ use anyhow::{Context, Result};
 use meshwatch_analyze::GroundTruth;
 use meshwatch_analyze::TopicRole;
 use meshwatch_analyze::{
-    Analysis, ClockMap, ClockProbe, DetectorSetup, LogEvent, LostCount, MessageUse, OwnedEvent,
-    Profile, Replay, ReplayOptions, RobotTable, TimingFit, TimingProbe, Unused,
+    Analysis, ClockMap, ClockProbe, DetectorSetup, LogEvent, LostCount, MessageUse, NoiseFit,
+    OwnedEvent, Profile, Replay, ReplayOptions, RobotTable, Timing, TimingFit, TimingProbe, Unused,
+    NOISE_TOLERANCE,
 };
 use meshwatch_ingest::{KnownType, LogReader, LogSource, Message, OpenOptions};
 
@@ -105,6 +106,7 @@ fn open_hashed(
     let roles: Vec<TopicRole> = topic_names
         .iter()
         .filter_map(|t| TopicRole::classify(t))
+        .filter(TopicRole::names_a_robot)
         .collect();
     let mut robots: Vec<String> = Vec::new();
     for r in &roles {
@@ -153,6 +155,17 @@ pub fn classify<'a>(
         (Some(TopicRole::Status(r)), Message::Status(m)) => {
             Classified::Event(LogEvent::Status { robot: r, msg: m })
         }
+        (
+            Some(TopicRole::Transforms {
+                namespace,
+                is_static,
+            }),
+            Message::Transforms(m),
+        ) => Classified::Event(LogEvent::Transforms {
+            namespace,
+            is_static: *is_static,
+            msg: m,
+        }),
         (Some(role), m) => Classified::Unusable(Unused::WrongType {
             type_name: type_name(m),
             topic: topic.clone(),
@@ -304,13 +317,17 @@ pub fn load(source: &LogSource) -> Result<Loaded> {
 }
 
 /// What a replay must know of a log before it starts: each robot's clock on
-/// the log's time base, and, when the mission leaves the timing rule to the
-/// log (`model.timing = "auto"`), the rule found in its opening.
+/// the log's time base; the timing rule found in its opening when the
+/// mission leaves it to the log (`model.timing = "auto"`); and the noise
+/// levels, measured from the opening's residuals and weighed against the
+/// stated ones (docs/model.md, *Noise levels*).
 pub struct Opening {
     /// Each robot's clock on the log's time base.
     pub clocks: ClockMap,
     /// The timing rule found, when the mission leaves it to the log.
     pub timing: Option<TimingFit>,
+    /// The noise levels stated, measured and used.
+    pub noise: Option<NoiseFit>,
     /// The earliest log time the opening read, ns: the replay's time origin
     /// when it comes before the first record (a recording without a summary
     /// whose chunks are out of order).
@@ -325,19 +342,82 @@ pub(crate) fn time_origin(opening_start_ns: Option<u64>, first_log_time_ns: u64)
 }
 
 impl Opening {
-    /// `setup` with the timing rule found, when one was.
+    /// `setup` with the noise levels and the timing rule found.
     pub fn apply(&self, setup: &mut DetectorSetup) {
+        if let Some(noise) = &self.noise {
+            with_noise(setup, noise);
+        }
         if let Some(fit) = &self.timing {
             setup.timing = fit.chosen;
         }
     }
 }
 
+/// `setup` resolved again with the noise levels `noise` uses, when they are
+/// not the ones it has (the calibrations by simulation depend on them).
+fn with_noise(setup: &mut DetectorSetup, noise: &NoiseFit) {
+    let used = noise.used.as_array();
+    if used != setup.noise {
+        let timing = setup.timing;
+        *setup = DetectorSetup::with_noise(&setup.mission, used);
+        setup.timing = timing;
+    }
+}
+
 /// Schema messages the clock probe reads at least, if the log has them.
 const CLOCK_MESSAGES: usize = 2000;
 
+/// The rules a probe tries: the mission's, or all of them for `auto`.
+fn candidate_rules(setup: &DetectorSetup) -> Vec<Timing> {
+    match setup.mission.model.timing.rule() {
+        Some(rule) => vec![rule],
+        None => Timing::ALL.to_vec(),
+    }
+}
+
+/// The opening found by replaying it under the candidate rules with
+/// `replay_opening` (a probe in, the probe fed out), twice when the noise
+/// measured is far from the noise the first probe ran under: the odometry
+/// profile's neighbour sets are inferred against the velocity spread.
+fn probe_opening(
+    setup: &DetectorSetup,
+    profile: Profile,
+    robots: &RobotTable,
+    start_ns: u64,
+    clocks: &ClockMap,
+    mut replay_opening: impl FnMut(TimingProbe) -> Result<TimingProbe>,
+) -> Result<(Option<TimingFit>, NoiseFit)> {
+    let rules = candidate_rules(setup);
+    let auto = setup.mission.model.timing.rule().is_none();
+    let mut probed = setup.clone();
+    let mut result = None;
+    for _ in 0..2 {
+        let probe = TimingProbe::new(&probed, profile, robots, start_ns, clocks, &rules);
+        let (fit, spread) = replay_opening(probe)?.finish();
+        let noise = NoiseFit::resolve(&setup.mission, spread);
+        let far = {
+            let theory = |levels: [f64; 2]| {
+                meshwatch_analyze::theory_spread(
+                    probed.dynamics.dt,
+                    probed.mission.noise.process_model,
+                    levels,
+                )
+            };
+            let (a, b) = (theory(probed.noise), theory(noise.used.as_array()));
+            (0..2).any(|k| !(1.0 / NOISE_TOLERANCE..=NOISE_TOLERANCE).contains(&(a[k] / b[k])))
+        };
+        result = Some((auto.then_some(fit), noise.clone()));
+        if !far {
+            break;
+        }
+        with_noise(&mut probed, &noise);
+    }
+    Ok(result.expect("probed at least once"))
+}
+
 /// The opening of recordings read from their files: one short pass for the
-/// clocks, one for the timing rule (each stops as soon as it knows).
+/// clocks, one (or two) for the timing rule and the noise (each stops as
+/// soon as it knows).
 pub fn opening_of_files(
     sources: &[LogSource],
     msg_paths: &[PathBuf],
@@ -357,21 +437,18 @@ pub fn opening_of_files(
         })
     })?;
     let clocks = probe.finish();
-    let timing = match setup.mission.model.timing.rule() {
-        Some(_) => None,
-        None => {
-            let robots = RobotTable::new(&info.robots);
-            let mut probe =
-                start_ns.map(|start| TimingProbe::new(setup, profile, &robots, start, &clocks));
-            if let Some(p) = probe.as_mut() {
-                each_event(sources, msg_paths, |t, event| Ok(p.push(event, t)))?;
-            }
-            probe.map(TimingProbe::finish)
-        }
+    let robots = RobotTable::new(&info.robots);
+    let (timing, noise) = match start_ns {
+        Some(start) => probe_opening(setup, profile, &robots, start, &clocks, |mut p| {
+            each_event(sources, msg_paths, |t, event| Ok(p.push(event, t)))?;
+            Ok(p)
+        })?,
+        None => (None, NoiseFit::resolve(&setup.mission, None)),
     };
     Ok(Opening {
         clocks,
         timing,
+        noise: Some(noise),
         start_ns,
     })
 }
@@ -387,21 +464,22 @@ pub fn opening_in_memory(log: &Loaded, setup: &DetectorSetup, profile: Profile) 
         }
     }
     let clocks = probe.finish();
-    let timing = setup.mission.model.timing.rule().is_none().then(|| {
-        let robots = RobotTable::new(&log.info.robots);
-        let mut probe = TimingProbe::new(setup, profile, &robots, log.start_ns, &clocks);
+    let robots = RobotTable::new(&log.info.robots);
+    let (timing, noise) = probe_opening(setup, profile, &robots, log.start_ns, &clocks, |mut p| {
         for (e, &t) in log.events.iter().zip(&log.log_times) {
             if let Some(e) = e.event() {
-                if !probe.push(e, t) {
+                if !p.push(e, t) {
                     break;
                 }
             }
         }
-        probe.finish()
-    });
+        Ok(p)
+    })
+    .expect("an in-memory opening cannot fail");
     Opening {
         clocks,
         timing,
+        noise: Some(noise),
         start_ns: Some(log.start_ns),
     }
 }

@@ -183,6 +183,7 @@ pub fn analyze(
             unread: &unread,
             truth: info.truth.as_ref(),
             timing_fit: opening.timing.as_ref(),
+            noise_fit: opening.noise.as_ref(),
         },
     );
     if analysis.robots.is_empty() {

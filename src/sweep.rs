@@ -96,6 +96,7 @@ pub fn replay_one(
             unread: &log.unread,
             truth: log.info.truth.as_ref(),
             timing_fit: opening.timing.as_ref(),
+            noise_fit: opening.noise.as_ref(),
         },
     );
     Ok((report, rates))

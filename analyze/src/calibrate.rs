@@ -24,6 +24,12 @@ pub struct Calibration {
     pub residual_switch_rate: BTreeMap<String, f64>,
     /// The share of positive residual signs per element (`p+`, eq:binomial_probs; 1/2 for the paper's fair signs).
     pub residual_p_plus: BTreeMap<String, f64>,
+    /// The residual spread of the segment, `[position m, velocity m/s]`,
+    /// and the noise levels that give it under the mission's
+    /// `noise.process_model` (docs/model.md, *Noise levels*).
+    pub residual_std: Option<[f64; 2]>,
+    /// Those noise levels.
+    pub noise: Option<crate::noise::NoiseLevels>,
     /// A mission fragment with the calibrated values, to paste in.
     pub fragment: String,
 }
@@ -119,10 +125,28 @@ impl Calibration {
             alarm_rates.insert(name.to_string(), rate(n, a, s, ss, e));
         }
         let pooled = rate(n, a, s, ss, setup.expected_plus);
-        let fragment = format!(
+        let mut fragment = format!(
             "# meshwatch calibrate, {:.1} s to {:.1} s: {} samples, alarm rate {:.5} (chain {:.5})\n[detector]\ntheta = {:.4}\n",
             from_s, to_s, pooled.samples, pooled.rate, pooled.expected, pooled.theta
         );
+        let residual_std = stats.spread();
+        let model = setup.mission.noise.process_model;
+        let noise = residual_std
+            .and_then(|s| crate::noise::levels_for_spread(setup.dynamics.dt, model, s))
+            .map(|(levels, _)| levels);
+        if let (Some(levels), Some(s)) = (noise, residual_std) {
+            fragment.push_str(&format!(
+                "# residual spread {:.5} m, {:.5} m/s: the noise levels that give it ({} process noise)\n[noise]\nprocess_std = {:.6}\nmeasurement_std = {:.6}\n",
+                s[0],
+                s[1],
+                model.as_str(),
+                levels.process_std,
+                levels.measurement_std
+            ));
+            if model != crate::mission::ProcessModel::default() {
+                fragment.push_str(&format!("process_model = \"{}\"\n", model.as_str()));
+            }
+        }
         alarm_rates.insert("pooled".into(), pooled);
         let mut residual_switch_rate = BTreeMap::new();
         let mut residual_p_plus = BTreeMap::new();
@@ -137,6 +161,8 @@ impl Calibration {
             alarm_rates,
             residual_switch_rate,
             residual_p_plus,
+            residual_std,
+            noise,
             fragment,
         }
     }

@@ -5,6 +5,12 @@
 //! and independent signs (eq:binomial_probs), and so CUSIGN alarm rates at
 //! `E[A]` (lem:CUSIGN_exp_AR).
 //!
+//! CUSIGN's false-isolation promise rests on the signs and on `E[A]` alone,
+//! so they decide a misfit: a wrong damping, gain, `dt`, timing rule or
+//! neighbour set biases the signs. The spread is a finding (`noise`): noise
+//! levels stated in another convention change it and nothing CUSIGN
+//! promises.
+//!
 //! A pair's opening is its residuals before its first verdict change, at
 //! most [`OPENING`] of them. A model that does not fit a robot from the start
 //! (a wrong `dt`, gains, noise or timing rule) shows there, before anything
@@ -45,6 +51,7 @@ pub struct OpeningStats {
     /// [`BLOCK`].
     blocks: Vec<[u16; 4]>,
     block_switches: Vec<[u16; 4]>,
+    block_alarms: Vec<[u16; 4]>,
 }
 
 impl OpeningStats {
@@ -56,10 +63,12 @@ impl OpeningStats {
         if (self.n as usize).is_multiple_of(BLOCK) {
             self.blocks.push([0; 4]);
             self.block_switches.push([0; 4]);
+            self.block_alarms.push([0; 4]);
         }
         self.n += 1;
         let block = self.blocks.last_mut().expect("pushed above");
         let block_switches = self.block_switches.last_mut().expect("pushed above");
+        let block_alarms = self.block_alarms.last_mut().expect("pushed above");
         for q in 0..4 {
             let r = s.residual[q];
             let sign = (r > 0.0) as i8 - (r < 0.0) as i8;
@@ -73,7 +82,9 @@ impl OpeningStats {
             }
             self.sum[q] += r;
             self.sum_sq[q] += r * r;
-            self.alarms[q] += (s.alarm_plus[q] || s.alarm_minus[q]) as u64;
+            let alarm = s.alarm_plus[q] || s.alarm_minus[q];
+            self.alarms[q] += alarm as u64;
+            block_alarms[q] += alarm as u16;
             self.abs[q].push(r.abs());
         }
         true
@@ -112,6 +123,16 @@ impl OpeningStats {
             .sum();
         let n = ((to * BLOCK).min(self.n as usize) - from * BLOCK) as f64;
         (switches as f64 / n.max(1.0), n)
+    }
+
+    /// CUSIGN alarms per residual of element `q` over the blocks `from..to`.
+    fn alarm_share(&self, from: usize, to: usize, q: usize) -> (f64, f64) {
+        let alarms: u64 = self.block_alarms[from..to]
+            .iter()
+            .map(|b| b[q] as u64)
+            .sum();
+        let n = ((to * BLOCK).min(self.n as usize) - from * BLOCK) as f64;
+        (alarms as f64 / n.max(1.0), n)
     }
 
     /// The median `|r|` of element `q` over `0.6745`: the standard deviation
@@ -170,13 +191,13 @@ pub enum Misfit {
         /// Its share of sign switches.
         switch_share: f64,
     },
-    /// The residual's spread far from the Kalman theory's (noise levels
-    /// other than the mission's).
-    Spread {
+    /// CUSIGN alarms far from `E[A+] + E[A-]` per sample (lem:CUSIGN_exp_AR):
+    /// what the bounds are centred on does not hold.
+    AlarmRate {
         /// The element.
         element: &'static str,
-        /// Its robust spread over the Kalman theory's.
-        spread_ratio: f64,
+        /// Alarms per sample over `E[A+] + E[A-]`.
+        alarm_ratio: f64,
     },
 }
 
@@ -186,7 +207,7 @@ impl Misfit {
         match self {
             Misfit::BiasedSigns { .. } => "biased_signs",
             Misfit::DependentSigns { .. } => "dependent_signs",
-            Misfit::Spread { .. } => "spread",
+            Misfit::AlarmRate { .. } => "alarm_rate",
         }
     }
 }
@@ -209,7 +230,10 @@ pub struct PairFit {
 /// A sign share is a misfit only when both halves of the opening lean the
 /// same way, each by `max(3.5 * 0.5 / sqrt(n), 0.15)`: a model that does not
 /// fit does so from the start, while an attack that begins during the
-/// opening biases only its later part.
+/// opening biases only its later part. An opening shorter than two blocks is
+/// judged whole. So is an alarm rate, when both halves
+/// are outside `[E[A] / 2, 2 E[A]]` on the same side. The spread is not
+/// judged here: it is reported (`spread_ratio`) against `sd`.
 pub(crate) fn assess(stats: &OpeningStats, sd: [f64; 4], expected_alarms: f64) -> Option<PairFit> {
     if stats.n < MIN_SAMPLES {
         return None;
@@ -217,6 +241,9 @@ pub(crate) fn assess(stats: &OpeningStats, sd: [f64; 4], expected_alarms: f64) -
     let n = stats.n as f64;
     let blocks = stats.blocks.len();
     let half = blocks.div_ceil(2);
+    // Halves of at least a block each; a shorter opening is judged whole
+    // (a trailing block of one residual would excuse any lean).
+    let halves_apart = stats.n as usize >= 2 * BLOCK;
     let tolerance = |n: f64| (3.5 * 0.5 / n.sqrt()).max(0.15);
     let leans = |(share, n): (f64, f64)| {
         let d = share - 0.5;
@@ -233,7 +260,7 @@ pub(crate) fn assess(stats: &OpeningStats, sd: [f64; 4], expected_alarms: f64) -
         let switch_share = stats.switches[q] as f64 / (n - 1.0).max(1.0);
         let spread_ratio = stats.robust_sd(q) / sd[q];
         let halves = |f: &dyn Fn(usize, usize) -> (f64, f64), whole: f64| {
-            if blocks >= 2 {
+            if halves_apart {
                 (leans(f(0, half)), leans(f(half, blocks)))
             } else {
                 let w = leans((whole, n));
@@ -254,10 +281,30 @@ pub(crate) fn assess(stats: &OpeningStats, sd: [f64; 4], expected_alarms: f64) -
                 switch_share,
             });
         }
-        if !(1.0 / 3.0..=3.0).contains(&spread_ratio) {
-            misfits.push(Misfit::Spread {
+        let alarm_ratio = stats.alarms[q] as f64 / n / expected_alarms;
+        let off = |(rate, _): (f64, f64)| {
+            let ratio = rate / expected_alarms;
+            if ratio > 2.0 {
+                1.0
+            } else if ratio < 0.5 {
+                -1.0
+            } else {
+                0.0
+            }
+        };
+        let (first, second) = if halves_apart {
+            (
+                off(stats.alarm_share(0, half, q)),
+                off(stats.alarm_share(half, blocks, q)),
+            )
+        } else {
+            let w = off((alarm_ratio * expected_alarms, n));
+            (w, w)
+        };
+        if first != 0.0 && first == second && n >= 100.0 {
+            misfits.push(Misfit::AlarmRate {
                 element,
-                spread_ratio,
+                alarm_ratio,
             });
         }
         elements.push(ElementFit {
@@ -266,7 +313,7 @@ pub(crate) fn assess(stats: &OpeningStats, sd: [f64; 4], expected_alarms: f64) -
             switch_share,
             mean_over_sd: stats.mean(q) / sd[q],
             spread_ratio,
-            alarm_ratio: stats.alarms[q] as f64 / n / expected_alarms,
+            alarm_ratio,
         });
     }
     Some(PairFit {

@@ -26,10 +26,12 @@ mod calibrate;
 mod clock;
 mod detect;
 mod fit;
+mod frames;
 mod mission;
 mod model;
 mod motion;
 mod neighbor_fit;
+mod noise;
 mod observer;
 mod onboard;
 mod probe;
@@ -49,19 +51,24 @@ pub use clock::{ClockMap, ClockOffset, ClockProbe};
 pub use detect::bounds::AlarmBounds;
 pub use detect::mre_distribution::{ExitRateBounds, MreDistribution};
 pub use fit::{ElementFit, Misfit, OpeningStats, PairFit};
+pub use frames::{FrameTree, Placed, Planar, Unplaced};
 pub use mission::{
     Computed, DetectorParams, HiddenParams, MapParams, Mission, MissionError, ModelParams,
-    NoiseParams, RobotParams, SignatureParams, TimingSetting,
+    NoiseParams, ProcessModel, RobotParams, SignatureParams, TimingSetting, DEFAULT_NOISE,
 };
 pub use model::dynamics::DoubleIntegrator;
 pub use model::gabriel::gabriel_neighbors;
 pub use model::hidden::HiddenProfile;
 pub use model::kalman::SteadyKalman;
+pub use model::noise::NoiseSampler;
 pub use model::springs::{hidden_control, primary_control};
 pub use model::timing::{History, Timing};
 pub use model::{State, Vec2};
 pub use motion::Motion;
 pub use neighbor_fit::NeighborSpan;
+pub use noise::{
+    levels_for_spread, measured_spread, theory_spread, NoiseFit, NoiseLevels, NOISE_TOLERANCE,
+};
 pub use observer::{
     Evidence, NoResidual, Observer, ObserverSink, Packet, PairSample, RobotId, Transition, Verdict,
     ELEMENTS,
@@ -69,16 +76,19 @@ pub use observer::{
 pub use onboard::{Autonomy, Mode, ModeChange};
 pub use probe::{RuleFit, TimingFit, TimingProbe};
 pub use replay::{
-    Analysis, Disagreement, LogEvent, MessageUse, ObjectEstimate, OwnedEvent, PairSeries, Profile,
-    Replay, ReplayOptions, RobotTable, RobotTracks, Track, WindowStats,
+    Analysis, Disagreement, LogEvent, MessageUse, ObjectEstimate, OwnedEvent, PairSeries,
+    Placement, Profile, Replay, ReplayOptions, RobotTable, RobotTracks, Track, WindowStats,
 };
 pub use report::{
     overall_verdicts, overall_verdicts_of, Accusation, DisagreementReport, EventReport, Fidelity,
-    InputDigest, MessageReport, ModelFitReport, NeighborSetReport, ObjectReport, PairFitReport,
-    Parameters, Provenance, Report, ReportInput, RobotReport, RobotVerdict, Score,
-    ScoreDefinitions, TimingReport,
+    FramesReport, InputDigest, MessageReport, ModelFitReport, NeighborSetReport, ObjectReport,
+    PairFitReport, Parameters, Provenance, Report, ReportInput, RobotReport, RobotVerdict, Score,
+    ScoreDefinitions, SpreadFinding, TimingReport,
 };
-pub use schema::{Broadcast, Header, Odometry, Pose, PoseStamped, Status, Time, TopicRole};
+pub use schema::{
+    Broadcast, Header, Odometry, Pose, PoseStamped, Status, TfMessage, Time, TopicRole,
+    TransformStamped,
+};
 pub use setup::{DetectorSetup, SetupSummary};
 pub use sweep::{
     measure, rank, settings, to_csv, Grid, RateBounds, RateDistribution, Row, RATE_BINS,

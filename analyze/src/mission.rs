@@ -174,21 +174,84 @@ impl Default for HiddenParams {
     }
 }
 
-/// `[noise]`: the vehicles' noise, standard deviations.
+/// `[noise]`: the vehicles' noise, standard deviations (docs/model.md,
+/// *Noise levels*). They set magnitudes only: the Kalman theory's residual
+/// spread, the signature's `E[H]` calibration, the at-rest speed floor and
+/// the motion check's margins. CUSIGN's false-isolation promise rests on the
+/// residuals' signs, which no noise level changes.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct NoiseParams {
-    /// Process noise: acceleration disturbance per axis, m/s^2. Default 0.02.
-    pub process_std: f64,
-    /// Position measurement noise per axis, m. Default 0.02.
-    pub measurement_std: f64,
+    /// Process noise, as `process_model` states it, or `"auto"` (default):
+    /// measured from the log's opening.
+    pub process_std: Computed,
+    /// Position measurement noise per axis, m, or `"auto"` (default).
+    pub measurement_std: Computed,
+    /// What `process_std` is the standard deviation of:
+    /// - `"acceleration"` (default): an acceleration disturbance per axis
+    ///   held over the step, m/s^2, so `Q = process_std^2 B B'`;
+    /// - `"state"`: noise on each of the four state components per step
+    ///   (m and m/s), so `Q = process_std^2 I`, as many fleets' filters
+    ///   state it.
+    pub process_model: ProcessModel,
+    /// When stated noise levels do not fit the log (their residual spread
+    /// is off by more than [`crate::NOISE_TOLERANCE`]): `"measured"`
+    /// (default) uses the levels measured from the log for the magnitudes
+    /// and says so in the report; `"stated"` keeps the stated ones.
+    pub when_misfit: String,
+}
+
+/// How a process noise level is meant ([`NoiseParams::process_model`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ProcessModel {
+    /// An acceleration disturbance per axis: `Q = q^2 B B'`.
+    #[default]
+    Acceleration,
+    /// Noise on every state component: `Q = q^2 I`.
+    State,
+}
+
+impl ProcessModel {
+    /// The name in mission files and reports.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ProcessModel::Acceleration => "acceleration",
+            ProcessModel::State => "state",
+        }
+    }
+}
+
+/// What the simulator and a setup without a measurement use for `"auto"`
+/// noise: process, measurement standard deviations.
+pub const DEFAULT_NOISE: [f64; 2] = [0.02, 0.02];
+
+impl NoiseParams {
+    /// The stated levels, `DEFAULT_NOISE` for `"auto"`.
+    pub fn levels_or_default(&self) -> [f64; 2] {
+        [
+            self.process_std.value().unwrap_or(DEFAULT_NOISE[0]),
+            self.measurement_std.value().unwrap_or(DEFAULT_NOISE[1]),
+        ]
+    }
+
+    /// Both levels given as numbers.
+    pub fn with_levels(&self, [process, measurement]: [f64; 2]) -> NoiseParams {
+        NoiseParams {
+            process_std: Computed::Value(process),
+            measurement_std: Computed::Value(measurement),
+            ..self.clone()
+        }
+    }
 }
 
 impl Default for NoiseParams {
     fn default() -> Self {
         NoiseParams {
-            process_std: 0.02,
-            measurement_std: 0.02,
+            process_std: Computed::method("auto"),
+            measurement_std: Computed::method("auto"),
+            process_model: ProcessModel::Acceleration,
+            when_misfit: "measured".to_string(),
         }
     }
 }
@@ -327,14 +390,21 @@ impl Default for SignatureParams {
 pub struct MapParams {
     /// Obstacle positions, m.
     pub obstacles: Vec<[f64; 2]>,
+    /// The world frame of the log's transform tree (`/tf`, `/tf_static`)
+    /// that odometry is placed in (docs/model.md, *Frames*). Empty
+    /// (default): the root of the tree that the most robots' odometry
+    /// frames reach.
+    pub world_frame: String,
 }
 
 /// `[robots.<name>]`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RobotParams {
-    /// The robot's odom frame in the world frame, `[x, y, yaw]`, for
-    /// odometry logged in a per-robot `odom` frame.
+    /// The robot's odom frame in the world frame, `[x, y, yaw]` (metres,
+    /// metres, radians counter-clockwise from the world's x axis), for
+    /// odometry logged in a per-robot `odom` frame. It overrides what the
+    /// log's TF tree says of that robot's frame.
     pub odom_origin: Option<[f64; 3]>,
 }
 
@@ -534,7 +604,6 @@ impl Mission {
             ("hidden.gamma_h", self.hidden.gamma_h),
             ("hidden.task_duration", self.hidden.task_duration),
             ("hidden.follow_range", self.hidden.follow_range),
-            ("noise.process_std", self.noise.process_std),
             ("detector.restart_gap", self.detector.restart_gap),
         ] {
             non_negative(k, v)?;
@@ -542,7 +611,27 @@ impl Mission {
         positive("model.delta_c", m.delta_c)?;
         positive("model.delta_r", m.delta_r)?;
         positive("hidden.gamma_h", self.hidden.gamma_h)?;
-        positive("noise.measurement_std", self.noise.measurement_std)?;
+        computed(
+            "noise.process_std",
+            &self.noise.process_std,
+            &["auto"],
+            |v| v >= 0.0 && v.is_finite(),
+        )?;
+        computed(
+            "noise.measurement_std",
+            &self.noise.measurement_std,
+            &["auto"],
+            |v| v > 0.0 && v.is_finite(),
+        )?;
+        if !["measured", "stated"].contains(&self.noise.when_misfit.as_str()) {
+            return Err(err(
+                "noise.when_misfit",
+                format!(
+                    "`{}` is neither measured nor stated",
+                    self.noise.when_misfit
+                ),
+            ));
+        }
         if m.goal.iter().any(|g| !g.is_finite()) {
             return Err(err("model.goal", "must be two finite numbers"));
         }

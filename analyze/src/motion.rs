@@ -10,20 +10,13 @@
 //! that decays as `h` predicts (eq:velocity_prediction), and a way covered
 //! that the decrease of `f` allows (eq:vel_to_dist_mapping). The floor and
 //! the margins are calibrated by simulation under the mission's noise
-//! ([`at_rest_speed_floor`], [`crate::switch_rate`]).
+//! (`switch_rate`), by the setup, which hands them to [`Motion::of`]: this
+//! module imports neither.
 
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
-use rand_distr::Normal;
 use serde::Serialize;
 
-use crate::mission::Mission;
-use crate::model::dynamics::DoubleIntegrator;
 use crate::model::hidden::HiddenProfile;
-use crate::model::kalman::SteadyKalman;
-use crate::model::{State, Vec2};
-use crate::setup::DetectorSetup;
-use crate::switch_rate::noisy_step;
+use crate::model::Vec2;
 
 /// Samples averaged at each end of a motion record for the motion checks.
 pub(crate) const DECAY_ENDS: usize = 3;
@@ -79,46 +72,16 @@ pub(crate) fn travel_excess(profile: &HiddenProfile, samples: &[MotionSample]) -
     covered - allowed.max(0.0)
 }
 
-/// The speed below which a suspect is at rest: the 99.9th percentile of
-/// the mean broadcast speed over a signature window of vehicles that hold
-/// still (the primary model at equilibrium: damping only) under the
-/// mission's noise and Kalman filter. Their speeds are the estimate's error
-/// and the process noise's jitter; a switch rate read from them is noise,
-/// not a signature (docs/model.md, *Sign switching and the hidden
-/// signature*).
-pub(crate) fn at_rest_speed_floor(mission: &Mission, kalman: &SteadyKalman) -> f64 {
-    let mut rng = ChaCha8Rng::seed_from_u64(mission.signature.calibration_seed ^ 0x5eed_0fa7_0e57);
-    let dt = mission.model.dt;
-    let model = DoubleIntegrator::new(dt);
-    let process = Normal::new(0.0, mission.noise.process_std.max(0.0))
-        .expect("process_std is validated finite and non-negative");
-    let measure = Normal::new(0.0, mission.noise.measurement_std)
-        .expect("measurement_std is validated positive");
-    let window = mission.signature.window.max(1) as usize;
-    let settle = (20.0 / dt).round() as usize;
-    let mut means = Vec::new();
-    for _ in 0..200 {
-        let mut x = State::zeros();
-        let mut est = x;
-        let mut speeds = Vec::with_capacity(settle + 10 * window);
-        for _ in 0..settle + 10 * window {
-            let u = -mission.model.gamma_v * Vec2::new(est[2], est[3]);
-            noisy_step(
-                &model,
-                kalman,
-                (&mut x, &mut est),
-                u,
-                (&process, &measure),
-                &mut rng,
-            );
-            speeds.push(Vec2::new(est[2], est[3]).norm());
-        }
-        for w in speeds[settle..].chunks_exact(window) {
-            means.push(w.iter().sum::<f64>() / window as f64);
-        }
-    }
-    means.sort_by(|a, b| a.total_cmp(b));
-    means[((means.len() as f64) * 0.999) as usize]
+/// What a signature's motion is held to: the at-rest speed floor and the
+/// calibrated margins (`DetectorSetup::motion_limits`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct MotionLimits {
+    /// Below this mean speed a suspect is at rest, m/s.
+    pub speed_floor: f64,
+    /// How much slower than `h` a speed may decay, m/s.
+    pub decay_margin: f64,
+    /// How much farther than `f` allows a suspect may travel, m.
+    pub travel_margin: f64,
 }
 
 /// A suspect's motion over its signature window
@@ -131,7 +94,7 @@ pub(crate) fn at_rest_speed_floor(mission: &Mission, kalman: &SteadyKalman) -> f
 pub struct Motion {
     /// Mean broadcast speed over the window, m/s.
     pub mean_speed: f64,
-    /// [`DetectorSetup::signature_speed_floor`], m/s.
+    /// The setup's `signature_speed_floor`, m/s.
     pub speed_floor: f64,
     /// How much slower than `h` its speed decayed, m/s
     /// (the mean of its last speeds less `h` iterated from its first ones).
@@ -149,16 +112,21 @@ impl Motion {
     /// Measures a signature window's motion: its mean speed over the whole
     /// window, the decay and the travel over its later part
     /// ([`motion_record`]).
-    pub(crate) fn of(setup: &DetectorSetup, window: &[MotionSample]) -> Motion {
+    /// `limits` are the setup's floor and margins.
+    pub(crate) fn of(
+        profile: &HiddenProfile,
+        limits: MotionLimits,
+        window: &[MotionSample],
+    ) -> Motion {
         let mean_speed = window.iter().map(|s| s.1).sum::<f64>() / (window.len() as f64).max(1.0);
         let record = motion_record(window);
         Motion {
             mean_speed,
-            speed_floor: setup.signature_speed_floor,
-            decay_excess: decay_excess(&setup.profile, record),
-            decay_margin: setup.decay_margin,
-            travel_excess: travel_excess(&setup.profile, record),
-            travel_margin: setup.travel_margin,
+            speed_floor: limits.speed_floor,
+            decay_excess: decay_excess(profile, record),
+            decay_margin: limits.decay_margin,
+            travel_excess: travel_excess(profile, record),
+            travel_margin: limits.travel_margin,
         }
     }
 

@@ -9,7 +9,13 @@
 //! neighbours' springs did in between, and the signs lean one way while the
 //! mesh moves. The statistic is the median, over pairs and elements, of the
 //! squared z-score of the sign imbalance: about 0.45 for fair signs whatever
-//! the noise, and robust to the few pairs an early attack may bias.
+//! the noise, and robust to the few pairs an early attack may bias. It is
+//! read per block of fifty residuals of each pair; every block that settles
+//! a rule votes for it, and the most votes win.
+//!
+//! The same replays give the residual spread of the opening under the rule
+//! chosen, from which the noise levels are measured (`noise`); a mission
+//! that fixes the rule is probed under that rule alone, for the spread.
 
 use std::sync::Arc;
 
@@ -18,6 +24,7 @@ use serde::Serialize;
 use crate::clock::ClockMap;
 use crate::fit::MIN_SAMPLES;
 use crate::model::timing::Timing;
+use crate::noise::measured_spread;
 use crate::replay::{LogEvent, Profile, Replay, ReplayOptions, RobotTable};
 use crate::setup::DetectorSetup;
 
@@ -37,9 +44,9 @@ pub struct RuleFit {
     pub rule: Timing,
     /// Residuals of pairs with enough of them.
     pub residuals: u64,
-    /// Median over pairs and elements of `(2 positive - n)^2 / n`, over the
-    /// block of each pair's residuals that decided (its first
-    /// fifty, unless the mesh hardly moved then).
+    /// Median over pairs and elements of `(2 positive - n)^2 / n`, over each
+    /// pair's whole opening when that decided, or else over the block of
+    /// fifty residuals that decided.
     pub sign_imbalance: f64,
     /// Share of positive residuals per element, pooled over pairs.
     pub positive_share: [f64; 4],
@@ -69,25 +76,30 @@ pub struct TimingProbe {
     /// Stamp at which the fit was last checked, s.
     checked: f64,
     settled: bool,
+    /// `E[A+] + E[A-]`, for the fit of the openings the spread is measured on.
+    expected_alarms: f64,
 }
 
 impl TimingProbe {
-    /// A probe of a log whose first message was logged at `start_ns`.
+    /// A probe of a log whose first message was logged at `start_ns`, under
+    /// the candidate `rules` (every rule, [`Timing::ALL`], when the mission
+    /// leaves it to the log).
     pub fn new(
         setup: &DetectorSetup,
         profile: Profile,
         robots: &RobotTable,
         start_ns: u64,
         clocks: &ClockMap,
+        rules: &[Timing],
     ) -> Self {
         let options = ReplayOptions {
             probe: true,
             clocks: clocks.clone(),
             ..ReplayOptions::default()
         };
-        let replays = Timing::ALL
-            .into_iter()
-            .map(|rule| {
+        let replays = rules
+            .iter()
+            .map(|&rule| {
                 let mut s = setup.clone();
                 s.timing = rule;
                 let replay = Replay::new(
@@ -106,6 +118,7 @@ impl TimingProbe {
             last: 0.0,
             checked: 0.0,
             settled: false,
+            expected_alarms: setup.expected_plus + setup.expected_minus,
         }
     }
 
@@ -145,9 +158,18 @@ impl TimingProbe {
         true
     }
 
-    /// The rule that fits best, with every rule's numbers.
-    pub fn finish(self) -> TimingFit {
-        self.fit()
+    /// The rule that fits best, with every rule's numbers; and the
+    /// residual spread of the opening under it, with the pairs it was
+    /// measured over ([`crate::measured_spread`]).
+    pub fn finish(self) -> (TimingFit, Option<([f64; 2], usize)>) {
+        let fit = self.fit();
+        let spread = self
+            .replays
+            .iter()
+            .find(|(rule, _)| *rule == fit.chosen)
+            .or(self.replays.first())
+            .and_then(|(_, replay)| measured_spread(replay.openings(), self.expected_alarms));
+        (fit, spread)
     }
 
     fn fit(&self) -> TimingFit {
@@ -169,25 +191,55 @@ impl TimingProbe {
             .max()
             .unwrap_or(0)
             .max(1);
-        let mut candidates = Vec::new();
-        let mut chosen = Timing::SameStep;
-        let mut decided = false;
+        // The whole opening first: the most residuals, a filter's first
+        // seconds diluted, an attack's pairs outvoted by the median.
+        let whole: Vec<RuleFit> = self
+            .replays
+            .iter()
+            .map(|(rule, replay)| rule_fit(*rule, replay, None))
+            .collect();
+        if let (rule, true) = choose(&whole, coinciding) {
+            return TimingFit {
+                chosen: rule,
+                decided: true,
+                coinciding_stamps: coinciding,
+                window_s: [self.first.unwrap_or(0.0), self.last],
+                candidates: whole,
+            };
+        }
+        // Else every block that settles a rule votes for it; the rule with the
+        // most votes wins (the earliest block breaks ties), with the fits of
+        // the first block that settled it. A filter still converging in the
+        // first block can settle it for a rule the later ones overturn.
+        let mut votes: Vec<(Timing, usize, Vec<RuleFit>)> = Vec::new();
+        let mut first = None;
         for block in 0..blocks {
             let fits: Vec<RuleFit> = self
                 .replays
                 .iter()
-                .map(|(rule, replay)| rule_fit(*rule, replay, block))
+                .map(|(rule, replay)| rule_fit(*rule, replay, Some(block)))
                 .collect();
             let (rule, settled) = choose(&fits, coinciding);
-            if block == 0 || settled {
-                candidates = fits;
-                chosen = rule;
-                decided = settled;
+            if block == 0 {
+                first = Some((rule, fits.clone()));
             }
             if settled {
-                break;
+                match votes.iter_mut().find(|(r, _, _)| *r == rule) {
+                    Some(v) => v.1 += 1,
+                    None => votes.push((rule, 1, fits)),
+                }
             }
         }
+        let best = votes
+            .into_iter()
+            .enumerate()
+            .max_by(|(i, a), (j, b)| a.1.cmp(&b.1).then(j.cmp(i)))
+            .map(|(_, v)| v);
+        let (chosen, decided, candidates) = match (best, first) {
+            (Some((rule, _, fits)), _) => (rule, true, fits),
+            (None, Some((rule, fits))) => (rule, false, fits),
+            (None, None) => (Timing::SameStep, false, Vec::new()),
+        };
         TimingFit {
             chosen,
             decided,
@@ -199,16 +251,19 @@ impl TimingProbe {
 }
 
 /// A rule's fit over block `block` of every pair's residuals
-/// ([`crate::fit::BLOCK`] of them): the pairs' first seconds for block 0,
-/// before nearly any attack or task can have begun.
-fn rule_fit(rule: Timing, replay: &Replay, block: usize) -> RuleFit {
+/// ([`crate::fit::BLOCK`] of them: the pairs' first seconds for block 0,
+/// before nearly any attack or task can have begun), or over each pair's
+/// whole opening (`None`).
+fn rule_fit(rule: Timing, replay: &Replay, block: Option<usize>) -> RuleFit {
     let mut z2 = Vec::new();
     let (mut n, mut positive) = (0u64, [0u64; 4]);
     for stats in replay.openings() {
         for q in 0..4 {
-            if let Some(z) = stats.block_sign_z2(block, q) {
-                z2.push(z);
-            }
+            let z = match block {
+                Some(b) => stats.block_sign_z2(b, q),
+                None => (stats.n >= MIN_SAMPLES).then(|| stats.sign_z2(q)),
+            };
+            z2.extend(z);
         }
         if stats.n >= MIN_SAMPLES {
             n += stats.n;

@@ -155,6 +155,27 @@ pub struct Status {
     pub object_estimate: [f64; 3],
 }
 
+/// `geometry_msgs/msg/TransformStamped`: where frame `child_frame_id` is in
+/// `header.frame_id` at `header.stamp`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TransformStamped {
+    /// When it holds, and the parent frame.
+    pub header: Header,
+    /// The child frame.
+    pub child_frame_id: String,
+    /// The child's origin in the parent frame, m.
+    pub translation: [f64; 3],
+    /// The child's orientation in the parent frame, quaternion `[x, y, z, w]`.
+    pub rotation: [f64; 4],
+}
+
+/// `tf2_msgs/msg/TFMessage`: the transforms of `/tf` and `/tf_static`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct TfMessage {
+    /// The transforms.
+    pub transforms: Vec<TransformStamped>,
+}
+
 /// What a topic of the log schema carries, and for which robot.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum TopicRole {
@@ -166,6 +187,15 @@ pub enum TopicRole {
     Status(String),
     /// `/ground_truth/<r>/pose`: its true pose.
     GroundTruth(String),
+    /// `/tf` and `/tf_static` (REP 105's transform tree), or a namespace's
+    /// own (`/<ns>/tf`, `/<ns>/tf_static`): the frames odometry is placed
+    /// through. The namespace is empty for the global topics.
+    Transforms {
+        /// The namespace (`robot1` for `/robot1/tf`), empty for `/tf`.
+        namespace: String,
+        /// `/tf_static`: transforms that hold at every time.
+        is_static: bool,
+    },
 }
 
 impl TopicRole {
@@ -173,6 +203,13 @@ impl TopicRole {
     /// (`/fleet/robot4/odom` names robot `fleet/robot4`).
     pub fn classify(topic: &str) -> Option<TopicRole> {
         let t = topic.strip_prefix('/').unwrap_or(topic);
+        let (namespace, leaf) = t.rsplit_once('/').unwrap_or(("", t));
+        if leaf == "tf" || leaf == "tf_static" {
+            return Some(TopicRole::Transforms {
+                namespace: namespace.to_string(),
+                is_static: leaf == "tf_static",
+            });
+        }
         if let Some(rest) = t.strip_prefix("ground_truth/") {
             let robot = rest.strip_suffix("/pose")?;
             return (!robot.is_empty()).then(|| TopicRole::GroundTruth(robot.to_string()));
@@ -190,14 +227,21 @@ impl TopicRole {
         }
     }
 
-    /// The robot the topic belongs to.
+    /// The robot the topic belongs to (a transform topic's namespace,
+    /// empty for the global ones).
     pub fn robot(&self) -> &str {
         match self {
             TopicRole::Received(r)
             | TopicRole::Odometry(r)
             | TopicRole::Status(r)
             | TopicRole::GroundTruth(r) => r,
+            TopicRole::Transforms { namespace, .. } => namespace,
         }
+    }
+
+    /// Whether the topic names a robot: every role but the transforms.
+    pub fn names_a_robot(&self) -> bool {
+        !matches!(self, TopicRole::Transforms { .. })
     }
 }
 
@@ -224,7 +268,16 @@ mod tests {
             Some(TopicRole::Status("fleet/robot1".into()))
         );
         assert_eq!(TopicRole::classify("/odom"), None);
-        assert_eq!(TopicRole::classify("/tf_static"), None);
+        let tf = |namespace: &str, is_static| {
+            Some(TopicRole::Transforms {
+                namespace: namespace.into(),
+                is_static,
+            })
+        };
+        assert_eq!(TopicRole::classify("/tf_static"), tf("", true));
+        assert_eq!(TopicRole::classify("/tf"), tf("", false));
+        assert_eq!(TopicRole::classify("/robot2/tf"), tf("robot2", false));
+        assert_eq!(TopicRole::classify("/tf_x"), None);
     }
 
     #[test]

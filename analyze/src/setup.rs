@@ -14,8 +14,8 @@ use crate::model::dynamics::DoubleIntegrator;
 use crate::model::hidden::HiddenProfile;
 use crate::model::kalman::SteadyKalman;
 use crate::model::timing::Timing;
-use crate::motion::at_rest_speed_floor;
-use crate::switch_rate::{calibrate_switch_rate, SwitchCalibration};
+use crate::motion::MotionLimits;
+use crate::switch_rate::{at_rest_speed_floor, calibrate_switch_rate, SwitchCalibration};
 
 /// Everything the detectors need, computed from a [`Mission`].
 #[derive(Clone, Debug)]
@@ -24,6 +24,9 @@ pub struct DetectorSetup {
     pub mission: Mission,
     /// The model at the nominal period.
     pub dynamics: DoubleIntegrator,
+    /// The noise levels in force, `[process, measurement]`: the mission's,
+    /// or the ones measured from the log (`crate::NoiseFit`).
+    pub noise: [f64; 2],
     /// The steady-state Kalman filter of every vehicle.
     pub kalman: SteadyKalman,
     /// `E[A+]` (Lemma lem:CUSIGN_exp_AR) at `p+ = 1/2`.
@@ -137,12 +140,25 @@ impl DetectorSetup {
     /// Resolves a validated mission. Calibration of the switch rate simulates
     /// the hidden model (deterministic for the mission's seed).
     pub fn new(mission: &Mission) -> Self {
+        Self::with_noise(mission, mission.noise.levels_or_default())
+    }
+
+    /// [`DetectorSetup::new`] with the noise levels `[process, measurement]`
+    /// in place of the mission's (measured from the log, `crate::NoiseFit`):
+    /// the Kalman theory, the calibrations and the speed floor use them; the
+    /// mission is kept as it was stated.
+    pub fn with_noise(stated: &Mission, noise: [f64; 2]) -> Self {
+        let mut resolved = stated.clone();
+        resolved.noise = stated.noise.with_levels(noise);
+        let mission = &resolved;
         let m = mission.model.clone();
         let d = &mission.detector;
-        let kalman = SteadyKalman::solve(
+        let [process_std, measurement_std] = noise;
+        let kalman = SteadyKalman::solve_for(
             m.dt,
-            mission.noise.process_std,
-            mission.noise.measurement_std,
+            mission.noise.process_model,
+            process_std,
+            measurement_std,
         );
         let expected_plus = chain::expected_alarm_rate(d.tau, 0.5);
         // Nominal residual signs are fair (eq:binomial_probs).
@@ -195,8 +211,9 @@ impl DetectorSetup {
             .as_ref()
             .map_or(f64::INFINITY, |c| c.travel_margin);
         DetectorSetup {
-            mission: mission.clone(),
+            mission: stated.clone(),
             dynamics: DoubleIntegrator::new(m.dt),
+            noise,
             kalman,
             expected_plus,
             expected_minus,
@@ -218,6 +235,15 @@ impl DetectorSetup {
             decay_margin,
             travel_margin,
             timing: mission.model.timing.rule().unwrap_or(Timing::SameStep),
+        }
+    }
+
+    /// What a signature's motion is held to ([`crate::Motion`]).
+    pub(crate) fn motion_limits(&self) -> MotionLimits {
+        MotionLimits {
+            speed_floor: self.signature_speed_floor,
+            decay_margin: self.decay_margin,
+            travel_margin: self.travel_margin,
         }
     }
 

@@ -10,7 +10,6 @@
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, Normal};
 use serde::Serialize;
 
 use crate::detect::sign_switch::SignSwitch;
@@ -18,6 +17,7 @@ use crate::mission::Mission;
 use crate::model::dynamics::DoubleIntegrator;
 use crate::model::hidden::HiddenProfile;
 use crate::model::kalman::SteadyKalman;
+use crate::model::noise::NoiseSampler;
 use crate::model::springs::hidden_control;
 use crate::model::{State, Vec2};
 use crate::motion::{decay_excess, motion_record, travel_excess, MotionSample};
@@ -54,18 +54,57 @@ const SUSPECT_AFTER_S: [f64; 8] = [0.3, 0.7, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0];
 /// One period of a simulated vehicle under the mission's noise: its true
 /// state moves with the control `u` and the process noise, and its steady
 /// Kalman filter corrects the estimate with a noisy position measurement.
-pub(crate) fn noisy_step(
+fn noisy_step(
     model: &DoubleIntegrator,
     kalman: &SteadyKalman,
     (x, est): (&mut State, &mut State),
     u: Vec2,
-    (process, measure): (&Normal<f64>, &Normal<f64>),
+    noise: &NoiseSampler,
     rng: &mut ChaCha8Rng,
 ) {
-    let w = Vec2::new(process.sample(rng), process.sample(rng));
-    *x = model.step(x, &(u + w));
-    let y = Vec2::new(x[0] + measure.sample(rng), x[1] + measure.sample(rng));
+    *x = noise.step(model, x, &u, rng);
+    let y = noise.measure(x, rng);
     *est = kalman.correct(&model.step(est, &u), &y);
+}
+
+/// The mission's noise, drawn ([`NoiseSampler`]).
+fn sampler(mission: &Mission) -> NoiseSampler {
+    NoiseSampler::new(
+        mission.noise.process_model,
+        mission.noise.levels_or_default(),
+    )
+}
+
+/// The speed below which a suspect is at rest: the 99.9th percentile of
+/// the mean broadcast speed over a signature window of vehicles that hold
+/// still (the primary model at equilibrium: damping only) under the
+/// mission's noise and Kalman filter. Their speeds are the estimate's error
+/// and the process noise's jitter; a switch rate read from them is noise,
+/// not a signature (docs/model.md, *Sign switching and the hidden
+/// signature*).
+pub(crate) fn at_rest_speed_floor(mission: &Mission, kalman: &SteadyKalman) -> f64 {
+    let mut rng = ChaCha8Rng::seed_from_u64(mission.signature.calibration_seed ^ 0x5eed_0fa7_0e57);
+    let dt = mission.model.dt;
+    let model = DoubleIntegrator::new(dt);
+    let noise = sampler(mission);
+    let window = mission.signature.window.max(1) as usize;
+    let settle = (20.0 / dt).round() as usize;
+    let mut means = Vec::new();
+    for _ in 0..200 {
+        let mut x = State::zeros();
+        let mut est = x;
+        let mut speeds = Vec::with_capacity(settle + 10 * window);
+        for _ in 0..settle + 10 * window {
+            let u = -mission.model.gamma_v * Vec2::new(est[2], est[3]);
+            noisy_step(&model, kalman, (&mut x, &mut est), u, &noise, &mut rng);
+            speeds.push(Vec2::new(est[2], est[3]).norm());
+        }
+        for w in speeds[settle..].chunks_exact(window) {
+            means.push(w.iter().sum::<f64>() / window as f64);
+        }
+    }
+    means.sort_by(|a, b| a.total_cmp(b));
+    means[((means.len() as f64) * 0.999) as usize]
 }
 
 /// The hidden velocity residual `r_breve(k) = |v_hat(k)| - h(|v_hat(k-1)|)`
@@ -92,10 +131,7 @@ pub(crate) fn hidden_model_tracks(
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let dt = mission.model.dt;
     let model = DoubleIntegrator::new(dt);
-    let process = Normal::new(0.0, mission.noise.process_std.max(0.0))
-        .expect("process_std is validated finite and non-negative");
-    let measure = Normal::new(0.0, mission.noise.measurement_std)
-        .expect("measurement_std is validated positive");
+    let noise = sampler(mission);
     let steps = (mission.hidden.task_duration / dt).round().max(1.0) as usize;
     let near = mission.model.delta_r;
     let far = mission.hidden.follow_range.max(near);
@@ -116,14 +152,7 @@ pub(crate) fn hidden_model_tracks(
                     Vec2::new(est[2], est[3]),
                     object,
                 );
-                noisy_step(
-                    &model,
-                    kalman,
-                    (&mut x, &mut est),
-                    u,
-                    (&process, &measure),
-                    &mut rng,
-                );
+                noisy_step(&model, kalman, (&mut x, &mut est), u, &noise, &mut rng);
                 speeds.push((Vec2::new(est[0], est[1]), Vec2::new(est[2], est[3]).norm()));
             }
             speeds
@@ -221,6 +250,7 @@ pub(crate) fn calibrate_switch_rate(
 mod tests {
     use super::*;
     use crate::setup::DetectorSetup;
+    use rand_distr::{Distribution, Normal};
 
     #[test]
     fn calibration_is_deterministic_for_a_seed() {
@@ -254,7 +284,11 @@ mod tests {
                         track[k - 1].1,
                     ));
                 }
-                let motion = crate::motion::Motion::of(setup, &track[from..from + window]);
+                let motion = crate::motion::Motion::of(
+                    &setup.profile,
+                    setup.motion_limits(),
+                    &track[from..from + window],
+                );
                 out.push((detector.rate(), motion));
             }
         }
@@ -331,6 +365,8 @@ mod tests {
             "H_hat = {}",
             detector.rate()
         );
-        assert!(!crate::motion::Motion::of(&setup, &record).explained());
+        assert!(
+            !crate::motion::Motion::of(&setup.profile, setup.motion_limits(), &record).explained()
+        );
     }
 }

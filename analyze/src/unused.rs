@@ -83,6 +83,20 @@ pub enum Unused {
     /// Odometry with NaN or infinite values (in the received profile, where
     /// it is the observer's own broadcast).
     NonFiniteOdometry,
+    /// Odometry (or a true pose) whose frame the log's transform tree does
+    /// not tie to the world frame (`frames`): placed nowhere, so not used.
+    FrameUnreachable {
+        /// The robot.
+        robot: Arc<str>,
+        /// Its message's `header.frame_id`.
+        frame: String,
+        /// The transform the log lacks, `parent -> child`.
+        missing: String,
+    },
+    /// Messages of `/tf` or `/tf_static` with a transform of NaN or
+    /// infinite values, an empty frame, or a frame its own parent: that
+    /// transform is left out of the tree, the message's others kept.
+    BadTransform,
     /// Messages whose header stamp left their robot's clock: more than 10 s
     /// from what the log times allow since its previous stamp (a stamp at
     /// 0, at the largest `int32` second, or minutes back).
@@ -189,6 +203,17 @@ impl fmt::Display for Unused {
             }
             Unused::NoSender => f.write_str("broadcast without a sender, or from its own receiver"),
             Unused::NonFiniteOdometry => f.write_str("odometry with NaN or infinite values"),
+            Unused::FrameUnreachable {
+                robot,
+                frame,
+                missing,
+            } => write!(
+                f,
+                "{robot}'s frame {frame} is not tied to the world frame: the log has no {missing} on /tf or /tf_static (or set [robots.{robot}] odom_origin)"
+            ),
+            Unused::BadTransform => f.write_str(
+                "transform message with a transform of NaN or infinite values, an empty frame, or a frame its own parent (left out of the tree)",
+            ),
             Unused::StampOffClock {
                 robot,
                 first_log_time_ns,

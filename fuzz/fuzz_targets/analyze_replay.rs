@@ -125,6 +125,7 @@ fn analyze(path: &Path) -> anyhow::Result<()> {
             unread: &unread,
             truth: info.truth.as_ref(),
             timing_fit: opening.timing.as_ref(),
+            noise_fit: opening.noise.as_ref(),
         },
     );
     let _ = (

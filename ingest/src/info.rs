@@ -285,7 +285,7 @@ pub fn describe_opts<S: AsLogSource>(
     let mut received = false;
     let mut odometry = false;
     for t in &topics {
-        if let Some(role) = TopicRole::classify(&t.name) {
+        if let Some(role) = TopicRole::classify(&t.name).filter(TopicRole::names_a_robot) {
             robots.insert(role.robot().to_owned());
             match role {
                 TopicRole::Received(_) => received = true,

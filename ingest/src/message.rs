@@ -1,11 +1,14 @@
 //! The log schema's messages on the wire: [`RosMessage`], CDR encode and
-//! decode for `Broadcast`, `Odometry`, `PoseStamped` and `Status`.
+//! decode for `Broadcast`, `Odometry`, `PoseStamped`, `Status` and
+//! `tf2_msgs/msg/TFMessage`.
 //!
 //! Field order and layout follow the definitions in [`crate::bundled`].
 //! `decode_into` reuses the strings and vectors already in the target, so a
 //! warm decode loop does not allocate per field.
 
-use meshwatch_analyze::{Broadcast, Header, Odometry, Pose, PoseStamped, Status, Time};
+use meshwatch_analyze::{
+    Broadcast, Header, Odometry, Pose, PoseStamped, Status, TfMessage, Time, TransformStamped,
+};
 
 use crate::cdr::{CdrError, CdrReader, CdrWriter};
 
@@ -176,6 +179,42 @@ impl RosMessage for Status {
         r.string_into(&mut self.mode, "mode")?;
         r.strings_into(&mut self.compromised, "compromised")?;
         r.f64s(&mut self.object_estimate, "object_estimate")?;
+        r.finish()
+    }
+}
+
+/// The least a `geometry_msgs/TransformStamped` takes on the wire: a
+/// header with empty frame, an empty child frame, seven doubles.
+const TRANSFORM_STAMPED_MIN: usize = 8 + 4 + 4 + 7 * 8;
+
+impl RosMessage for TfMessage {
+    const TYPE_NAME: &'static str = "tf2_msgs/msg/TFMessage";
+
+    fn encode(&self, out: &mut Vec<u8>) {
+        let mut w = CdrWriter::new(out);
+        w.seq_len(self.transforms.len());
+        for t in &self.transforms {
+            write_header(&mut w, &t.header);
+            w.string(&t.child_frame_id);
+            w.f64s(&t.translation);
+            w.f64s(&t.rotation);
+        }
+    }
+
+    fn decode_into(&mut self, bytes: &[u8]) -> Result<(), CdrError> {
+        let mut r = CdrReader::new(bytes)?;
+        let n = r.seq_len(TRANSFORM_STAMPED_MIN, "transforms")?;
+        self.transforms.resize_with(n, TransformStamped::default);
+        for t in &mut self.transforms {
+            t.header.stamp = Time {
+                sec: r.i32("transforms[].header.stamp.sec")?,
+                nanosec: r.u32("transforms[].header.stamp.nanosec")?,
+            };
+            r.string_into(&mut t.header.frame_id, "transforms[].header.frame_id")?;
+            r.string_into(&mut t.child_frame_id, "transforms[].child_frame_id")?;
+            r.f64s(&mut t.translation, "transforms[].transform.translation")?;
+            r.f64s(&mut t.rotation, "transforms[].transform.rotation")?;
+        }
         r.finish()
     }
 }

@@ -3,7 +3,7 @@
 
 use std::sync::Arc;
 
-use meshwatch_analyze::{Broadcast, Odometry, PoseStamped, Status, TopicRole};
+use meshwatch_analyze::{Broadcast, Odometry, PoseStamped, Status, TfMessage, TopicRole};
 
 use crate::bundled::normalize_type_name;
 use crate::cdr::CdrError;
@@ -24,6 +24,8 @@ pub enum Message {
     Pose(PoseStamped),
     /// `meshwatch_msgs/msg/Status`.
     Status(Status),
+    /// `tf2_msgs/msg/TFMessage`.
+    Transforms(TfMessage),
     /// A type outside the log schema; its payload was not decoded.
     Other {
         /// Its type, as the recording names it.
@@ -48,6 +50,7 @@ impl Message {
             Message::Odometry(_) => Odometry::TYPE_NAME,
             Message::Pose(_) => PoseStamped::TYPE_NAME,
             Message::Status(_) => Status::TYPE_NAME,
+            Message::Transforms(_) => TfMessage::TYPE_NAME,
             Message::Other { type_name } | Message::Value { type_name, .. } => type_name,
         }
     }
@@ -64,6 +67,8 @@ pub enum KnownType {
     Pose,
     /// `meshwatch_msgs/msg/Status`.
     Status,
+    /// `tf2_msgs/msg/TFMessage`.
+    Transforms,
 }
 
 impl KnownType {
@@ -74,6 +79,7 @@ impl KnownType {
             TopicRole::Odometry(_) => KnownType::Odometry,
             TopicRole::GroundTruth(_) => KnownType::Pose,
             TopicRole::Status(_) => KnownType::Status,
+            TopicRole::Transforms { .. } => KnownType::Transforms,
         }
     }
 
@@ -85,6 +91,7 @@ impl KnownType {
             <Odometry as RosMessage>::TYPE_NAME => Some(KnownType::Odometry),
             <PoseStamped as RosMessage>::TYPE_NAME => Some(KnownType::Pose),
             <Status as RosMessage>::TYPE_NAME => Some(KnownType::Status),
+            <TfMessage as RosMessage>::TYPE_NAME => Some(KnownType::Transforms),
             _ => None,
         }
     }
@@ -97,6 +104,7 @@ impl KnownType {
             (KnownType::Odometry, Message::Odometry(m)) => m.decode_into(payload),
             (KnownType::Pose, Message::Pose(m)) => m.decode_into(payload),
             (KnownType::Status, Message::Status(m)) => m.decode_into(payload),
+            (KnownType::Transforms, Message::Transforms(m)) => m.decode_into(payload),
             _ => {
                 *msg = self.empty();
                 self.decode_into(payload, msg)
@@ -111,6 +119,7 @@ impl KnownType {
             KnownType::Odometry => Message::Odometry(Odometry::default()),
             KnownType::Pose => Message::Pose(PoseStamped::default()),
             KnownType::Status => Message::Status(Status::default()),
+            KnownType::Transforms => Message::Transforms(TfMessage::default()),
         }
     }
 
@@ -121,6 +130,7 @@ impl KnownType {
             KnownType::Odometry => <Odometry as RosMessage>::TYPE_NAME,
             KnownType::Pose => <PoseStamped as RosMessage>::TYPE_NAME,
             KnownType::Status => <Status as RosMessage>::TYPE_NAME,
+            KnownType::Transforms => <TfMessage as RosMessage>::TYPE_NAME,
         }
     }
 
@@ -131,6 +141,7 @@ impl KnownType {
             KnownType::Odometry => Message::Odometry(Odometry::decode(payload)?),
             KnownType::Pose => Message::Pose(PoseStamped::decode(payload)?),
             KnownType::Status => Message::Status(Status::decode(payload)?),
+            KnownType::Transforms => Message::Transforms(TfMessage::decode(payload)?),
         })
     }
 }
@@ -167,6 +178,7 @@ fn known_type(m: &Message) -> Option<KnownType> {
         Message::Odometry(_) => Some(KnownType::Odometry),
         Message::Pose(_) => Some(KnownType::Pose),
         Message::Status(_) => Some(KnownType::Status),
+        Message::Transforms(_) => Some(KnownType::Transforms),
         Message::Other { .. } | Message::Value { .. } => None,
     }
 }

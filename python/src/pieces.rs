@@ -125,6 +125,7 @@ pub(crate) fn empty_report() -> Report {
             unread: &MessageUse::default(),
             truth: Some(&truth),
             timing_fit: None,
+            noise_fit: None,
         },
     )
 }

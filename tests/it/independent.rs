@@ -23,15 +23,15 @@ use crate::common::{meshwatch, python, repo_root, scratch};
 /// What fleetgen wrote: the bag, its mission file and its truth; with
 /// `--per-robot`, one bag per robot (`dir/<robot>`, topics without a
 /// namespace), given to meshwatch as `robot=dir/robot` each.
-struct Generated {
-    bag: PathBuf,
-    logs: Vec<String>,
-    mission: PathBuf,
-    truth: Value,
+pub(crate) struct Generated {
+    pub(crate) bag: PathBuf,
+    pub(crate) logs: Vec<String>,
+    pub(crate) mission: PathBuf,
+    pub(crate) truth: Value,
 }
 
 /// Runs fleetgen with `args` into a scratch directory of `case`.
-fn generate(python: &Path, case: &str, args: &[&str]) -> Generated {
+pub(crate) fn generate(python: &Path, case: &str, args: &[&str]) -> Generated {
     let dir = scratch(&format!("independent-{case}"));
     let out = std::process::Command::new(python)
         .arg(repo_root().join("tests/python/fleetgen.py"))
@@ -71,7 +71,7 @@ fn generate(python: &Path, case: &str, args: &[&str]) -> Generated {
 
 /// `meshwatch analyze` with the mission file and nothing else: the report,
 /// after checking that the run exited 0 (everything used, the model fits).
-fn analyze(g: &Generated) -> Value {
+pub(crate) fn analyze(g: &Generated) -> Value {
     let report = g.bag.with_file_name("report.json");
     let out = meshwatch()
         .arg("analyze")
@@ -94,7 +94,7 @@ fn analyze(g: &Generated) -> Value {
 }
 
 /// Every event of the report whose subject is not `attacked`, as text.
-fn others(report: &Value, attacked: &str) -> Vec<String> {
+pub(crate) fn others(report: &Value, attacked: &str) -> Vec<String> {
     report["events"]
         .as_array()
         .expect("events")
@@ -113,7 +113,13 @@ fn others(report: &Value, attacked: &str) -> Vec<String> {
 /// attack, no other robot ever accused, the timing rule one of `rules`,
 /// every time inside the log.
 fn check_attack(args: &[&str], rules: &[&str]) {
-    let Some(python) = python() else { return };
+    check_attack_within(args, rules, 10.0);
+}
+
+/// [`check_attack`] with a delay of at most `within_s` to the first
+/// isolation; the report, for more checks.
+pub(crate) fn check_attack_within(args: &[&str], rules: &[&str], within_s: f64) -> Option<Value> {
+    let python = python()?;
     let case = args.join("_").replace("--", "");
     let g = generate(&python, &case, args);
     let report = analyze(&g);
@@ -138,7 +144,7 @@ fn check_attack(args: &[&str], rules: &[&str]) {
         .as_f64()
         .expect("the attacked robot was isolated");
     assert!(
-        first >= onset && first <= onset + 10.0,
+        first >= onset && first <= onset + within_s,
         "{case}: {attacked} first isolated at {first} s, its attack began at {onset} s"
     );
     let rule = report["model_fit"]["timing"]["rule"]
@@ -163,6 +169,7 @@ fn check_attack(args: &[&str], rules: &[&str]) {
             "{case}: event at {t} s of {duration}"
         );
     }
+    Some(report)
 }
 
 #[test]

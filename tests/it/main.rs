@@ -8,6 +8,7 @@
 mod common;
 mod cut;
 mod edges;
+mod fleet_conventions;
 mod mcap;
 
 mod analyze;

@@ -45,6 +45,51 @@ Timing conventions (--timing):
 --drop P loses each (sender, receiver) broadcast with probability P; the
 receiver's control then uses the latest eligible broadcast it did receive.
 
+Process noise conventions (--noise-convention; q = process_std):
+  accel    the model above: an acceleration disturbance per axis held over
+           the step, Q = q^2 B B^T (q in m/s^2).
+  state    noise on each of the four state components per step:
+           x(k+1) = A x(k) + B u(k) + w(k), w ~ N(0, q^2 I) on [p, v] of
+           each axis; every filter (time-varying or steady-state) uses that
+           Q = q^2 I. mission.toml still writes process_std = q.
+
+Frames (--odom-frames, REP 105): robot <r>'s odometry is in its own frame
+<r>/odom (child <r>/base_link), whose origin is the robot's first true
+position, turned by a yaw drawn uniformly in [-pi, pi) per robot: the pose is
+the world pose expressed in that frame, the twist stays in the body frame.
+The transforms <world> -> <r>/odom (--world-frame, default world; the frame of
+the ground truth and the broadcasts too) are one tf2_msgs/msg/TFMessage on
+/tf_static at the log time of the bag's first record.
+  --tf-moving      each frame drifts like AMCL's map -> odom correction,
+                   linearly: 1 cm/s in a direction drawn per robot and
+                   0.002 rad/s; /tf carries every transform at 10 Hz (log time
+                   1 ms after the stamp) and there is no /tf_static.
+  --tf-namespaced  /<r>/tf_static (or /<r>/tf), each with its robot's
+                   transform only, instead of the global topics.
+With --per-robot each robot's bag has its own /tf_static (or /tf).
+
+Hidden model (section III-B, eq:signature_spring_force), --hidden-robot R:
+from --hidden-start (s after the first tick) for --task-duration seconds,
+robot R's control is the hidden spring-damper toward the object p_p
+    u_R = kappa_h (l_Rp - l0_h) d_Rp - gamma_h v_hat_R
+computed, like the primary control, from R's own estimate (p_hat_R, v_hat_R),
+with no neighbour, obstacle or goal spring; at its first tick at or after
+hidden-start + task-duration it is back on the primary control. The window is
+per tick: a tick at relative time t is on the hidden model iff
+hidden_start <= t < hidden_start + task_duration (each robot's own tick times,
+in every timing). Nothing else changes: R's filter predicts with the control it
+applied, its noise and broadcasts (estimate, observed obstacles, its Gabriel
+neighbour set, computed as usual and broadcast though its control ignores it)
+are as for every robot, and its teammates keep it in their neighbour sets. The
+object is --object X Y (world frame, m) or, by default, --object-offset DIST
+BEARING_DEG (default 2.0 m at 0 deg, bearing from the world's +x axis) from R's
+TRUE position at its first tick of the task. --hidden-robot and the attacked
+robot must differ. No robot runs detectors, so no teammate follows R.
+
+--record-loss P: after the run, the recorder loses each record (any topic but
+/tf_static) with probability P, as rosbag2 does under load; the robots lost
+nothing. truth.json counts what it lost per bag and topic.
+
 Use as a CLI (python fleetgen.py --help) or import: fleetgen.generate(cfg).
 """
 from __future__ import annotations
@@ -66,6 +111,21 @@ import numpy as np
 
 TIMINGS = ("sync", "async", "latency", "jitter")
 PROFILES = ("odometry", "received")
+NOISE_CONVENTIONS = ("accel", "state")
+
+TF_PERIOD = 0.1                 # s, /tf with --tf-moving
+TF_LOG_DELAY = 1e-3             # s, a /tf record's log time after its stamp
+TF_DRIFT_SPEED = 0.01           # m/s, a moving odometry frame's translation
+TF_DRIFT_YAW_RATE = 0.002       # rad/s, a moving odometry frame's rotation
+
+# Options added after the first logs: in truth.json only when used, so a run
+# that uses none of them keeps its truth byte for byte.
+LATER_OPTIONS = ("noise_convention", "odom_frames", "world_frame", "tf_moving", "tf_namespaced",
+                 "record_loss", "tf_omit", "hidden_robot", "object_xy", "object_offset", "hidden_start", "kappa_h", "l0_h",
+                 "gamma_h", "task_duration", "follow_range")
+# The hidden model's options (all but hidden_robot): they need --hidden-robot.
+HIDDEN_OPTIONS = ("object_xy", "object_offset", "hidden_start", "kappa_h", "l0_h", "gamma_h", "task_duration",
+                  "follow_range")
 
 
 @dataclass
@@ -75,7 +135,8 @@ class Config:
     names: list[str] | None = None          # default robot1..robotN
     dt: float = 0.1
     duration: float = 60.0
-    process_std: float = 0.02               # m/s^2, acceleration noise per axis
+    process_std: float = 0.02               # m/s^2, acceleration noise per axis (accel)
+    noise_convention: str = "accel"         # accel | state (per state component, per step)
     measurement_std: float = 0.02           # m, position measurement noise per axis
     kappa_v: float = 0.6
     l0_v: float = 1.5
@@ -101,6 +162,17 @@ class Config:
     attack_rate: float = 0.05               # m/s (drift) ; velocity offset too
     attack_offset: float | None = None      # m: constant position offset instead
     attack_dir_deg: float = 90.0            # direction d, degrees from +x
+    # hidden model (eq:signature_spring_force); defaults as meshwatch's [hidden] (HiddenParams)
+    hidden_robot: str | None = None         # the robot that finds the object; none by default
+    object_xy: tuple[float, float] | None = None    # m, world frame (--object); default: object_offset
+    object_offset: tuple[float, float] = (2.0, 0.0)  # (m, deg from +x) from the robot's true position
+                                                     # at its first tick of the task
+    hidden_start: float = 20.0              # s after the first tick
+    kappa_h: float = 1.25                   # 1/s^2, object spring stiffness
+    l0_h: float = 0.5                       # m, object spring rest length
+    gamma_h: float = 3.0                    # 1/s, damping
+    task_duration: float = 20.0             # s on the hidden model before the primary again
+    follow_range: float = 3.0               # m (meshwatch's key; here only recorded and compared)
     # timing
     timing: str = "sync"
     latency_steps: int = 1
@@ -122,6 +194,12 @@ class Config:
     wall_start: float = 1_780_000_000.0     # s, wall clock of the first tick
     clock: bool = False
     per_robot: bool = False
+    odom_frames: bool = False               # odometry in <r>/odom, tied to the world by TF
+    world_frame: str = "world"              # with odom_frames: the TF parent, ground truth's frame
+    tf_moving: bool = False                 # drifting frames on /tf instead of /tf_static
+    tf_namespaced: bool = False             # /<r>/tf(_static) instead of /tf(_static)
+    record_loss: float = 0.0                # the recorder's loss probability per record
+    tf_omit: list[str] = field(default_factory=list)  # robots whose transform TF leaves out
     seed: int = 1
     heading_min_speed: float = 0.005        # m/s: keep the last heading below it
 
@@ -149,6 +227,40 @@ class Config:
             raise ValueError("jitter too large for dt")
         if self.latency_steps < 0:
             raise ValueError("latency steps must be >= 0")
+        if self.noise_convention not in NOISE_CONVENTIONS:
+            raise ValueError(f"noise convention must be one of {NOISE_CONVENTIONS}")
+        if not self.odom_frames and (self.tf_moving or self.tf_namespaced
+                                     or self.world_frame != Config.world_frame):
+            raise ValueError("--world-frame, --tf-moving and --tf-namespaced need --odom-frames")
+        if self.odom_frames and not (self.profile == "odometry" or self.with_odom):
+            raise ValueError("--odom-frames needs odometry: the odometry profile or --with-odom")
+        if self.tf_namespaced and self.per_robot:
+            raise ValueError("--tf-namespaced is for the single bag: with --per-robot each bag's /tf is its robot's")
+        if not 0.0 <= self.record_loss < 1.0:
+            raise ValueError("record loss must lie in [0, 1)")
+        if self.hidden_robot is None:
+            if not all(is_default(self, k) for k in HIDDEN_OPTIONS):
+                raise ValueError("--object, --object-offset, --hidden-start, --kappa-h, --l0-h, --gamma-h, "
+                                 "--task-duration and --follow-range need --hidden-robot")
+        else:
+            if self.hidden_robot not in self.robot_names():
+                raise ValueError(f"hidden robot {self.hidden_robot} is not in the fleet")
+            if self.attack and self.attack_robot == self.hidden_robot:
+                raise ValueError("the hidden robot and the attacked robot must differ")
+            if not 0 <= self.hidden_start < self.duration or self.task_duration <= 0:
+                raise ValueError("need 0 <= --hidden-start < --duration and --task-duration > 0")
+            if self.kappa_h <= 0 or self.gamma_h <= 0 or self.l0_h < 0 or self.follow_range < 0:
+                raise ValueError("need --kappa-h > 0, --gamma-h > 0, --l0-h >= 0, --follow-range >= 0")
+            if self.object_offset[0] < 0:
+                raise ValueError("the object offset's distance must be >= 0")
+
+
+def is_default(cfg: Config, k: str) -> bool:
+    v = getattr(cfg, k)
+    default = {f.name: f for f in dataclasses.fields(Config)}[k]
+    if default.default_factory is not dataclasses.MISSING:
+        return v == default.default_factory()
+    return (tuple(v) if isinstance(v, list) else v) == default.default
 
 
 # --------------------------------------------------------------------------
@@ -159,10 +271,19 @@ def ab(dt: float) -> tuple[np.ndarray, np.ndarray]:
     return np.array([[1.0, dt], [0.0, 1.0]]), np.array([dt * dt / 2.0, dt])
 
 
-def steady_state_kf(dt: float, q_std: float, r_std: float) -> tuple[np.ndarray, np.ndarray]:
+def process_cov(dt: float, q_std: float, convention: str) -> np.ndarray:
+    """Q of one step, per axis: q^2 B B^T for an acceleration held over the
+    step (accel), q^2 I for noise on each state component (state)."""
+    if convention == "state":
+        return np.eye(2) * q_std ** 2
+    _, B = ab(dt)
+    return np.outer(B, B) * q_std ** 2
+
+
+def steady_state_kf(dt: float, q_std: float, r_std: float, convention: str) -> tuple[np.ndarray, np.ndarray]:
     """Posterior covariance and gain of the steady-state filter (iterated Riccati)."""
-    A, B = ab(dt)
-    Q = np.outer(B, B) * q_std ** 2
+    A, _ = ab(dt)
+    Q = process_cov(dt, q_std, convention)
     R = r_std ** 2
     P = np.diag([r_std ** 2, 1.0])
     for _ in range(200000):
@@ -184,11 +305,12 @@ class Kalman:
 
     def __init__(self, cfg: Config, y0: np.ndarray):
         self.q = cfg.process_std
+        self.convention = cfg.noise_convention
         self.r = cfg.measurement_std
         self.steady = cfg.steady_state_kf
         self.x = np.array([y0[0], y0[1], 0.0, 0.0])
         if self.steady:
-            self.P, self.Kss = steady_state_kf(cfg.dt, self.q, self.r)
+            self.P, self.Kss = steady_state_kf(cfg.dt, self.q, self.r, self.convention)
         else:
             ps = cfg.prior_pos_std if cfg.prior_pos_std is not None else self.r
             # The first measurement is folded into a prior centred on it.
@@ -197,7 +319,7 @@ class Kalman:
 
     def step(self, u: np.ndarray, y: np.ndarray, dt: float) -> None:
         A, B = ab(dt)
-        Q = np.outer(B, B) * self.q ** 2
+        Q = process_cov(dt, self.q, self.convention)
         for ax in (0, 1):
             s = np.array([self.x[ax], self.x[2 + ax]])
             sm = A @ s + B * u[ax]
@@ -254,6 +376,15 @@ def control(cfg: Config, p: np.ndarray, v: np.ndarray, nbr_pos: dict[int, np.nda
     return u
 
 
+def hidden_control(cfg: Config, p: np.ndarray, v: np.ndarray, obj: np.ndarray) -> np.ndarray:
+    """eq:signature_spring_force: one spring to the object, rest length l0_h,
+    and damping; no neighbour, obstacle or goal spring."""
+    d = obj - p
+    l = float(np.linalg.norm(d))
+    u = cfg.kappa_h * (l - cfg.l0_h) * d / l if l > 1e-9 else np.zeros(2)
+    return u - cfg.gamma_h * v
+
+
 def start_positions(cfg: Config, rng: np.random.Generator) -> np.ndarray:
     """A connected cluster on a triangular lattice, jittered."""
     pts = []
@@ -302,6 +433,47 @@ def falsify(cfg: Config, names: list[str], i: int, t: float, x: np.ndarray) -> n
     return y
 
 
+@dataclass
+class OdomFrame:
+    """Robot <robot>'s odometry frame <robot>/odom in the world frame: its
+    origin [x, y, yaw] at t = 0, moving linearly in time (--tf-moving)."""
+    robot: str
+    x: float
+    y: float
+    yaw: float
+    vx: float = 0.0          # m/s
+    vy: float = 0.0
+    yaw_rate: float = 0.0    # rad/s
+
+    @property
+    def name(self) -> str:
+        return f"{self.robot}/odom"
+
+    def at(self, t: float) -> tuple[float, float, float]:
+        """The frame's origin [x, y, yaw] in the world frame at relative time t."""
+        return self.x + self.vx * t, self.y + self.vy * t, self.yaw + self.yaw_rate * t
+
+    def express(self, t: float, x: float, y: float, yaw: float) -> tuple[float, float, float]:
+        """A world pose in this frame as it is at t."""
+        ox, oy, oyaw = self.at(t)
+        c, s = math.cos(oyaw), math.sin(oyaw)
+        dx, dy = x - ox, y - oy
+        return c * dx + s * dy, -s * dx + c * dy, wrap(yaw - oyaw)
+
+
+def odom_frames(cfg: Config, names: list[str], p0: np.ndarray) -> list[OdomFrame]:
+    """Each robot's odometry frame: at its start position p0, turned by a yaw
+    drawn per robot, drifting in a drawn direction with --tf-moving."""
+    rng = np.random.default_rng([cfg.seed, 7])
+    yaws = rng.uniform(-math.pi, math.pi, len(names))
+    dirs = rng.uniform(-math.pi, math.pi, len(names))
+    frames = [OdomFrame(name, float(p0[i, 0]), float(p0[i, 1]), float(yaws[i])) for i, name in enumerate(names)]
+    if cfg.tf_moving:
+        for f, d in zip(frames, dirs):
+            f.vx, f.vy, f.yaw_rate = TF_DRIFT_SPEED * math.cos(d), TF_DRIFT_SPEED * math.sin(d), TF_DRIFT_YAW_RATE
+    return frames
+
+
 def simulate(cfg: Config) -> dict:
     cfg.validate()
     names = cfg.robot_names()
@@ -317,6 +489,13 @@ def simulate(cfg: Config) -> dict:
 
     steps = int(round(cfg.duration / cfg.dt))
     obstacles = [np.asarray(o, dtype=float) for o in cfg.obstacles]
+    state_noise = cfg.noise_convention == "state"
+    # the hidden robot: its index, the object (set at its first tick of the task
+    # unless given) and the ticks it spent on the hidden model
+    hi = names.index(cfg.hidden_robot) if cfg.hidden_robot is not None else None
+    hidden = None if hi is None else {
+        "robot": hi, "ticks": [],
+        "object": None if cfg.object_xy is None else np.asarray(cfg.object_xy, dtype=float)}
 
     # tick times (relative seconds)
     times = np.zeros((N, steps))
@@ -357,10 +536,14 @@ def simulate(cfg: Config) -> dict:
         if n > 0:
             dt_true = times[i, n] - times[i, n - 1]
             A, B = ab(dt_true)
-            w = rng_w[i].normal(0.0, cfg.process_std, 2)
+            # w[ax]: [p, v] noise (state) or the acceleration held over the step (accel)
+            w = rng_w[i].normal(0.0, cfg.process_std, (2, 2) if state_noise else 2)
             for ax in (0, 1):
                 s = np.array([x_true[i, ax], x_true[i, 2 + ax]])
-                s = A @ s + B * (last_u[i, ax] + w[ax])
+                if state_noise:
+                    s = A @ s + B * last_u[i, ax] + w[ax]
+                else:
+                    s = A @ s + B * (last_u[i, ax] + w[ax])
                 x_true[i, ax], x_true[i, 2 + ax] = s
         y = x_true[i, 0:2] + rng_y[i].normal(0.0, cfg.measurement_std, 2)
         if n == 0:
@@ -406,7 +589,17 @@ def simulate(cfg: Config) -> dict:
                 used[j] = tk.n
         S = gabriel(xh[0:2], cand_pos, cfg.delta_c)
         obs = [o for o in obstacles if np.linalg.norm(o - xh[0:2]) <= cfg.delta_r]
-        u = control(cfg, xh[0:2], xh[2:4], {j: cand_pos[j] for j in S}, obs)
+        t = times[i, n]
+        if i == hi and cfg.hidden_start - 1e-9 <= t < cfg.hidden_start + cfg.task_duration - 1e-9:
+            # eq:signature_spring_force; S and obs are still what it broadcasts
+            if hidden["object"] is None:
+                dist, bearing = cfg.object_offset
+                b = math.radians(bearing)
+                hidden["object"] = x_true[i, 0:2] + dist * np.array([math.cos(b), math.sin(b)])
+            hidden["ticks"].append((n, float(t), x_true[i, 0:2].copy()))
+            u = hidden_control(cfg, xh[0:2], xh[2:4], hidden["object"])
+        else:
+            u = control(cfg, xh[0:2], xh[2:4], {j: cand_pos[j] for j in S}, obs)
         return u, S, {j: used[j] for j in S}, obs
 
     if cfg.timing in ("sync", "latency"):
@@ -436,7 +629,9 @@ def simulate(cfg: Config) -> dict:
 
     return {"names": names, "ticks": ticks, "times": times, "steps": steps,
             "kf_gain_history": kfs[0].gain_history if kfs[0] else [],
-            "start_positions": p0.tolist()}
+            "start_positions": p0.tolist(),
+            "odom_frames": odom_frames(cfg, names, p0) if cfg.odom_frames else None,
+            "hidden": hidden}
 
 
 # --------------------------------------------------------------------------
@@ -462,6 +657,9 @@ string mode
 string[] compromised
 geometry_msgs/Point object_estimate
 """
+
+
+TF_TYPE = "tf2_msgs/msg/TFMessage"
 
 
 def make_typestore():
@@ -491,6 +689,9 @@ class Msgs:
         self.PoseStamped = T["geometry_msgs/msg/PoseStamped"]
         self.Clock = T["rosgraph_msgs/msg/Clock"]
         self.Broadcast = T["meshwatch_msgs/msg/Broadcast"]
+        self.Transform = T["geometry_msgs/msg/Transform"]
+        self.TransformStamped = T["geometry_msgs/msg/TransformStamped"]
+        self.TFMessage = T[TF_TYPE]
 
     def time(self, ns: int):
         return self.Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
@@ -501,34 +702,50 @@ class Msgs:
     def quat_yaw(self, yaw: float):
         return self.Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2))
 
-    def odom(self, ns: int, x: np.ndarray, yaw: float, yaw_rate: float):
-        c, s = math.cos(yaw), math.sin(yaw)
-        vbx = c * x[2] + s * x[3]          # world -> body (REP 105: twist in child frame)
-        vby = -s * x[2] + c * x[3]
+    def odom(self, ns: int, frame: str, child: str, pose: tuple[float, float, float],
+             v_body: tuple[float, float], yaw_rate: float):
+        """pose [x, y, yaw] in frame; the twist in child (REP 105)."""
+        x, y, yaw = pose
         z36 = np.zeros(36, dtype=np.float64)
         return self.Odometry(
-            header=self.header(ns, "map"),
-            child_frame_id="base_footprint",
-            pose=self.PoseWC(pose=self.Pose(position=self.Point(x=float(x[0]), y=float(x[1]), z=0.0),
+            header=self.header(ns, frame),
+            child_frame_id=child,
+            pose=self.PoseWC(pose=self.Pose(position=self.Point(x=float(x), y=float(y), z=0.0),
                                             orientation=self.quat_yaw(yaw)), covariance=z36),
-            twist=self.TwistWC(twist=self.Twist(linear=self.Vector3(x=vbx, y=vby, z=0.0),
+            twist=self.TwistWC(twist=self.Twist(linear=self.Vector3(x=v_body[0], y=v_body[1], z=0.0),
                                                 angular=self.Vector3(x=0.0, y=0.0, z=yaw_rate)),
                                covariance=z36.copy()),
         )
 
-    def broadcast(self, ns: int, sender: str, receiver: str, x: np.ndarray, obstacles, neighbors):
+    def broadcast(self, ns: int, frame: str, sender: str, receiver: str, x: np.ndarray, obstacles, neighbors):
         return self.Broadcast(
-            header=self.header(ns, "map"), sender=sender, receiver=receiver,
+            header=self.header(ns, frame), sender=sender, receiver=receiver,
             position=self.Point(x=float(x[0]), y=float(x[1]), z=0.0),
             velocity=self.Vector3(x=float(x[2]), y=float(x[3]), z=0.0),
             obstacles=[self.Point(x=float(o[0]), y=float(o[1]), z=0.0) for o in obstacles],
             neighbors=list(neighbors),
         )
 
-    def pose(self, ns: int, x: np.ndarray, yaw: float):
-        return self.PoseStamped(header=self.header(ns, "map"),
+    def pose(self, ns: int, frame: str, x: np.ndarray, yaw: float):
+        return self.PoseStamped(header=self.header(ns, frame),
                                 pose=self.Pose(position=self.Point(x=float(x[0]), y=float(x[1]), z=0.0),
                                                orientation=self.quat_yaw(yaw)))
+
+    def transforms(self, ns: int, parent: str, frames: list[OdomFrame], t: float):
+        """parent -> each of the frames, as they are at relative time t."""
+        out = []
+        for f in frames:
+            x, y, yaw = f.at(t)
+            out.append(self.TransformStamped(
+                header=self.header(ns, parent), child_frame_id=f.name,
+                transform=self.Transform(translation=self.Vector3(x=x, y=y, z=0.0), rotation=self.quat_yaw(yaw))))
+        return self.TFMessage(transforms=out)
+
+
+def body_velocity(x: np.ndarray, yaw: float) -> tuple[float, float]:
+    """The world velocity x[2:4] in the body frame of heading yaw."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return c * x[2] + s * x[3], -s * x[2] + c * x[3]
 
 
 def headings(states: list[np.ndarray], min_speed: float) -> list[float]:
@@ -545,13 +762,17 @@ def wrap(a: float) -> float:
 
 
 def write_bags(cfg: Config, sim: dict, out: Path) -> dict:
-    """Write the rosbag2 bag(s). Returns {bag_dir: {topic: count}}."""
+    """Write the rosbag2 bag(s). Returns {"counts": {bag_dir: {topic: written}},
+    "recorder_dropped": {bag_dir: {topic: lost}} (with --record-loss),
+    "first_log_ns": the earliest log time written}."""
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     ts = make_typestore()
     M = Msgs(ts)
     names = sim["names"]
     ticks = sim["ticks"]
+    frames = sim["odom_frames"]
+    world = cfg.world_frame if frames else "map"
     N = len(names)
     stamp_base_ns = int(round((cfg.sim_time if cfg.sim_time is not None else cfg.wall_start) * 1e9))
     wall_base_ns = int(round(cfg.wall_start * 1e9))
@@ -584,13 +805,19 @@ def write_bags(cfg: Config, sim: dict, out: Path) -> dict:
             yaws = headings(src, cfg.heading_min_speed)
             for k, tk in enumerate(tl):
                 rate = wrap(yaws[k] - yaws[k - 1]) / cfg.dt if k > 0 else 0.0
+                x, yaw = src[k], yaws[k]
+                if frames:      # the pose in the robot's odometry frame as it is at the stamp
+                    frame, child = frames[i].name, f"{name}/base_link"
+                    pose = frames[i].express(tk.t, x[0], x[1], yaw)
+                else:
+                    frame, child, pose = "map", "base_footprint", (x[0], x[1], yaw)
                 add(bag_of(name), w_ns(tk.t + cfg.odom_delay_ms * 1e-3), topic(name, "odom"),
-                    "nav_msgs/msg/Odometry", M.odom(s_ns(tk.t), src[k], yaws[k], rate))
+                    "nav_msgs/msg/Odometry", M.odom(s_ns(tk.t), frame, child, pose, body_velocity(x, yaw), rate))
         if cfg.ground_truth:
             yaws = headings([tk.x_true for tk in tl], cfg.heading_min_speed)
             for k, tk in enumerate(tl):
                 add(bag_of(None), w_ns(tk.t + cfg.gt_delay_ms * 1e-3), f"/ground_truth/{name}/pose",
-                    "geometry_msgs/msg/PoseStamped", M.pose(s_ns(tk.t), tk.x_true, yaws[k]))
+                    "geometry_msgs/msg/PoseStamped", M.pose(s_ns(tk.t), world, tk.x_true, yaws[k]))
     if cfg.profile == "received":
         for j, sender in enumerate(names):
             for tk in ticks[j]:
@@ -599,8 +826,21 @@ def write_bags(cfg: Config, sim: dict, out: Path) -> dict:
                         continue
                     add(bag_of(names[r]), w_ns(arr), topic(names[r], "received"),
                         "meshwatch_msgs/msg/Broadcast",
-                        M.broadcast(s_ns(tk.t), sender, names[r], tk.x_bc, tk.obstacles,
+                        M.broadcast(s_ns(tk.t), world, sender, names[r], tk.x_bc, tk.obstacles,
                                     [names[h] for h in tk.neighbors]))
+    if frames:
+        # (bag, topic, frames): who publishes which transforms; "_static" appended unless moving
+        kept = [i for i, name in enumerate(names) if name not in cfg.tf_omit]
+        if cfg.per_robot or cfg.tf_namespaced:
+            tf_pubs = [(bag_of(names[i]), topic(names[i], "tf"), [frames[i]]) for i in kept]
+        else:
+            tf_pubs = [("bag", "/tf", [frames[i] for i in kept])]
+    if frames and cfg.tf_moving:
+        last = int(math.ceil(float(np.max(sim["times"])) / TF_PERIOD - 1e-9))
+        for m in range(last + 1):
+            t = m * TF_PERIOD
+            for b, tp, fs in tf_pubs:
+                add(b, w_ns(t + TF_LOG_DELAY), tp, TF_TYPE, M.transforms(s_ns(t), world, fs, t))
     if cfg.clock:
         bags = list(recs.keys()) if cfg.per_robot else ["bag"]
         for k in range(sim["steps"]):
@@ -609,12 +849,28 @@ def write_bags(cfg: Config, sim: dict, out: Path) -> dict:
                 add(b, w_ns(t), "/clock", "rosgraph_msgs/msg/Clock", M.Clock(clock=M.time(s_ns(t))))
 
     plugin = StoragePlugin.MCAP if cfg.fmt == "mcap" else StoragePlugin.SQLITE3
+    rng_loss = np.random.default_rng([cfg.seed, 8])
     counts: dict[str, dict[str, int]] = {}
+    lost: dict[str, dict[str, int]] = {}
+    first_ns = None
     for b, rows in recs.items():
         path = out / b
         if path.exists():
             shutil.rmtree(path)
         rows.sort(key=lambda r: r[0])       # a recorder writes in arrival order
+        start_ns = rows[0][0]               # when the recorder got its first record
+        if cfg.record_loss > 0:
+            keep = rng_loss.random(len(rows)) >= cfg.record_loss
+            lost[b] = {}
+            for (_, tp, _, _), k in zip(rows, keep):
+                lost[b][tp] = lost[b].get(tp, 0) + int(not k)
+            rows = [r for r, k in zip(rows, keep) if k]
+        if frames and not cfg.tf_moving:    # the transforms, once, as the recording starts
+            stamp_ns = stamp_base_ns + start_ns - wall_base_ns
+            rows = [(start_ns, tp + "_static", TF_TYPE, M.transforms(stamp_ns, world, fs, 0.0))
+                    for pb, tp, fs in tf_pubs if pb == b] + rows
+        if rows:
+            first_ns = rows[0][0] if first_ns is None else min(first_ns, rows[0][0])
         counts[b] = {}
         with Writer(path, version=cfg.bag_version, storage_plugin=plugin) as w:
             conns = {}
@@ -624,7 +880,7 @@ def write_bags(cfg: Config, sim: dict, out: Path) -> dict:
             for log_ns, tp, mt, msg in rows:
                 w.write(conns[tp], log_ns, bytes(ts.serialize_cdr(msg, mt)))
                 counts[b][tp] = counts[b].get(tp, 0) + 1
-    return counts
+    return {"counts": counts, "recorder_dropped": lost, "first_log_ns": first_ns}
 
 
 def mission_toml(cfg: Config) -> str:
@@ -632,6 +888,15 @@ def mission_toml(cfg: Config) -> str:
     def f(v: float) -> str:
         return repr(float(v))
     obs = ", ".join(f"[{f(o[0])}, {f(o[1])}]" for o in cfg.obstacles)
+    q_unit = "per state component, Q = q^2 I per step" if cfg.noise_convention == "state" else "m/s^2"
+    hidden = "" if cfg.hidden_robot is None else f"""
+[hidden]
+kappa_h = {f(cfg.kappa_h)}       # 1/s^2, object spring stiffness (eq:signature_spring_force)
+l0_h = {f(cfg.l0_h)}          # m, object spring rest length
+gamma_h = {f(cfg.gamma_h)}       # 1/s, damping
+task_duration = {f(cfg.task_duration)}  # s on the hidden task before the primary model again
+follow_range = {f(cfg.follow_range)}   # m
+"""
     return f"""\
 # Written by fleetgen.py (independent generator) for the run next to it.
 [model]
@@ -645,9 +910,9 @@ gamma_v = {f(cfg.gamma_v)}       # 1/s
 delta_c = {f(cfg.delta_c)}       # m
 delta_r = {f(cfg.delta_r)}       # m
 goal = [{f(cfg.goal[0])}, {f(cfg.goal[1])}]
-
+{hidden}
 [noise]
-process_std = {f(cfg.process_std)}      # m/s^2
+process_std = {f(cfg.process_std)}      # {q_unit}
 measurement_std = {f(cfg.measurement_std)}  # m
 
 [detector]
@@ -659,17 +924,20 @@ obstacles = [{obs}]
 """
 
 
-def truth(cfg: Config, sim: dict, counts: dict) -> dict:
+def truth(cfg: Config, sim: dict, written: dict) -> dict:
     names = sim["names"]
     ticks = sim["ticks"]
     first_log = None
     # earliest log time across everything written, relative seconds
     cand = [cfg.odom_delay_ms * 1e-3 if (cfg.profile == "odometry" or cfg.with_odom) else None,
-            cfg.gt_delay_ms * 1e-3 if cfg.ground_truth else None, 0.0 if cfg.clock else None]
+            cfg.gt_delay_ms * 1e-3 if cfg.ground_truth else None, 0.0 if cfg.clock else None,
+            TF_LOG_DELAY if cfg.tf_moving else None]
     if cfg.profile == "received":
         arr = [a for tl in ticks for tk in tl for a in tk.rx.values() if a is not None]
         cand.append(min(arr) if arr else None)
     t_first = min(c for c in cand if c is not None)   # the first tick is at 0 in every timing
+    if cfg.record_loss > 0:     # the recorder may have lost that one: the first it wrote
+        t_first = (written["first_log_ns"] - int(round(cfg.wall_start * 1e9))) * 1e-9
     # connectivity of the true control graph (the union of the S_i as undirected edges)
     steps = sim["steps"]
     disconnected = 0
@@ -693,7 +961,31 @@ def truth(cfg: Config, sim: dict, counts: dict) -> dict:
     cen1 = np.mean([tl[-1].x_true[0:2] for tl in ticks], axis=0)
     g = np.asarray(cfg.goal)
     drops = sum(1 for tl in ticks for tk in tl for a in tk.rx.values() if a is None)
-    cfgd = dataclasses.asdict(cfg)
+    cfgd = {k: v for k, v in dataclasses.asdict(cfg).items()
+            if k not in LATER_OPTIONS or not is_default(cfg, k)}
+    convention = {
+        "timing": cfg.timing, "profile": cfg.profile, "drop": cfg.drop,
+        "latency_steps": cfg.latency_steps if cfg.timing == "latency" else None,
+        "jitter_ms": cfg.jitter_ms if cfg.timing == "jitter" else None,
+        "rx_rule": cfg.rx_rule if cfg.timing in ("async", "jitter") else None,
+        "sim_time": cfg.sim_time, "per_robot": cfg.per_robot,
+        "detectors_on_board": False, "compromised_sets": "empty for every robot",
+    }
+    if cfg.noise_convention == "state":
+        convention["process_noise"] = "state: w ~ N(0, process_std^2 I) on [p, v] per axis and step, the filters' Q"
+    if sim["odom_frames"]:
+        convention["odom_frames"] = {
+            "world_frame": cfg.world_frame,
+            "tf": "/tf at 10 Hz" if cfg.tf_moving else "/tf_static",
+            "tf_namespaced": cfg.tf_namespaced,
+            "robots": {f.robot: {"frame": f.name, "child_frame": f"{f.robot}/base_link",
+                                 "origin_t0": [f.x, f.y, f.yaw], "moving": cfg.tf_moving,
+                                 "velocity_m_per_s": [f.vx, f.vy], "yaw_rate_rad_per_s": f.yaw_rate}
+                       for f in sim["odom_frames"]},
+        }
+    if cfg.record_loss > 0:
+        convention["record_loss"] = cfg.record_loss
+    hidden = hidden_truth(cfg, sim, t_first)
     return {
         "generator": "fleetgen.py (independent of meshwatch's simulator)",
         "robots": names,
@@ -709,17 +1001,12 @@ def truth(cfg: Config, sim: dict, counts: dict) -> dict:
             "offset_m": cfg.attack_offset,
             "direction_deg": cfg.attack_dir_deg,
         },
-        "convention": {
-            "timing": cfg.timing, "profile": cfg.profile, "drop": cfg.drop,
-            "latency_steps": cfg.latency_steps if cfg.timing == "latency" else None,
-            "jitter_ms": cfg.jitter_ms if cfg.timing == "jitter" else None,
-            "rx_rule": cfg.rx_rule if cfg.timing in ("async", "jitter") else None,
-            "sim_time": cfg.sim_time, "per_robot": cfg.per_robot,
-            "detectors_on_board": False, "compromised_sets": "empty for every robot",
-        },
+        **({"hidden": hidden} if hidden is not None else {}),
+        "convention": convention,
         "seed": cfg.seed,
         "first_message_s_after_first_tick": t_first,
-        "counts": counts,
+        "counts": written["counts"],
+        **({"recorder_dropped": written["recorder_dropped"]} if cfg.record_loss > 0 else {}),
         "dropped_broadcasts": drops,
         "steps_with_disconnected_control_graph": disconnected,
         "centroid_start": cen0.tolist(), "centroid_end": cen1.tolist(),
@@ -729,15 +1016,54 @@ def truth(cfg: Config, sim: dict, counts: dict) -> dict:
     }
 
 
+def hidden_truth(cfg: Config, sim: dict, t_first: float) -> dict | None:
+    """The hidden robot, its object and its task window, the window's times in
+    the attack's conventions; the ticks it actually spent on the hidden model
+    (relative s) and its true distance to the object at the first and last."""
+    h = sim["hidden"]
+    if h is None:
+        return None
+    start, end = cfg.hidden_start, cfg.hidden_start + cfg.task_duration
+    stamp0 = cfg.sim_time if cfg.sim_time is not None else cfg.wall_start
+    ticks = h["ticks"]
+    obj = h["object"]
+    dist = [float(np.linalg.norm(p - obj)) for _, _, p in (ticks[0], ticks[-1])] if ticks else [None, None]
+    return {
+        "robot": cfg.hidden_robot,
+        "object": [float(obj[0]), float(obj[1])] if obj is not None else None,
+        "object_from": ("--object" if cfg.object_xy is not None else
+                        f"{cfg.object_offset[0]!r} m at {cfg.object_offset[1]!r} deg from +x from the robot's "
+                        "true position at its first tick of the task"),
+        "model": "eq:signature_spring_force from the robot's own estimate; broadcasts honest",
+        "kappa_h": cfg.kappa_h, "l0_h": cfg.l0_h, "gamma_h": cfg.gamma_h,
+        "task_duration": cfg.task_duration, "follow_range": cfg.follow_range,
+        "start_s_after_first_tick": start,
+        "end_s_after_first_tick": end,
+        "start_s_after_first_message": start - t_first,
+        "end_s_after_first_message": end - t_first,
+        "start_stamp_s": stamp0 + start,
+        "end_stamp_s": stamp0 + end,
+        "start_log_time_s": cfg.wall_start + start,
+        "end_log_time_s": cfg.wall_start + end,
+        "ends_after_the_run": end > float(np.max(sim["times"])) + 1e-9,
+        "hidden_ticks": len(ticks),
+        "first_hidden_tick_s_after_first_tick": ticks[0][1] if ticks else None,
+        "last_hidden_tick_s_after_first_tick": ticks[-1][1] if ticks else None,
+        "distance_at_first_hidden_tick_m": dist[0],
+        "distance_at_last_hidden_tick_m": dist[1],
+        "within_follow_range_at_start": dist[0] is not None and dist[0] <= cfg.follow_range,
+    }
+
+
 def generate(cfg: Config, out: str | Path) -> dict:
     """Simulate and write <out>/bag (or <out>/<robot>/ with --per-robot),
     <out>/mission.toml and <out>/truth.json. Returns the truth dict."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     sim = simulate(cfg)
-    counts = write_bags(cfg, sim, out)
+    written = write_bags(cfg, sim, out)
     (out / "mission.toml").write_text(mission_toml(cfg))
-    tr = truth(cfg, sim, counts)
+    tr = truth(cfg, sim, written)
     (out / "truth.json").write_text(json.dumps(tr, indent=2) + "\n")
     return tr
 
@@ -758,6 +1084,9 @@ def parse_args(argv: list[str] | None = None) -> tuple[Config, Path]:
     g.add_argument("--dt", type=float, default=d.dt)
     g.add_argument("--duration", type=float, default=d.duration)
     g.add_argument("--process-std", type=float, default=d.process_std)
+    g.add_argument("--noise-convention", choices=NOISE_CONVENTIONS, default=d.noise_convention,
+                   help="process noise: an acceleration held over the step, Q = q^2 B B^T (accel), "
+                        "or on each state component, Q = q^2 I per step (state)")
     g.add_argument("--measurement-std", type=float, default=d.measurement_std)
     for k in ("kappa_v", "l0_v", "kappa_g", "gamma_v", "delta_c", "delta_r", "kappa_o", "l0_o", "spacing",
               "start_jitter"):
@@ -776,6 +1105,24 @@ def parse_args(argv: list[str] | None = None) -> tuple[Config, Path]:
     a.add_argument("--attack-rate", type=float, default=d.attack_rate)
     a.add_argument("--attack-offset", type=float, default=None, help="constant position offset, m (inconsistent)")
     a.add_argument("--attack-dir-deg", type=float, default=d.attack_dir_deg)
+    h = p.add_argument_group("hidden model (eq:signature_spring_force; defaults: meshwatch's [hidden])")
+    h.add_argument("--hidden-robot", default=None, metavar="NAME",
+                   help="this robot finds an object and runs the hidden model for the task; none by default")
+    ho = h.add_mutually_exclusive_group()
+    ho.add_argument("--object", type=float, nargs=2, default=None, metavar=("X", "Y"),
+                    help="the object's position, m, world frame (default: --object-offset)")
+    ho.add_argument("--object-offset", type=float, nargs=2, default=list(d.object_offset),
+                    metavar=("DIST", "BEARING_DEG"),
+                    help="the object at DIST m, bearing BEARING_DEG from +x, from the robot's true position at its "
+                         "first tick of the task (default 2.0 0.0)")
+    h.add_argument("--hidden-start", type=float, default=d.hidden_start, metavar="T",
+                   help="s after the first tick (default 20)")
+    h.add_argument("--kappa-h", type=float, default=d.kappa_h, help="1/s^2 (default 1.25)")
+    h.add_argument("--l0-h", type=float, default=d.l0_h, help="m (default 0.5)")
+    h.add_argument("--gamma-h", type=float, default=d.gamma_h, help="1/s (default 3.0)")
+    h.add_argument("--task-duration", type=float, default=d.task_duration, help="s (default 20)")
+    h.add_argument("--follow-range", type=float, default=d.follow_range,
+                   help="m (default 3.0): written to mission.toml, compared with the object's distance at the start")
     t = p.add_argument_group("timing")
     t.add_argument("--timing", choices=TIMINGS, default=d.timing)
     t.add_argument("--latency-steps", type=int, default=d.latency_steps)
@@ -797,6 +1144,17 @@ def parse_args(argv: list[str] | None = None) -> tuple[Config, Path]:
     r.add_argument("--wall-start", type=float, default=d.wall_start)
     r.add_argument("--clock", action="store_true")
     r.add_argument("--per-robot", action="store_true")
+    r.add_argument("--odom-frames", action="store_true",
+                   help="odometry in <r>/odom (child <r>/base_link), tied to the world frame by /tf_static")
+    r.add_argument("--world-frame", default=d.world_frame,
+                   help="with --odom-frames: the TF parent and the frame of ground truth and broadcasts")
+    r.add_argument("--tf-moving", action="store_true",
+                   help="the odometry frames drift (like AMCL's map -> odom); /tf at 10 Hz, no /tf_static")
+    r.add_argument("--tf-namespaced", action="store_true", help="/<r>/tf(_static) instead of /tf(_static)")
+    r.add_argument("--tf-omit", action="append", default=[], metavar="ROBOT",
+                   help="with --odom-frames: leave ROBOT's transform out of TF (repeatable): a missing link")
+    r.add_argument("--record-loss", type=float, default=d.record_loss, metavar="P",
+                   help="the recorder loses each record but /tf_static with probability P")
     r.add_argument("--seed", type=int, default=d.seed)
     ns = p.parse_args(argv)
     cfg = Config(
@@ -813,6 +1171,12 @@ def parse_args(argv: list[str] | None = None) -> tuple[Config, Path]:
         rx_delay_ms=tuple(ns.rx_delay_ms), profile=ns.profile, with_odom=ns.with_odom,
         ground_truth=ns.ground_truth, fmt=ns.fmt, bag_version=ns.bag_version, sim_time=ns.sim_time,
         wall_start=ns.wall_start, clock=ns.clock, per_robot=ns.per_robot, seed=ns.seed,
+        noise_convention=ns.noise_convention, odom_frames=ns.odom_frames, world_frame=ns.world_frame,
+        tf_moving=ns.tf_moving, tf_namespaced=ns.tf_namespaced, record_loss=ns.record_loss,
+        tf_omit=ns.tf_omit,
+        hidden_robot=ns.hidden_robot, object_xy=tuple(ns.object) if ns.object is not None else None,
+        object_offset=tuple(ns.object_offset), hidden_start=ns.hidden_start, kappa_h=ns.kappa_h, l0_h=ns.l0_h,
+        gamma_h=ns.gamma_h, task_duration=ns.task_duration, follow_range=ns.follow_range,
     )
     if cfg.names and cfg.attack and cfg.attack_robot not in cfg.names and ns.attack_robot == d.attack_robot:
         cfg.attack_robot = cfg.names[min(2, len(cfg.names) - 1)]
@@ -830,6 +1194,14 @@ def main(argv: list[str] | None = None) -> int:
     print(f"wrote {out}: {len(tr['counts'])} bag(s), {total} messages; "
           f"goal distance {tr['goal_distance_start']:.2f} -> {tr['goal_distance_end']:.2f} m; "
           f"disconnected steps {tr['steps_with_disconnected_control_graph']}")
+    h = tr.get("hidden")
+    if h is not None and h["object"] is None:
+        print(f"hidden {h['robot']}: no tick of it in the task window", file=sys.stderr)
+    elif h is not None:
+        far = "" if h["within_follow_range_at_start"] else f" (farther than follow_range {h['follow_range']} m)"
+        print(f"hidden {h['robot']} from {h['start_s_after_first_tick']} s for {h['task_duration']} s: object "
+              f"({h['object'][0]:.3f}, {h['object'][1]:.3f}), distance {h['distance_at_first_hidden_tick_m']:.2f}"
+              f"{far} -> {h['distance_at_last_hidden_tick_m']:.2f} m")
     return 0
 
 

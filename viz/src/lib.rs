@@ -676,6 +676,7 @@ mod tests {
                 unread: &unread,
                 truth,
                 timing_fit: None,
+                noise_fit: None,
             },
         );
         let input = DrawInput {

@@ -66,6 +66,7 @@ fn replay() -> (Analysis, Report, Arc<DetectorSetup>) {
             unread: &MessageUse::default(),
             truth: None,
             timing_fit: None,
+            noise_fit: None,
         },
     );
     (a, report, setup)

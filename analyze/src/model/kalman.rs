@@ -9,6 +9,7 @@
 use nalgebra::{Matrix2, Matrix4x2, Vector2};
 
 use super::{State, Vec2};
+use crate::mission::ProcessModel;
 
 /// The converged filter for one period, process and measurement noise.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -29,9 +30,19 @@ impl SteadyKalman {
     /// `process_std` (so `Q = process_std^2 B B'`) and position measurements of
     /// standard deviation `measurement_std`.
     pub fn solve(dt: f64, process_std: f64, measurement_std: f64) -> Self {
+        Self::solve_for(dt, ProcessModel::Acceleration, process_std, measurement_std)
+    }
+
+    /// [`SteadyKalman::solve`] with the process noise stated as `model`
+    /// says: `Q = process_std^2 B B'` for an acceleration disturbance,
+    /// `Q = process_std^2 I` for noise on each state component.
+    pub fn solve_for(dt: f64, model: ProcessModel, process_std: f64, measurement_std: f64) -> Self {
         let a = Matrix2::new(1.0, dt, 0.0, 1.0);
         let b = Vector2::new(dt * dt / 2.0, dt);
-        let q = b * b.transpose() * process_std * process_std;
+        let q = match model {
+            ProcessModel::Acceleration => b * b.transpose(),
+            ProcessModel::State => Matrix2::identity(),
+        } * (process_std * process_std);
         let r = measurement_std * measurement_std;
         let mut p = q + Matrix2::identity() * r;
         let mut prior = Matrix2::zeros();

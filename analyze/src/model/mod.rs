@@ -4,6 +4,7 @@ pub(crate) mod dynamics;
 pub(crate) mod gabriel;
 pub(crate) mod hidden;
 pub(crate) mod kalman;
+pub(crate) mod noise;
 pub(crate) mod springs;
 pub(crate) mod timing;
 

@@ -79,6 +79,18 @@ impl Timing {
     }
 }
 
+/// What [`History::select_known`] found.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Lookup {
+    /// The broadcast used: its stamp and position.
+    Found(f64, Vec2),
+    /// Nothing heard in the window (or nothing at all).
+    Unheard,
+    /// The broadcast used is not in the log: the sender's record of that
+    /// step is missing.
+    Missing,
+}
+
 /// How many broadcasts of one sender a [`History`] keeps: enough for three
 /// steps of latency with a step's worth of later broadcasts already received.
 const DEPTH: usize = 12;
@@ -100,6 +112,16 @@ impl Default for History {
             positions: [Vec2::zeros(); DEPTH],
             len: 0,
             head: 0,
+        }
+    }
+}
+
+impl Lookup {
+    /// The stamp found, if any.
+    pub fn found(self) -> Option<f64> {
+        match self {
+            Lookup::Found(s, _) => Some(s),
+            _ => None,
         }
     }
 }
@@ -128,6 +150,47 @@ impl History {
             }
         }
         None
+    }
+
+    /// The broadcast a control used by `window` (with period `dt`), as of
+    /// `now` (the stamp of the latest broadcast heard by the caller), unless
+    /// the log does not hold it (docs/model.md, *Records the log does not
+    /// hold*). The window reaches back 1.5 periods for stamp jitter; it must
+    /// not stand in for a step that is missing: when the sender's stamps
+    /// around the one selected leave a gap of more than 1.5 periods, and a
+    /// broadcast the gap would have held falls within the window (within a
+    /// sixth of a period, for jitter), the broadcast used is unknown. So is
+    /// it when nothing newer than the one selected has been heard for more
+    /// than 1.5 periods before `now`, and the sender's next tick would have
+    /// fallen within the window.
+    pub fn select_known(&self, (lo, hi): (f64, f64), dt: f64, now: f64) -> Lookup {
+        let mut newer: Option<f64> = None;
+        for k in 0..self.len {
+            let i = (self.head + DEPTH - k) % DEPTH;
+            let s = self.stamps[i];
+            if s > hi {
+                newer = Some(s);
+                continue;
+            }
+            if s < lo {
+                return Lookup::Unheard;
+            }
+            let tolerance = dt / 6.0;
+            let first_missing = match newer {
+                Some(next) if next - s > 1.5 * dt => {
+                    let steps = ((next - s) / dt).round().max(2.0);
+                    Some(s + (next - s) / steps)
+                }
+                Some(_) => None,
+                None if now - s > 1.5 * dt => Some(s + dt),
+                None => None,
+            };
+            if first_missing.is_some_and(|m| m <= hi + tolerance) {
+                return Lookup::Missing;
+            }
+            return Lookup::Found(s, self.positions[i]);
+        }
+        Lookup::Unheard
     }
 
     /// The newest stamp.
@@ -179,6 +242,38 @@ mod tests {
     fn a_missed_broadcast_gives_none_rather_than_an_older_one() {
         let h = history(&[0.0, 0.3]);
         assert_eq!(h.select(Timing::SameStep.window(0.2, 0.1)), None);
+    }
+
+    #[test]
+    fn a_step_missing_from_the_log_is_unknown_not_the_one_before() {
+        // Same step at 0.3: the record of 0.3 is missing, 0.4 arrived.
+        let h = history(&[0.0, 0.1, 0.2, 0.4]);
+        let w = Timing::SameStep.window(0.3, 0.1);
+        assert_eq!(h.select_known(w, 0.1, 0.4), Lookup::Missing);
+        // The same before 0.4 arrived, once the sender has been silent 1.5 periods.
+        let h = history(&[0.0, 0.1, 0.2]);
+        assert_eq!(h.select_known(w, 0.1, 0.41), Lookup::Missing);
+        assert_eq!(
+            h.select_known(w, 0.1, 0.3),
+            Lookup::Found(0.2, Vec2::new(0.2, 0.0))
+        );
+        // A complete history gives the step itself; a step late, the one before.
+        let h = history(&[0.0, 0.1, 0.2, 0.3, 0.4]);
+        assert_eq!(h.select_known(w, 0.1, 0.4).found(), Some(0.3));
+        let late = Timing::OneStepLate.window(0.3, 0.1);
+        assert_eq!(h.select_known(late, 0.1, 0.4).found(), Some(0.2));
+    }
+
+    #[test]
+    fn a_sender_out_of_phase_is_found_and_a_gap_after_the_window_does_not_matter() {
+        // Ticks at 0.01 + k dt, control at 0.1: the latest before is 0.01.
+        let h = history(&[0.01, 0.11, 0.21]);
+        let w = Timing::LatestBefore.window(0.1, 0.1);
+        assert_eq!(h.select_known(w, 0.1, 0.2).found(), Some(0.01));
+        // 0.31 missing, after the window: 0.21 was the one, for a control at 0.3.
+        let h = history(&[0.01, 0.11, 0.21, 0.41]);
+        let w = Timing::LatestBefore.window(0.27, 0.1);
+        assert_eq!(h.select_known(w, 0.1, 0.41).found(), Some(0.21));
     }
 
     #[test]

@@ -47,7 +47,7 @@ pub use verdict::{Evidence, Transition, Verdict, ELEMENTS};
 use crate::model::dynamics::DoubleIntegrator;
 use crate::model::position;
 use crate::model::springs::primary_control;
-use crate::model::timing::History;
+use crate::model::timing::{History, Lookup};
 use crate::model::{State, Vec2};
 use crate::motion::Motion;
 use crate::setup::DetectorSetup;
@@ -261,9 +261,10 @@ impl Observer {
                     &mut self.neighbor_positions,
                     &mut self.lookups,
                     p,
+                    packet.stamp,
                 ) {
-                    None => sink.no_residual(me, j, NoResidual::NeighborsUnheard),
-                    Some(control) => {
+                    Err(why) => sink.no_residual(me, j, why),
+                    Ok(control) => {
                         let predicted = if (dt - setup.dynamics.dt).abs() < 1e-9 {
                             setup.dynamics.step(&p.state, &control)
                         } else {
@@ -369,7 +370,7 @@ impl Observer {
             if pair.window >= setup.mission.signature.window {
                 let b = setup.switch_bounds;
                 let rate = pair.switch.rate();
-                let motion = Motion::of(&setup, &pair.motion);
+                let motion = Motion::of(&setup.profile, setup.motion_limits(), &pair.motion);
                 if !decide {
                 } else if b.contains(rate) && motion.explained() {
                     let object = (pair.object_weight > 0.0).then(|| {
@@ -423,25 +424,35 @@ impl Observer {
 /// `u_ij(k)` of eq:neighbor_predict for the pending broadcast `p`: the
 /// primary control (eq:spring_force) from its neighbour set, the positions
 /// of those neighbours in the broadcasts its control used (by the setup's
-/// timing rule), its obstacles and the goal. None when one of them was not
-/// heard.
+/// timing rule), its obstacles and the goal, as of `now` (the stamp of the
+/// broadcast that arrived). Why not, when one of them was not heard, or the
+/// log does not hold the one its control used ([`History::select_known`]).
 fn primary_control_of(
     setup: &DetectorSetup,
     heard: &[History],
     positions: &mut Vec<Vec2>,
     lookups: &mut (u64, u64),
     p: &Pending,
-) -> Option<Vec2> {
-    let window = setup.timing.window(p.stamp, setup.dynamics.dt);
-    let eps = setup.dynamics.dt * 1e-3;
+    now: f64,
+) -> Result<Vec2, NoResidual> {
+    let dt = setup.dynamics.dt;
+    let window = setup.timing.window(p.stamp, dt);
+    let eps = dt * 1e-3;
     positions.clear();
     for &h in &p.neighbors {
-        let (stamp, position) = heard.get(h as usize)?.select(window)?;
+        let lookup = heard.get(h as usize).map_or(Lookup::Unheard, |history| {
+            history.select_known(window, dt, now)
+        });
+        let (stamp, position) = match lookup {
+            Lookup::Found(stamp, position) => (stamp, position),
+            Lookup::Unheard => return Err(NoResidual::NeighborsUnheard),
+            Lookup::Missing => return Err(NoResidual::NeighborRecordMissing),
+        };
         lookups.0 += 1;
         lookups.1 += ((stamp - p.stamp).abs() <= eps) as u64;
         positions.push(position);
     }
-    Some(primary_control(
+    Ok(primary_control(
         &setup.mission.model,
         Vec2::new(p.state[0], p.state[1]),
         Vec2::new(p.state[2], p.state[3]),

@@ -64,6 +64,10 @@ pub enum NoResidual {
     NeighborsUnheard,
     /// NaN or infinite values.
     NonFinite,
+    /// A teammate's broadcast that its control used is not in the log (the
+    /// recorder lost it, or this observer never received it): the control
+    /// cannot be predicted, and an older broadcast would bias the residual.
+    NeighborRecordMissing,
     /// The previous broadcast was missed (more than 1.5 periods since the
     /// last one heard): the prediction spans a control update `i` cannot
     /// know, so no residual is formed; the next one is.

@@ -105,6 +105,9 @@ impl ObserverSink for Collector {
                     } else {
                         0
                     };
+                    if st.abs_residual[q].len() < WindowStats::SPREAD_CAP {
+                        st.abs_residual[q].push(s.residual[q].abs());
+                    }
                     if sign != 0 {
                         st.sign_samples[q] += 1;
                         st.positive[q] += (sign > 0) as u64;

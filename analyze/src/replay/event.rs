@@ -7,7 +7,7 @@ use std::sync::Arc;
 use serde::Serialize;
 
 use super::Replay;
-use crate::schema::{Broadcast, Odometry, PoseStamped, Status, Time};
+use crate::schema::{Broadcast, Odometry, PoseStamped, Status, TfMessage, Time};
 use crate::unused::Unused;
 
 /// One decoded record of the log schema, as the replay consumes it.
@@ -41,6 +41,15 @@ pub enum LogEvent<'a> {
         /// What it decided on board.
         msg: &'a Status,
     },
+    /// `/tf`, `/tf_static`, or a namespace's own (`/<ns>/tf`).
+    Transforms {
+        /// The namespace, empty for the global topics.
+        namespace: &'a str,
+        /// From `/tf_static`: they hold at every time.
+        is_static: bool,
+        /// The transforms.
+        msg: &'a TfMessage,
+    },
 }
 
 impl LogEvent<'_> {
@@ -52,7 +61,7 @@ impl LogEvent<'_> {
             LogEvent::Received { msg, .. } => Some((&msg.sender, msg.header.stamp)),
             LogEvent::Odometry { robot, msg } => Some((robot, msg.header.stamp)),
             LogEvent::Status { robot, msg } => Some((robot, msg.header.stamp)),
-            LogEvent::GroundTruth { .. } => None,
+            LogEvent::GroundTruth { .. } | LogEvent::Transforms { .. } => None,
         }
     }
 }
@@ -92,6 +101,15 @@ pub enum OwnedEvent {
         /// What it decided on board.
         msg: Status,
     },
+    /// [`LogEvent::Transforms`].
+    Transforms {
+        /// The namespace.
+        namespace: Arc<str>,
+        /// From `/tf_static`.
+        is_static: bool,
+        /// The transforms.
+        msg: TfMessage,
+    },
     /// A message the replay counts as skipped ([`Replay::skip`]).
     Unusable {
         /// Why it is not used.
@@ -119,6 +137,11 @@ impl OwnedEvent {
                 robot: robot.clone(),
                 msg: msg.clone(),
             },
+            LogEvent::Transforms { is_static, msg, .. } => OwnedEvent::Transforms {
+                namespace: robot.clone(),
+                is_static,
+                msg: msg.clone(),
+            },
         }
     }
 
@@ -142,6 +165,15 @@ impl OwnedEvent {
             OwnedEvent::Odometry { robot, msg } => LogEvent::Odometry { robot, msg },
             OwnedEvent::GroundTruth { robot, msg } => LogEvent::GroundTruth { robot, msg },
             OwnedEvent::Status { robot, msg } => LogEvent::Status { robot, msg },
+            OwnedEvent::Transforms {
+                namespace,
+                is_static,
+                msg,
+            } => LogEvent::Transforms {
+                namespace,
+                is_static: *is_static,
+                msg,
+            },
             OwnedEvent::Unusable { .. } => return None,
         })
     }

@@ -29,13 +29,15 @@ use std::sync::Arc;
 
 pub use event::{LogEvent, OwnedEvent, Profile};
 pub use output::{
-    Analysis, Disagreement, MessageUse, ObjectEstimate, PairSeries, RobotTracks, Track, WindowStats,
+    Analysis, Disagreement, MessageUse, ObjectEstimate, PairSeries, Placement, RobotTracks, Track,
+    WindowStats,
 };
 pub(crate) use robots::natural_cmp;
 pub use robots::RobotTable;
 
 use crate::clock::ClockMap;
 use crate::fit::{OpeningStats, OPENING};
+use crate::frames::{FrameTree, Planar, Unplaced};
 use crate::model::timing::History;
 use crate::model::{State, Vec2};
 use crate::neighbor_fit::NeighborFit;
@@ -90,6 +92,10 @@ pub struct Replay {
     guard: ClockGuard,
     /// Each robot's odom origin (mission `[robots.<r>] odom_origin`), by id.
     odom_origin: Vec<Option<[f64; 3]>>,
+    /// The log's transform tree, as read so far.
+    frames: FrameTree,
+    /// How each robot's odometry was placed, by id.
+    placements: Vec<Option<Placement>>,
     obstacles: Vec<Vec2>,
     packet: Packet,
     messages: MessageUse,
@@ -114,6 +120,7 @@ impl Replay {
             .iter()
             .map(|o| Vec2::new(o[0], o[1]))
             .collect();
+        let frames = FrameTree::new(&setup.mission.map.world_frame);
         let mut r = Replay {
             collector: Collector {
                 record_series: options.series,
@@ -138,6 +145,8 @@ impl Replay {
             clock_offset: Vec::new(),
             guard: ClockGuard::default(),
             odom_origin: Vec::new(),
+            frames,
+            placements: Vec::new(),
             obstacles,
             packet: Packet::default(),
             messages: MessageUse::default(),
@@ -173,6 +182,7 @@ impl Replay {
                 .get(name)
                 .and_then(|r| r.odom_origin);
             self.odom_origin.push(origin);
+            self.placements.push(None);
         }
         id
     }
@@ -215,9 +225,20 @@ impl Replay {
             LogEvent::GroundTruth { robot, msg } => {
                 let id = self.robot(robot);
                 let t = self.seconds(id, msg.header.stamp);
+                let p = msg.pose.position;
+                let p = match self
+                    .frames
+                    .place(robot, &msg.header.frame_id, msg.header.stamp)
+                {
+                    Ok(None) => [p[0], p[1]],
+                    Ok(Some(placed)) => placed.transform.apply([p[0], p[1]]),
+                    Err(unplaced) => {
+                        self.messages.skip(unreachable(robot, unplaced));
+                        return;
+                    }
+                };
                 self.end_s = self.end_s.max(t);
                 if self.options.trails {
-                    let p = msg.pose.position;
                     self.tracks[id as usize]
                         .truth
                         .push(t, &State::new(p[0], p[1], 0.0, 0.0));
@@ -225,6 +246,19 @@ impl Replay {
                 self.messages.used += 1;
             }
             LogEvent::Status { robot, msg } => self.status(robot, msg),
+            LogEvent::Transforms {
+                namespace,
+                is_static,
+                msg,
+            } => {
+                // Its good transforms count; a message with a bad one is
+                // counted under that reason, not as used.
+                if self.frames.add(namespace, is_static, msg) > 0 {
+                    self.messages.skip(Unused::BadTransform);
+                } else {
+                    self.messages.used += 1;
+                }
+            }
         }
     }
 
@@ -287,29 +321,53 @@ impl Replay {
     }
 
     /// World-frame state of an odometry message: the pose through the
-    /// robot's odom origin (mission `[robots.<r>] odom_origin`), the REP 105
-    /// body twist rotated by the yaw.
-    fn world_state(&self, robot: RobotId, msg: &Odometry) -> State {
+    /// robot's odom origin (mission `[robots.<r>] odom_origin`) or else up
+    /// the log's transform tree from its `header.frame_id` at its stamp
+    /// (`frames`), the REP 105 body twist rotated by the world heading.
+    /// None when the tree does not tie its frame to the world frame.
+    fn world_state(&mut self, robot: RobotId, name: &str, msg: &Odometry) -> Result<State, Unused> {
         let p = msg.pose.position;
-        let yaw = msg.pose.yaw();
-        let (mut x, mut y, mut heading) = (p[0], p[1], yaw);
-        if let Some([ox, oy, oyaw]) = self.odom_origin[robot as usize] {
-            let (s, c) = oyaw.sin_cos();
-            x = ox + c * p[0] - s * p[1];
-            y = oy + s * p[0] + c * p[1];
-            heading += oyaw;
+        let frame = match self.odom_origin[robot as usize] {
+            Some([x, y, yaw]) => Some(("odom_origin", Planar { x, y, yaw }, None)),
+            None => match self
+                .frames
+                .place_odometry(name, &msg.header.frame_id, msg.header.stamp)
+            {
+                Ok(None) => None,
+                Ok(Some(placed)) => Some(("tf", placed.transform, Some(placed.chain))),
+                Err(unplaced) => return Err(unreachable(name, unplaced)),
+            },
+        };
+        let (by, to_world, chain) = frame.unwrap_or(("as_logged", Planar::default(), None));
+        let placement = self.placements[robot as usize].get_or_insert_with(|| Placement {
+            by,
+            chain: Vec::new(),
+            messages: 0,
+        });
+        placement.by = by;
+        placement.messages += 1;
+        if let Some(chain) = chain.filter(|c| *c != placement.chain) {
+            placement.chain = chain;
         }
+        let [x, y] = to_world.apply([p[0], p[1]]);
+        let heading = msg.pose.yaw() + to_world.yaw;
         let [bx, by, _] = msg.twist_linear;
         let (s, c) = heading.sin_cos();
-        State::new(x, y, c * bx - s * by, s * bx + c * by)
+        Ok(State::new(x, y, c * bx - s * by, s * bx + c * by))
     }
 
     fn odometry(&mut self, robot: &str, msg: &Odometry) {
         let id = self.robot(robot);
+        let state = match self.world_state(id, robot, msg) {
+            Ok(state) => state,
+            Err(reason) => {
+                self.messages.skip(reason);
+                return;
+            }
+        };
         self.has_odometry[id as usize] = true;
         let t = self.seconds(id, msg.header.stamp);
         self.end_s = self.end_s.max(t);
-        let state = self.world_state(id, msg);
         if !state.iter().all(|v| v.is_finite()) && self.profile == Profile::Received {
             self.messages.skip(Unused::NonFiniteOdometry);
             return;
@@ -532,7 +590,7 @@ impl Replay {
     }
 
     /// Ends the replay.
-    pub fn finish(self) -> Analysis {
+    pub fn finish(mut self) -> Analysis {
         let mut final_verdicts = BTreeMap::new();
         for &(i, j) in self.collector.pairs.keys() {
             final_verdicts.insert((i, j), self.observers[i as usize].verdict(j));
@@ -594,7 +652,24 @@ impl Replay {
             openings,
             lookups,
             clocks: self.options.clocks,
+            world_frame: self
+                .placements
+                .iter()
+                .flatten()
+                .any(|p| p.by == "tf")
+                .then(|| self.frames.world_frame())
+                .flatten(),
+            placements: self.placements,
         }
+    }
+}
+
+/// A message whose frame the tree does not place, counted under its reason.
+fn unreachable(robot: &str, unplaced: Unplaced) -> Unused {
+    Unused::FrameUnreachable {
+        robot: robot.into(),
+        frame: unplaced.frame,
+        missing: unplaced.missing,
     }
 }
 

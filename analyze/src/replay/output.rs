@@ -37,6 +37,32 @@ pub struct WindowStats {
     pub sign_switches: [u64; 4],
     /// Positive residual signs.
     pub positive: [u64; 4],
+    /// `|r|` per element, for the residual spread (the noise levels that
+    /// give it); at most [`WindowStats::SPREAD_CAP`] each.
+    #[serde(skip)]
+    pub abs_residual: [Vec<f64>; 4],
+}
+
+impl WindowStats {
+    /// Residuals per element kept for the spread: 100 minutes of a
+    /// ten-robot team at 10 Hz.
+    pub const SPREAD_CAP: usize = 5_400_000;
+
+    /// The robust residual spread `[position, velocity]` (median `|r|` over
+    /// 0.6745, each axis averaged), when there are residuals.
+    pub fn spread(&self) -> Option<[f64; 2]> {
+        let sd = |q: usize| {
+            let mut v = self.abs_residual[q].clone();
+            if v.is_empty() {
+                return f64::NAN;
+            }
+            let mid = v.len() / 2;
+            v.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
+            v[mid] / 0.674_489_75
+        };
+        let s = [0.5 * (sd(0) + sd(1)), 0.5 * (sd(2) + sd(3))];
+        s.iter().all(|x| x.is_finite() && *x > 0.0).then_some(s)
+    }
 }
 
 /// One pair's detector series, columnar.
@@ -239,4 +265,24 @@ pub struct Analysis {
     pub lookups: (u64, u64),
     /// Each robot's clock on the log's time base, as the replay used it.
     pub clocks: ClockMap,
+    /// The world frame odometry was placed in, when the log's transform
+    /// tree placed any (`frames`).
+    pub world_frame: Option<String>,
+    /// How each robot's odometry was placed in the world frame, by id.
+    pub placements: Vec<Option<Placement>>,
+}
+
+/// How a robot's odometry was placed in the world frame.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Placement {
+    /// `tf` (up the log's transform tree), `odom_origin` (the mission's
+    /// `[robots.<r>] odom_origin`) or `as_logged` (its frame taken as the
+    /// world's: the log's tree says nothing of it).
+    pub by: &'static str,
+    /// The frames it went up, from its odometry's `header.frame_id` to the
+    /// world frame (`tf` only).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub chain: Vec<String>,
+    /// Odometry messages placed so.
+    pub messages: u64,
 }

@@ -18,9 +18,10 @@ use serde::Serialize;
 use crate::clock::ClockMap;
 use crate::fit::{assess, PairFit};
 use crate::model::timing::Timing;
+use crate::noise::{levels_for_spread, NoiseFit, NoiseLevels, NOISE_TOLERANCE};
 use crate::observer::{Evidence, RobotId, Verdict};
 use crate::probe::TimingFit;
-use crate::replay::{Analysis, MessageUse};
+use crate::replay::{Analysis, MessageUse, Placement};
 use crate::setup::{DetectorSetup, SetupSummary};
 use crate::truth::GroundTruth;
 
@@ -52,6 +53,14 @@ pub struct Report {
     pub model_fit: ModelFitReport,
     /// Each robot's clock on the log's time base.
     pub clocks: ClockMap,
+    /// The noise levels: stated, measured from the opening, and used
+    /// (absent when no opening was probed).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub noise: Option<NoiseFit>,
+    /// How each robot's odometry was placed in the world frame, when it was
+    /// not simply taken as logged (docs/model.md, *Frames*).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub frames: Option<FramesReport>,
     #[serde(skip_serializing_if = "Option::is_none")]
     /// The score against ground truth, when the log has it.
     pub score: Option<Score>,
@@ -204,6 +213,34 @@ pub struct ModelFitReport {
     pub misfit_pairs: Vec<PairFitReport>,
     /// What would make the model fit, for the misfits found.
     pub remedies: Vec<String>,
+    /// Robots whose residual spread is unlike the Kalman theory's of the
+    /// noise in force (by more than `NOISE_TOLERANCE`): a finding, not a
+    /// misfit, since CUSIGN judges signs only.
+    pub spread: Vec<SpreadFinding>,
+}
+
+/// The world frame and how each robot's odometry was placed in it.
+#[derive(Clone, Debug, Serialize)]
+pub struct FramesReport {
+    /// The world frame of the log's transform tree, when it placed any
+    /// robot.
+    pub world: Option<String>,
+    /// Per robot: by the tree (with the chain), by its `odom_origin`, or as
+    /// logged.
+    pub robots: BTreeMap<String, Placement>,
+}
+
+/// A robot's residual spread against the Kalman theory's.
+#[derive(Clone, Debug, Serialize)]
+pub struct SpreadFinding {
+    /// The robot.
+    pub robot: String,
+    /// Its robust spread over the theory's, `[position, velocity]`: the
+    /// median over the pairs that judged it.
+    pub spread_ratio: [f64; 2],
+    /// The noise levels that would give that spread
+    /// (`noise.process_model` in force).
+    pub noise_levels: Option<NoiseLevels>,
 }
 
 /// The timing rule of a replay.
@@ -379,6 +416,8 @@ pub struct ReportInput<'a> {
     pub truth: Option<&'a GroundTruth>,
     /// The timing probe's result, when the rule was found in the log.
     pub timing_fit: Option<&'a TimingFit>,
+    /// The noise levels the opening measured and the ones used.
+    pub noise_fit: Option<&'a NoiseFit>,
 }
 
 /// Per robot, the verdict across observers (see [`RobotReport::verdict`]).
@@ -563,6 +602,8 @@ impl Report {
             fidelity,
             model_fit,
             clocks: a.clocks.clone(),
+            noise: input.noise_fit.cloned(),
+            frames: frames_report(a),
             score,
             hints: Vec::new(),
             provenance: None,
@@ -663,11 +704,15 @@ fn model_fit(
     let mut misfit_pairs = Vec::new();
     let mut kinds = BTreeSet::new();
     let mut pairs_assessed = 0;
+    let mut spreads: Vec<Vec<[f64; 2]>> = vec![Vec::new(); n];
     for (&(i, j), stats) in &a.openings {
         let Some(fit) = assess(stats, sd, expected) else {
             continue;
         };
         pairs_assessed += 1;
+        let ratio =
+            |q: usize| 0.5 * (fit.elements[q].spread_ratio + fit.elements[q + 1].spread_ratio);
+        spreads[j as usize].push([ratio(0), ratio(2)]);
         let slot = &mut judged[j as usize];
         slot.0 += 1;
         if !fit.misfits.is_empty() {
@@ -697,11 +742,37 @@ fn model_fit(
         ));
     }
     if has("dependent_signs") {
-        remedies.push("consecutive residual signs are not independent: the robots' estimator is not the steady-state Kalman filter of noise.process_std and noise.measurement_std. Measure a nominal segment with `meshwatch calibrate LOG --from S --to S` and set the noise it implies".to_string());
+        remedies.push("consecutive residual signs are not independent: the robots' estimator is not a steady-state Kalman filter of the model (eq:update_residual_distribution), or its period is not model.dt. Check model.dt against the broadcasts' period; `meshwatch calibrate LOG --from S --to S` on a nominal segment measures the switch rate and the noise levels".to_string());
     }
-    if has("spread") {
-        remedies.push("the residuals' spread is far from the Kalman theory's (eq:update_residual_distribution): set noise.process_std and noise.measurement_std to the fleet's; `meshwatch calibrate LOG --from S --to S` on a nominal segment measures them".to_string());
+    if has("alarm_rate") {
+        remedies.push("CUSIGN's alarm rate is far from E[A] (lem:CUSIGN_exp_AR) while the signs look fair: check detector.tau and that the broadcasts are the robots' filter estimates".to_string());
     }
+    let model = setup.mission.noise.process_model;
+    let spread = spreads
+        .iter_mut()
+        .enumerate()
+        .filter(|(_, v)| !v.is_empty())
+        .filter_map(|(r, v)| {
+            let median = |q: usize, v: &mut Vec<[f64; 2]>| {
+                v.sort_by(|a, b| a[q].total_cmp(&b[q]));
+                v[v.len() / 2][q]
+            };
+            let ratio = [median(0, v), median(1, v)];
+            let off = ratio
+                .iter()
+                .any(|x| !(1.0 / NOISE_TOLERANCE..=NOISE_TOLERANCE).contains(x));
+            off.then(|| SpreadFinding {
+                robot: name(r as RobotId),
+                spread_ratio: ratio,
+                noise_levels: levels_for_spread(
+                    setup.dynamics.dt,
+                    model,
+                    [ratio[0] * sd[0], ratio[1] * sd[2]],
+                )
+                .map(|(l, _)| l),
+            })
+        })
+        .collect();
     let neighbor_sets = a
         .neighbor_spans
         .iter()
@@ -741,8 +812,26 @@ fn model_fit(
         pairs_assessed,
         misfit_pairs,
         remedies,
+        spread,
     };
     (report, misfit)
+}
+
+/// The frames section, when some robot was placed other than as logged.
+fn frames_report(a: &Analysis) -> Option<FramesReport> {
+    let robots: BTreeMap<String, Placement> = a
+        .placements
+        .iter()
+        .enumerate()
+        .filter_map(|(r, p)| Some((a.robots.name(r as RobotId).to_string(), p.clone()?)))
+        .collect();
+    robots
+        .values()
+        .any(|p| p.by != "as_logged")
+        .then(|| FramesReport {
+            world: a.world_frame.clone(),
+            robots,
+        })
 }
 
 fn serde_name<T: Serialize>(v: &T) -> String {

@@ -29,6 +29,26 @@ impl Report {
             bounds_name(p.bounds_source),
             p.false_isolations_per_pair_hour
         );
+        if let Some(line) = self.noise.as_ref().and_then(noise_note) {
+            let _ = writeln!(o, "{line}");
+        }
+        if let Some(f) = &self.frames {
+            let tf: Vec<&str> = f
+                .robots
+                .iter()
+                .filter(|(_, p)| p.by == "tf")
+                .map(|(r, _)| r.as_str())
+                .collect();
+            let origin = f.robots.values().filter(|p| p.by == "odom_origin").count();
+            let mut line = String::from("frames:");
+            if let Some(w) = f.world.as_deref().filter(|_| !tf.is_empty()) {
+                let _ = write!(line, " {} placed in {w} up the log's TF tree", tf.len());
+            }
+            if origin > 0 {
+                let _ = write!(line, " {origin} by their odom_origin");
+            }
+            let _ = writeln!(o, "{line}");
+        }
         if let Some(why) = self.nothing_judged() {
             let _ = writeln!(o, "\nno pair judged: {why}");
         }
@@ -56,6 +76,25 @@ impl Report {
             }
             for r in &fit.remedies {
                 let _ = writeln!(o, "  to make it fit: {r}");
+            }
+        }
+        if !fit.spread.is_empty() {
+            let _ = writeln!(
+                o,
+                "\nresidual spread unlike the Kalman theory's of the noise in force (a finding: CUSIGN judges signs only):"
+            );
+            for f in &fit.spread {
+                let levels = f.noise_levels.map_or(String::new(), |l| {
+                    format!(
+                        "; noise.process_std {:.4}, noise.measurement_std {:.4} would give it",
+                        l.process_std, l.measurement_std
+                    )
+                });
+                let _ = writeln!(
+                    o,
+                    "  {}: position {:.2}x, velocity {:.2}x{levels}",
+                    f.robot, f.spread_ratio[0], f.spread_ratio[1]
+                );
             }
         }
         if self.robots.is_empty() {
@@ -207,6 +246,45 @@ pub(crate) fn bounds_name(source: &str) -> &'static str {
     }
 }
 
+/// One line on the noise levels when they are not simply the stated ones.
+fn noise_note(n: &crate::noise::NoiseFit) -> Option<String> {
+    let levels = |l: crate::noise::NoiseLevels| {
+        format!(
+            "process_std {:.4}, measurement_std {:.4}",
+            l.process_std, l.measurement_std
+        )
+    };
+    let off = n.stated_spread_ratio.map_or(String::new(), |r| {
+        format!(
+            "the log's residual spread is {:.2}x (position) and {:.2}x (velocity) what the stated levels predict",
+            r[0], r[1]
+        )
+    });
+    let stated = |k: usize| n.stated[k].map_or("auto".to_string(), |v| v.to_string());
+    match (n.source, n.stated_fit) {
+        ("measured", Some(false)) => Some(format!(
+            "noise: {off}: stated process_std {}, measurement_std {} ({} process noise) do not fit, so the levels measured from the opening are used: {} (noise.when_misfit = \"stated\" keeps the stated ones)",
+            stated(0),
+            stated(1),
+            n.process_model.as_str(),
+            levels(n.used)
+        )),
+        ("measured", _) => Some(format!(
+            "noise: measured from the opening over {} pairs: {}",
+            n.pairs,
+            levels(n.used)
+        )),
+        ("stated", Some(false)) => Some(format!(
+            "noise: {off}; the stated levels are kept (noise.when_misfit = \"stated\")"
+        )),
+        ("default", _) => Some(format!(
+            "noise: nothing to measure in the opening; the default levels: {}",
+            levels(n.used)
+        )),
+        _ => None,
+    }
+}
+
 fn misfit_text(m: &crate::fit::Misfit) -> String {
     match m {
         crate::fit::Misfit::BiasedSigns {
@@ -225,12 +303,10 @@ fn misfit_text(m: &crate::fit::Misfit) -> String {
             "{element} signs switch {:.0}% of the time (independent: 50%)",
             100.0 * switch_share
         ),
-        crate::fit::Misfit::Spread {
+        crate::fit::Misfit::AlarmRate {
             element,
-            spread_ratio,
-        } => {
-            format!("{element} spread {spread_ratio:.2}x the Kalman theory's")
-        }
+            alarm_ratio,
+        } => format!("{element} CUSIGN alarms {alarm_ratio:.2}x E[A]"),
     }
 }
 

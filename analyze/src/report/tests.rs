@@ -20,6 +20,7 @@ fn report(script: &str, unread: &MessageUse, truth: Option<&GroundTruth>) -> Rep
             unread,
             truth,
             timing_fit: None,
+            noise_fit: None,
         },
     )
 }
@@ -90,6 +91,7 @@ fn an_honest_robot_found_compromised_is_a_false_isolation_per_pair_hour() {
             unread: &MessageUse::default(),
             truth: Some(&truth),
             timing_fit: None,
+            noise_fit: None,
         },
     );
     let s = r.score.expect("ground truth");

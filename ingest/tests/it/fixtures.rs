@@ -173,7 +173,8 @@ pub(crate) fn message_json(m: &meshwatch_ingest::Message) -> Option<Value> {
         Message::Odometry(o) => odometry_json(o),
         Message::Pose(p) => pose_stamped_json(p),
         Message::Status(s) => status_json(s),
-        Message::Other { .. } | Message::Value { .. } => return None,
+        // The peers' fixtures write the four types above only.
+        Message::Transforms(_) | Message::Other { .. } | Message::Value { .. } => return None,
     })
 }
 

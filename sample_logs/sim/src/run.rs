@@ -47,6 +47,7 @@ use std::sync::Arc;
 use meshwatch_analyze::DetectorSetup;
 use meshwatch_analyze::DoubleIntegrator;
 use meshwatch_analyze::Mission;
+use meshwatch_analyze::NoiseSampler;
 use meshwatch_analyze::{gabriel_neighbors, hidden_control, primary_control};
 use meshwatch_analyze::{AttackWindow, Discovery, GroundTruth, ObjectTruth, TaskTruth};
 use meshwatch_analyze::{Autonomy, Mode, ModeChange};
@@ -54,7 +55,6 @@ use meshwatch_analyze::{Observer, Packet, RobotId, Transition, Verdict};
 use meshwatch_analyze::{State, Vec2};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, Normal};
 
 use crate::scenario::{AttackSpec, Scenario, ScenarioError};
 use crate::scenario::{Convention, FleetSpec, Phases};
@@ -317,8 +317,7 @@ struct World<'a> {
     attacks: Vec<(RobotId, AttackSpec)>,
     objects: Vec<(String, Vec2)>,
     obstacles: Vec<Vec2>,
-    process: Normal<f64>,
-    measure: Normal<f64>,
+    noise: NoiseSampler,
     loss: f64,
     /// Scratch.
     candidates: Vec<(RobotId, Vec2)>,
@@ -340,6 +339,8 @@ pub fn prepare(scenario: &Scenario, options: &SimOptions) -> Run {
     let seed = options.seed.unwrap_or(scenario.meta.seed);
     let names = scenario.robot_names();
     let mut mission = scenario.mission.clone();
+    // The simulator knows its noise: the log states it, "auto" or not.
+    mission.noise = mission.noise.with_levels(mission.noise.levels_or_default());
     if scenario.meta.odometry == "turtlebot" {
         for r in &scenario.robots {
             let name = r.name.clone().expect("names are filled in by parse");
@@ -450,8 +451,10 @@ pub fn simulate<R: Recorder>(
             .iter()
             .map(|o| Vec2::new(o[0], o[1]))
             .collect(),
-        process: Normal::new(0.0, mission.noise.process_std).expect("validated noise"),
-        measure: Normal::new(0.0, mission.noise.measurement_std).expect("validated noise"),
+        noise: NoiseSampler::new(
+            mission.noise.process_model,
+            mission.noise.levels_or_default(),
+        ),
         loss: run.scenario.meta.packet_loss,
         candidates: Vec::new(),
         witnesses: Vec::new(),
@@ -897,12 +900,8 @@ impl Vehicle {
     /// `dynamics`' period; the filter predicts over the same period and
     /// corrects with a position measurement.
     fn physics(&mut self, dynamics: &DoubleIntegrator, world: &World<'_>, rng: &mut ChaCha8Rng) {
-        let w = Vec2::new(world.process.sample(rng), world.process.sample(rng));
-        self.truth = dynamics.step(&self.truth, &(self.control + w));
-        let y = Vec2::new(
-            self.truth[0] + world.measure.sample(rng),
-            self.truth[1] + world.measure.sample(rng),
-        );
+        self.truth = world.noise.step(dynamics, &self.truth, &self.control, rng);
+        let y = world.noise.measure(&self.truth, rng);
         self.estimate = world
             .setup
             .kalman

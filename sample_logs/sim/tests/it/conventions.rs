@@ -103,10 +103,12 @@ fn analyse(log: &Path) -> Analysed {
     let mut probe: Option<TimingProbe> = None;
     each_event(log, |t, ev| {
         probe
-            .get_or_insert_with(|| TimingProbe::new(&setup, Profile::Received, &robots, t, &clocks))
+            .get_or_insert_with(|| {
+                TimingProbe::new(&setup, Profile::Received, &robots, t, &clocks, &Timing::ALL)
+            })
             .push(ev, t)
     });
-    let fit = probe.expect("a log with messages").finish();
+    let (fit, _) = probe.expect("a log with messages").finish();
     setup.timing = fit.chosen;
     let setup = Arc::new(setup);
     let mut replay: Option<Replay> = None;
