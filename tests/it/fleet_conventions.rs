@@ -296,7 +296,9 @@ fn a_robot_whose_frame_the_tree_does_not_reach_is_named_with_the_missing_link() 
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(out.status.code(), Some(2), "{stdout}");
+    // 2: not everything could be used; or 3, when the robots that had
+    // robot3 as a neighbour are judged without it and do not fit.
+    assert!(matches!(out.status.code(), Some(2 | 3)), "{stdout}");
     let r: Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
     let skipped = r["messages"]["skipped"].as_object().expect("skipped");
     let (reason, n) = skipped
@@ -415,4 +417,88 @@ fn the_wrong_damping_is_still_a_misfit_for_every_robot_under_the_fleets_noise() 
     for (name, robot) in r["robots"].as_object().unwrap() {
         assert_ne!(robot["verdict"], "compromised", "{name}");
     }
+}
+
+/// A hidden-model robot (robot5, from 20 s) beside the attacked one, under
+/// the fleet's noise per state component, in `profile`, analysed with the
+/// mission as the fleet wrote it and then with its convention stated: the
+/// hidden robot ends trusted or hidden and never compromised, its signature
+/// recognised, every object estimate within 1 m; the attacked robot alone
+/// compromised. `q = 0.004`: at the `0.01` of the other tests the robot's
+/// speed falls under the at-rest floor of that noise before CUSIGN can
+/// flag its switch (the closing note of issue 19 has the numbers), in
+/// either convention.
+fn hidden_signature_under_the_fleets_noise(profile: &str) {
+    let Some(python) = python() else { return };
+    let g = generate(
+        &python,
+        &format!("hidden_state_noise_{profile}"),
+        &[
+            "--noise-convention",
+            "state",
+            "--process-std",
+            "0.004",
+            "--profile",
+            profile,
+            "--hidden-robot",
+            "robot5",
+            "--hidden-start",
+            "20",
+        ],
+    );
+    let object = &g.truth["hidden"]["object"];
+    let (ox, oy) = (object[0].as_f64().unwrap(), object[1].as_f64().unwrap());
+    let attacked = g.truth["attacked"].as_str().unwrap();
+    let stated = std::fs::read_to_string(&g.mission).unwrap();
+    for (convention, source) in [("as the fleet wrote it", "measured"), ("stated", "stated")] {
+        if source == "stated" {
+            let text = stated.replace("[noise]\n", "[noise]\nprocess_model = \"state\"\n");
+            std::fs::write(&g.mission, text).unwrap();
+        }
+        let report = analyze(&g);
+        let case = format!("{profile}, noise {convention}");
+        assert_eq!(
+            report["noise"]["source"], source,
+            "{case}: {}",
+            report["noise"]
+        );
+        let hidden = &report["robots"]["robot5"];
+        assert!(
+            hidden["verdict"] == "trusted" || hidden["verdict"] == "hidden",
+            "{case}: robot5 {hidden}"
+        );
+        assert!(
+            !hidden["signature_seen_by"].as_array().unwrap().is_empty(),
+            "{case}: signature not recognised: {hidden}"
+        );
+        let estimates = report["object_estimates"].as_array().unwrap();
+        assert!(!estimates.is_empty(), "{case}");
+        for e in estimates {
+            let off = (e["x"].as_f64().unwrap() - ox).hypot(e["y"].as_f64().unwrap() - oy);
+            assert!(off < 1.0, "{case}: estimate {off} m off: {e}");
+        }
+        for (name, robot) in report["robots"].as_object().unwrap() {
+            if name != attacked && name != "robot5" {
+                assert_eq!(robot["verdict"], "trusted", "{case}: {name}");
+                assert!(
+                    robot["accusations"].as_array().unwrap().is_empty(),
+                    "{case}: {name}"
+                );
+            }
+        }
+        assert_eq!(
+            report["robots"][attacked]["verdict"], "compromised",
+            "{case}"
+        );
+    }
+}
+
+#[test]
+fn the_hidden_signature_under_the_fleets_noise_in_odometry() {
+    hidden_signature_under_the_fleets_noise("odometry");
+}
+
+#[test]
+fn the_hidden_signature_under_the_fleets_noise_in_received_broadcasts() {
+    hidden_signature_under_the_fleets_noise("received");
 }

@@ -690,7 +690,8 @@ fn accusations(a: &Analysis, j: RobotId, overall: &[Verdict]) -> Vec<Accusation>
 
 /// Each pair's opening against the model (crate::fit), the timing rule and
 /// the neighbour sets; and, per robot, whether the model fits it: it does
-/// not when most of the pairs that judged it do not fit from the start.
+/// not when most of the pairs that judged it do not fit from the start, or
+/// when it does not fit half the robots judged or more (then it fits none).
 fn model_fit(
     a: &Analysis,
     setup: &DetectorSetup,
@@ -727,10 +728,21 @@ fn model_fit(
             });
         }
     }
-    let misfit: Vec<bool> = judged
+    let mut misfit: Vec<bool> = judged
         .iter()
         .map(|&(assessed, bad)| bad > 0 && 2 * bad >= assessed)
         .collect();
+    // A model that fails half the fleet or more is the mission's fault (its
+    // gains, period or timing rule are not the fleet's), and what it judged
+    // of the others is no more an accusation than of those.
+    let judged_robots = judged.iter().filter(|(assessed, _)| *assessed > 0).count();
+    let misfit_robots = misfit.iter().filter(|m| **m).count();
+    let fleet_wide = misfit_robots > 0 && 2 * misfit_robots >= judged_robots;
+    if fleet_wide {
+        for (m, (assessed, _)) in misfit.iter_mut().zip(&judged) {
+            *m = *assessed > 0;
+        }
+    }
     let mut remedies = Vec::new();
     let has = |kind: &str| kinds.contains(kind);
     let undecided = timing_fit.is_some_and(|f| !f.decided);
@@ -739,6 +751,11 @@ fn model_fit(
             "residual signs lean one way from the start: the prediction does not match the control the robots computed. Check the timing rule (model.timing, in force: {}{}), the gains and period (model.kappa_v, l0_v, kappa_g, gamma_v, dt) and the obstacles (map.obstacles, model.delta_r, kappa_o, l0_o)",
             setup.timing.as_str(),
             if undecided { ", which the log's opening did not settle" } else { "" }
+        ));
+    }
+    if fleet_wide && misfit_robots < judged_robots {
+        remedies.push(format!(
+            "the model does not fit {misfit_robots} of the {judged_robots} robots judged: a setting of the whole fleet is not the fleet's, so no robot is judged"
         ));
     }
     if has("dependent_signs") {
