@@ -344,10 +344,32 @@ pub(crate) fn in_parallel<T: Sync, R: Send>(
 
 // ------------------------------------------------------------------ tests
 
+/// Every file under `dir`, with its size and modification time.
+fn files_under(dir: &Path) -> Vec<(PathBuf, u64, std::time::SystemTime)> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_owned()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).expect("realdata is readable") {
+            let p = e.expect("a directory entry").path();
+            let m = std::fs::metadata(&p).expect("a file's metadata");
+            if m.is_dir() {
+                stack.push(p);
+            } else {
+                out.push((p, m.len(), m.modified().expect("a modification time")));
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
 #[test]
 fn every_real_recording_goes_through_info_and_analyze_with_an_exit_code_that_says_what_happened() {
     let Some(root) = realdata() else { return };
     let started = Instant::now();
+    // A recording is evidence: reading it writes nothing beside it (sqlite
+    // once left -shm and -wal files by the WAL-mode bags).
+    let before = files_under(&root);
     let logs = recordings(&root);
     assert!(logs.len() >= 119, "{} recordings found", logs.len());
     let base = scratch("realdata-matrix");
@@ -376,6 +398,12 @@ fn every_real_recording_goes_through_info_and_analyze_with_an_exit_code_that_say
             .map(|p| p.as_str())
             .collect::<Vec<_>>()
             .join("\n\n")
+    );
+    let after = files_under(&root);
+    let changed: Vec<_> = after.iter().filter(|f| !before.contains(f)).collect();
+    assert!(
+        changed.is_empty(),
+        "reading the recordings wrote beside them: {changed:?}"
     );
     // Only the two folders of separate recordings are refused; everything
     // else is analysed and drawn.

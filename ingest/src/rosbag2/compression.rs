@@ -208,6 +208,18 @@ impl TempFile {
         &self.path
     }
 
+    /// A copy of `src` in the system's temporary directory, named after it,
+    /// with its write-ahead log `wal` beside the copy (`<copy>-wal`), so that
+    /// sqlite reads both there and writes its index there, not beside `src`.
+    pub(crate) fn copy_with_wal(src: &Path, wal: &Path) -> std::io::Result<TempFile> {
+        let (temp, mut out) = TempFile::create(src)?;
+        std::io::copy(&mut std::fs::File::open(src)?, &mut out)?;
+        let mut to = temp.path.clone().into_os_string();
+        to.push("-wal");
+        std::fs::copy(wal, PathBuf::from(to))?;
+        Ok(temp)
+    }
+
     /// A new, empty file in the system's temporary directory, named after
     /// `like` (its file name kept, so its extension says what it is).
     fn create(like: &Path) -> std::io::Result<(TempFile, std::fs::File)> {

@@ -20,6 +20,8 @@ use std::path::Path;
 
 use rusqlite::{params, Connection, OpenFlags, OptionalExtension};
 
+use super::compression::TempFile;
+
 use crate::bundled;
 use crate::error::WriteError;
 
@@ -163,6 +165,25 @@ pub(crate) struct SqliteReader {
     cut: Option<String>,
     /// The error that ended paging, handed out after the rows before it.
     failed: Option<rusqlite::Error>,
+    /// The temporary copy read instead of a file with a pending `-wal`,
+    /// removed with the reader (after the connection: fields drop in order).
+    _copy: Option<TempFile>,
+}
+
+/// The `file:` URI of `path` opened immutable (nothing written beside it),
+/// its bytes outside the URI's unreserved set percent-encoded.
+fn immutable_uri(path: &Path) -> String {
+    let absolute = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
+    let mut uri = String::from("file:");
+    for &b in absolute.as_os_str().as_encoded_bytes() {
+        if b.is_ascii_alphanumeric() || b"/-_.~".contains(&b) {
+            uri.push(b as char);
+        } else {
+            uri.push_str(&format!("%{b:02X}"));
+        }
+    }
+    uri.push_str("?immutable=1");
+    uri
 }
 
 /// Whether a `.db3` is shorter than its header declares: the page size
@@ -203,11 +224,39 @@ pub(crate) fn cut_off(path: &Path) -> Option<String> {
 const PAGE: i64 = 1024;
 
 impl SqliteReader {
+    /// Opens a `.db3` for reading without writing anything beside it: a
+    /// recording is evidence, maybe on read-only media. sqlite opens even a
+    /// read-only connection of a WAL-mode database (rosbag2's Galactic and
+    /// later) by creating `-shm` and `-wal` files beside it; opened
+    /// `immutable` it reads the file alone and writes nothing. A non-empty
+    /// `-wal` beside it holds committed messages not yet in the file (a
+    /// recorder that stopped before a checkpoint): then the two are read
+    /// from a temporary copy, so that none of them is lost.
     pub(crate) fn open(path: &Path) -> Result<Self, rusqlite::Error> {
-        let conn = Connection::open_with_flags(
-            path,
-            OpenFlags::SQLITE_OPEN_READ_ONLY | OpenFlags::SQLITE_OPEN_NO_MUTEX,
-        )?;
+        let mut wal = path.as_os_str().to_owned();
+        wal.push("-wal");
+        let wal = std::path::PathBuf::from(wal);
+        let pending = std::fs::metadata(&wal).is_ok_and(|m| m.len() > 0);
+        let read_only = OpenFlags::SQLITE_OPEN_READ_ONLY | OpenFlags::SQLITE_OPEN_NO_MUTEX;
+        let (conn, copy) = if pending {
+            let copy = TempFile::copy_with_wal(path, &wal).map_err(|e| {
+                rusqlite::Error::SqliteFailure(
+                    rusqlite::ffi::Error::new(rusqlite::ffi::SQLITE_CANTOPEN),
+                    Some(format!(
+                        "copying it with its write-ahead log {} to a temporary directory: {e}",
+                        wal.display()
+                    )),
+                )
+            })?;
+            (
+                Connection::open_with_flags(copy.path(), read_only)?,
+                Some(copy),
+            )
+        } else {
+            let uri = immutable_uri(path);
+            let flags = read_only | OpenFlags::SQLITE_OPEN_URI;
+            (Connection::open_with_flags(uri, flags)?, None)
+        };
         let cut = cut_off(path);
         if cut.is_some() {
             // sqlite refuses a file shorter than its header declares unless
@@ -218,6 +267,7 @@ impl SqliteReader {
         }
         Ok(SqliteReader {
             conn,
+            _copy: copy,
             after: None,
             page: VecDeque::new(),
             exhausted: false,

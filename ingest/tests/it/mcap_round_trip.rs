@@ -109,10 +109,12 @@ fn undecodable_messages_are_counted_with_topic_time_and_reason() {
     let received = w
         .add_channel(schema, "/robot1/received", "cdr", &none)
         .unwrap();
-    let tf_schema = w
-        .add_schema("tf2_msgs/msg/TFMessage", "ros2msg", b"")
+    let markers_schema = w
+        .add_schema("visualization_msgs/msg/MarkerArray", "ros2msg", b"")
         .unwrap();
-    let tf = w.add_channel(tf_schema, "/tf", "cdr", &none).unwrap();
+    let markers = w
+        .add_channel(markers_schema, "/markers", "cdr", &none)
+        .unwrap();
     let json = w
         .add_channel(schema, "/robot2/received", "json", &none)
         .unwrap();
@@ -131,7 +133,7 @@ fn undecodable_messages_are_counted_with_topic_time_and_reason() {
     send(received, 20, &good[..good.len() - 3]);
     send(received, 30, &good[..good.len() - 3]);
     send(received, 40, &[0, 9, 0, 0]);
-    send(tf, 50, &[1, 2, 3]);
+    send(markers, 50, &[1, 2, 3]);
     send(json, 60, b"{}");
     w.finish().unwrap();
     drop(w);
@@ -143,7 +145,7 @@ fn undecodable_messages_are_counted_with_topic_time_and_reason() {
     assert_eq!(
         records[1].message,
         Message::Other {
-            type_name: "tf2_msgs/msg/TFMessage".into()
+            type_name: "visualization_msgs/msg/MarkerArray".into()
         }
     );
     let skipped: Vec<_> = reader

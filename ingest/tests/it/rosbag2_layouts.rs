@@ -328,3 +328,88 @@ fn recordings_opened_together_merge_into_one_time_ordered_stream() {
     assert!(acc.balances());
     assert!(open_many::<&Path>(&[], &OpenOptions::default()).is_err());
 }
+
+/// Every file of `dir` with its bytes, to check that reading wrote nothing.
+fn snapshot(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut files: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| {
+            let p = e.unwrap().path();
+            let bytes = std::fs::read(&p).unwrap();
+            (p.file_name().unwrap().to_string_lossy().into_owned(), bytes)
+        })
+        .collect();
+    files.sort();
+    files
+}
+
+#[test]
+fn a_wal_mode_bag_is_read_where_it_lies_writing_nothing_beside_it() {
+    // Galactic and later record in WAL journal mode; sqlite opens such a
+    // file, even read-only, by creating -shm and -wal files beside it. A
+    // recording is evidence: nothing may be written there.
+    let dir = scratch_path("wal_mode");
+    std::fs::create_dir_all(&dir).unwrap();
+    let db = dir.join("bag_0.db3");
+    write_db3(&db, HUMBLE, 0..12);
+    Connection::open(&db)
+        .unwrap()
+        .execute_batch("PRAGMA journal_mode = WAL")
+        .unwrap();
+    std::fs::write(
+        dir.join("metadata.yaml"),
+        metadata_yaml(5, &[("bag_0.db3", 12)], 0),
+    )
+    .unwrap();
+    let before = snapshot(&dir);
+    assert!(before
+        .iter()
+        .all(|(n, _)| !n.ends_with("-wal") && !n.ends_with("-shm")));
+    check_bag(&dir, 0..12, DefinitionSource::Bundled);
+    assert_eq!(open(&db).unwrap().filter(|r| r.is_ok()).count(), 24);
+    assert_eq!(snapshot(&dir), before, "reading wrote beside the recording");
+}
+
+#[test]
+fn messages_still_in_a_bags_write_ahead_log_are_read_and_the_log_is_left_as_it_was() {
+    // A recorder that stopped before a checkpoint leaves committed messages
+    // in `-wal` only: they are read (from a temporary copy), and the
+    // recording's files stay byte for byte as they were.
+    let dir = scratch_path("pending_wal");
+    let live = scratch_path("pending_wal_live");
+    for d in [&dir, &live] {
+        let _ = std::fs::remove_dir_all(d);
+        std::fs::create_dir_all(d).unwrap();
+    }
+    let db = live.join("bag_0.db3");
+    write_db3(&db, HUMBLE, 0..6);
+    let conn = Connection::open(&db).unwrap();
+    conn.execute_batch("PRAGMA journal_mode = WAL; PRAGMA wal_autocheckpoint = 0")
+        .unwrap();
+    for k in 6..12 {
+        let t = time(k) as i64;
+        let (mut b, mut o) = (Vec::new(), Vec::new());
+        broadcast(k).encode(&mut b);
+        odometry(k).encode(&mut o);
+        conn.execute(
+            "INSERT INTO messages(topic_id, timestamp, data) VALUES (1, ?1, ?2), (2, ?3, ?4)",
+            params![t + 1, b, t, o],
+        )
+        .unwrap();
+    }
+    // Copied while the recorder's connection is open: the last six steps are
+    // in the write-ahead log only.
+    for name in ["bag_0.db3", "bag_0.db3-wal"] {
+        std::fs::copy(live.join(name), dir.join(name)).unwrap();
+    }
+    drop(conn);
+    assert!(std::fs::metadata(dir.join("bag_0.db3-wal")).unwrap().len() > 0);
+    std::fs::write(
+        dir.join("metadata.yaml"),
+        metadata_yaml(5, &[("bag_0.db3", 12)], 0),
+    )
+    .unwrap();
+    let before = snapshot(&dir);
+    check_bag(&dir, 0..12, DefinitionSource::Bundled);
+    assert_eq!(snapshot(&dir), before, "reading changed the recording");
+}
