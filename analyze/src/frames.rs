@@ -21,7 +21,7 @@
 //! odometry frame is in the tree, the tree says nothing of odometry, and the
 //! frames are taken as the world's, as logged.
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::{BTreeMap, BTreeSet, HashMap};
 
 use serde::Serialize;
 
@@ -148,7 +148,7 @@ pub struct FrameTree {
     /// The world frame found, cached until the tree changes shape.
     world: Option<String>,
     /// Robot odometry frames seen, by (robot, frame): in the tree or not.
-    odometry_frames: BTreeMap<(String, String), ()>,
+    odometry_frames: BTreeSet<(String, String)>,
 }
 
 impl FrameTree {
@@ -273,7 +273,7 @@ impl FrameTree {
         }
         if self.world.is_none() {
             let mut votes: BTreeMap<String, usize> = BTreeMap::new();
-            for (robot, frame) in self.odometry_frames.keys() {
+            for (robot, frame) in &self.odometry_frames {
                 if self.knows(robot, frame) {
                     let chain = self.root_of(robot, frame);
                     *votes
@@ -301,8 +301,7 @@ impl FrameTree {
     ) -> Result<Option<Placed>, Unplaced> {
         let frame = frame_name(frame);
         let key = (robot.to_string(), frame.to_string());
-        if !self.odometry_frames.contains_key(&key) {
-            self.odometry_frames.insert(key, ());
+        if self.odometry_frames.insert(key) {
             self.world = None;
         }
         self.place(robot, frame, stamp)

@@ -325,7 +325,12 @@ impl Replay {
     /// the log's transform tree from its `header.frame_id` at its stamp
     /// (`frames`), the REP 105 body twist rotated by the world heading.
     /// None when the tree does not tie its frame to the world frame.
-    fn world_state(&mut self, robot: RobotId, name: &str, msg: &Odometry) -> Result<State, Unused> {
+    fn world_state(
+        &mut self,
+        robot: RobotId,
+        name: &str,
+        msg: &Odometry,
+    ) -> Result<State, Unplaced> {
         let p = msg.pose.position;
         let frame = match self.odom_origin[robot as usize] {
             Some([x, y, yaw]) => Some(("odom_origin", Planar { x, y, yaw }, None)),
@@ -335,7 +340,7 @@ impl Replay {
             {
                 Ok(None) => None,
                 Ok(Some(placed)) => Some(("tf", placed.transform, Some(placed.chain))),
-                Err(unplaced) => return Err(unreachable(name, unplaced)),
+                Err(unplaced) => return Err(unplaced),
             },
         };
         let (by, to_world, chain) = frame.unwrap_or(("as_logged", Planar::default(), None));
@@ -360,8 +365,8 @@ impl Replay {
         let id = self.robot(robot);
         let state = match self.world_state(id, robot, msg) {
             Ok(state) => state,
-            Err(reason) => {
-                self.messages.skip(reason);
+            Err(unplaced) => {
+                self.messages.skip(unreachable(robot, unplaced));
                 return;
             }
         };
