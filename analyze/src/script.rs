@@ -236,8 +236,7 @@ impl Run {
                         sender: self.id(sender),
                         stamp: *ns as f64 / 1e9,
                         state: *state,
-                        obstacles: Vec::new(),
-                        neighbors: Vec::new(),
+                        ..Packet::default()
                     };
                     for r in receivers {
                         observers[self.id(r) as usize].receive(&packet, &mut transitions);
@@ -251,8 +250,7 @@ impl Run {
                         sender: id,
                         stamp,
                         state: *state,
-                        obstacles: Vec::new(),
-                        neighbors: Vec::new(),
+                        ..Packet::default()
                     });
                 }
             }

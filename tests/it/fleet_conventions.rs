@@ -296,9 +296,7 @@ fn a_robot_whose_frame_the_tree_does_not_reach_is_named_with_the_missing_link() 
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
-    // 2: not everything could be used; or 3, when the robots that had
-    // robot3 as a neighbour are judged without it and do not fit.
-    assert!(matches!(out.status.code(), Some(2 | 3)), "{stdout}");
+    assert_eq!(out.status.code(), Some(2), "{stdout}");
     let r: Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
     let skipped = r["messages"]["skipped"].as_object().expect("skipped");
     let (reason, n) = skipped
@@ -310,6 +308,16 @@ fn a_robot_whose_frame_the_tree_does_not_reach_is_named_with_the_missing_link() 
         n.as_u64(),
         g.truth["counts"]["bag"]["/robot3/odom"].as_u64(),
         "{reason}"
+    );
+    // Where robot3 was is unknown, so its teammates' controls, which may
+    // have felt its spring, cannot be predicted: no residual, and no one
+    // accused for it.
+    assert!(r["events"].as_array().unwrap().is_empty(), "{stdout}");
+    assert!(
+        r["messages"]["no_residual"]["teammate_unplaced"]
+            .as_u64()
+            .unwrap()
+            > 0
     );
 }
 

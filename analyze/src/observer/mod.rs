@@ -71,6 +71,10 @@ pub struct Packet {
     pub obstacles: Vec<Vec2>,
     /// Its control neighbour set `S_j`.
     pub neighbors: Vec<RobotId>,
+    /// Its control cannot be predicted: a teammate the log holds but could
+    /// not place may have been in its range (the odometry profile, a robot
+    /// whose frame the transform tree does not reach).
+    pub control_unknown: bool,
 }
 
 /// Vehicle `i`'s detectors over every vehicle it hears.
@@ -249,7 +253,9 @@ impl Observer {
         // broadcasts it used (same step, or earlier) have all arrived.
         let mut residual = None;
         let mut alarms = ([false; 4], [false; 4]);
-        if pair.pending.valid {
+        if pair.pending.unknown {
+            sink.no_residual(me, j, NoResidual::TeammateUnplaced);
+        } else if pair.pending.valid {
             let p = &pair.pending;
             let dt = packet.stamp - p.stamp;
             if dt > 1.5 * setup.dynamics.dt {

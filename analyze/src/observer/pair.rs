@@ -15,6 +15,8 @@ use crate::setup::DetectorSetup;
 #[derive(Clone, Debug, Default)]
 pub(super) struct Pending {
     pub(super) valid: bool,
+    /// Its control cannot be predicted ([`Packet::control_unknown`]).
+    pub(super) unknown: bool,
     pub(super) stamp: f64,
     pub(super) state: State,
     pub(super) neighbors: Vec<RobotId>,
@@ -25,6 +27,7 @@ impl Pending {
     /// Keeps `p`, reusing the allocations.
     pub(super) fn set(&mut self, p: &Packet) {
         self.valid = true;
+        self.unknown = p.control_unknown;
         self.stamp = p.stamp;
         self.state = p.state;
         self.neighbors.clone_from(&p.neighbors);

@@ -68,6 +68,10 @@ pub enum NoResidual {
     /// recorder lost it, or this observer never received it): the control
     /// cannot be predicted, and an older broadcast would bias the residual.
     NeighborRecordMissing,
+    /// A teammate whose odometry the log holds but whose frame its transform
+    /// tree does not place may have been in range of the control (odometry
+    /// profile): its control cannot be predicted.
+    TeammateUnplaced,
     /// The previous broadcast was missed (more than 1.5 periods since the
     /// last one heard): the prediction spans a control update `i` cannot
     /// know, so no residual is formed; the next one is.

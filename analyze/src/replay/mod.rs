@@ -96,6 +96,9 @@ pub struct Replay {
     frames: FrameTree,
     /// How each robot's odometry was placed, by id.
     placements: Vec<Option<Placement>>,
+    /// The stamp of each robot's latest odometry that could not be placed,
+    /// s (`-inf`: none).
+    unplaced_at: Vec<f64>,
     obstacles: Vec<Vec2>,
     packet: Packet,
     messages: MessageUse,
@@ -147,6 +150,7 @@ impl Replay {
             odom_origin: Vec::new(),
             frames,
             placements: Vec::new(),
+            unplaced_at: Vec::new(),
             obstacles,
             packet: Packet::default(),
             messages: MessageUse::default(),
@@ -183,6 +187,7 @@ impl Replay {
                 .and_then(|r| r.odom_origin);
             self.odom_origin.push(origin);
             self.placements.push(None);
+            self.unplaced_at.push(f64::NEG_INFINITY);
         }
         id
     }
@@ -288,6 +293,7 @@ impl Replay {
         let mut packet = std::mem::take(&mut self.packet);
         packet.sender = sender;
         packet.stamp = t;
+        packet.control_unknown = false;
         packet.state = State::new(
             msg.position[0],
             msg.position[1],
@@ -367,6 +373,7 @@ impl Replay {
             Ok(state) => state,
             Err(unplaced) => {
                 self.messages.skip(unreachable(robot, unplaced));
+                self.unplaced_at[id as usize] = self.seconds(id, msg.header.stamp);
                 return;
             }
         };
@@ -446,6 +453,13 @@ impl Replay {
             self.fits[j as usize].propose(t, &state, &in_range, &outside, model, &packet.obstacles);
         packet.neighbors.clear();
         packet.neighbors.extend(neighbors);
+        // A teammate the log holds but could not place may have been in
+        // range: which springs the control felt is unknown.
+        packet.control_unknown = self
+            .unplaced_at
+            .iter()
+            .enumerate()
+            .any(|(h, &u)| h != j as usize && (t - u).abs() <= 1.5 * dt);
         if self.options.trails {
             let tr = &mut self.tracks[j as usize];
             tr.broadcast.push(t, &state);

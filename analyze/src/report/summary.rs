@@ -179,6 +179,21 @@ impl Report {
             };
             let _ = writeln!(o, "  {n:>8}  {reason}");
         }
+        // The reasons a user can act on, when they cost residuals.
+        for (key, why) in [
+            (
+                "teammate_unplaced",
+                "a teammate the log holds but could not place (above) may have been in range of the control",
+            ),
+            (
+                "neighbor_record_missing",
+                "a teammate broadcast the control used is not in the log (a record the recorder lost)",
+            ),
+        ] {
+            if let Some(n) = self.messages.no_residual.get(key).filter(|n| **n > 0) {
+                let _ = writeln!(o, "  no residual for {n} broadcasts: {why}");
+            }
+        }
         o
     }
 }

@@ -851,6 +851,7 @@ impl Vehicle {
             state: self.estimate,
             obstacles: self.sensed.clone(),
             neighbors,
+            control_unknown: false,
         }
     }
 
