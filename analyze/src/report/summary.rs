@@ -261,7 +261,8 @@ pub(crate) fn bounds_name(source: &str) -> &'static str {
     }
 }
 
-/// One line on the noise levels when they are not simply the stated ones.
+/// One line on the noise levels when they are not simply the stated ones
+/// (nor the defaults of a log with nothing to measure: no residual used them).
 fn noise_note(n: &crate::noise::NoiseFit) -> Option<String> {
     let levels = |l: crate::noise::NoiseLevels| {
         format!(
@@ -291,10 +292,6 @@ fn noise_note(n: &crate::noise::NoiseFit) -> Option<String> {
         )),
         ("stated", Some(false)) => Some(format!(
             "noise: {off}; the stated levels are kept (noise.when_misfit = \"stated\")"
-        )),
-        ("default", _) => Some(format!(
-            "noise: nothing to measure in the opening; the default levels: {}",
-            levels(n.used)
         )),
         _ => None,
     }
