@@ -30,6 +30,8 @@ pub struct LogInfo {
     pub robots: Vec<String>,
     /// The log has `/<r>/received` topics.
     pub has_received: bool,
+    /// The log has `/tf` or `/tf_static` topics (global or namespaced).
+    pub has_transforms: bool,
     /// Messages the recording declares, when it says.
     pub declared: Option<u64>,
 }
@@ -106,8 +108,9 @@ fn open_hashed(
     let roles: Vec<TopicRole> = topic_names
         .iter()
         .filter_map(|t| TopicRole::classify(t))
-        .filter(TopicRole::names_a_robot)
         .collect();
+    let has_transforms = roles.iter().any(|r| !r.names_a_robot());
+    let roles: Vec<TopicRole> = roles.into_iter().filter(TopicRole::names_a_robot).collect();
     let mut robots: Vec<String> = Vec::new();
     for r in &roles {
         if !robots.iter().any(|n| n == r.robot()) {
@@ -120,6 +123,7 @@ fn open_hashed(
         truth,
         robots,
         has_received: roles.iter().any(|r| matches!(r, TopicRole::Received(_))),
+        has_transforms,
         declared: reader.topics().iter().map(|t| t.message_count).sum(),
     };
     Ok((reader, info))
@@ -260,6 +264,10 @@ impl Loaded {
         profile: Profile,
         options: ReplayOptions,
     ) -> Analysis {
+        let options = ReplayOptions {
+            transforms: self.info.has_transforms,
+            ..options
+        };
         let mut replay = Replay::new(
             setup,
             profile,
@@ -384,7 +392,7 @@ fn probe_opening(
     profile: Profile,
     robots: &RobotTable,
     start_ns: u64,
-    clocks: &ClockMap,
+    log: &ReplayOptions,
     mut replay_opening: impl FnMut(TimingProbe) -> Result<TimingProbe>,
 ) -> Result<(Option<TimingFit>, NoiseFit)> {
     let rules = candidate_rules(setup);
@@ -392,7 +400,7 @@ fn probe_opening(
     let mut probed = setup.clone();
     let mut result = None;
     for _ in 0..2 {
-        let probe = TimingProbe::new(&probed, profile, robots, start_ns, clocks, &rules);
+        let probe = TimingProbe::new(&probed, profile, robots, start_ns, log, &rules);
         let (fit, spread) = replay_opening(probe)?.finish();
         let noise = NoiseFit::resolve(&setup.mission, spread);
         let far = {
@@ -438,8 +446,13 @@ pub fn opening_of_files(
     })?;
     let clocks = probe.finish();
     let robots = RobotTable::new(&info.robots);
+    let log = ReplayOptions {
+        clocks: clocks.clone(),
+        transforms: info.has_transforms,
+        ..ReplayOptions::default()
+    };
     let (timing, noise) = match start_ns {
-        Some(start) => probe_opening(setup, profile, &robots, start, &clocks, |mut p| {
+        Some(start) => probe_opening(setup, profile, &robots, start, &log, |mut p| {
             each_event(sources, msg_paths, |t, event| Ok(p.push(event, t)))?;
             Ok(p)
         })?,
@@ -465,17 +478,23 @@ pub fn opening_in_memory(log: &Loaded, setup: &DetectorSetup, profile: Profile) 
     }
     let clocks = probe.finish();
     let robots = RobotTable::new(&log.info.robots);
-    let (timing, noise) = probe_opening(setup, profile, &robots, log.start_ns, &clocks, |mut p| {
-        for (e, &t) in log.events.iter().zip(&log.log_times) {
-            if let Some(e) = e.event() {
-                if !p.push(e, t) {
-                    break;
+    let options = ReplayOptions {
+        clocks: clocks.clone(),
+        transforms: log.info.has_transforms,
+        ..ReplayOptions::default()
+    };
+    let (timing, noise) =
+        probe_opening(setup, profile, &robots, log.start_ns, &options, |mut p| {
+            for (e, &t) in log.events.iter().zip(&log.log_times) {
+                if let Some(e) = e.event() {
+                    if !p.push(e, t) {
+                        break;
+                    }
                 }
             }
-        }
-        Ok(p)
-    })
-    .expect("an in-memory opening cannot fail");
+            Ok(p)
+        })
+        .expect("an in-memory opening cannot fail");
     Opening {
         clocks,
         timing,

@@ -149,6 +149,7 @@ pub fn analyze(
     let opening_start = opening.start_ns;
     let replay_options = ReplayOptions {
         clocks: opening.clocks,
+        transforms: info.has_transforms,
         ..replay_options
     };
     let run = replay(

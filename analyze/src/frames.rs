@@ -145,18 +145,24 @@ pub struct FrameTree {
     edges: HashMap<(String, String), Edge>,
     /// The mission's world frame, when it names one.
     world_setting: Option<String>,
-    /// The world frame found, cached until the tree changes shape.
+    /// The world frame found, cached until the tree changes shape or a new
+    /// odometry frame is seen.
     world: Option<String>,
+    /// The log has transform topics: until the first transform, a frame is
+    /// not placed rather than taken as logged.
+    expect_transforms: bool,
     /// Robot odometry frames seen, by (robot, frame): in the tree or not.
     odometry_frames: BTreeSet<(String, String)>,
 }
 
 impl FrameTree {
     /// An empty tree; `world` is the mission's world frame (empty: the
-    /// common root).
-    pub fn new(world: &str) -> Self {
+    /// common root); `expect_transforms` when the log has transform topics,
+    /// whose first message may come after the first odometry.
+    pub fn new(world: &str, expect_transforms: bool) -> Self {
         FrameTree {
             world_setting: (!world.is_empty()).then(|| frame_name(world).to_string()),
+            expect_transforms,
             ..FrameTree::default()
         }
     }
@@ -186,18 +192,26 @@ impl FrameTree {
             }
             let p = Planar { x, y, yaw };
             let key = (namespace.to_string(), child.to_string());
-            let edge = self.edges.entry(key).or_insert_with(|| Edge {
-                parent: parent.to_string(),
-                fixed: None,
-                samples: Vec::new(),
+            let mut reshaped = false;
+            let edge = self.edges.entry(key).or_insert_with(|| {
+                reshaped = true;
+                Edge {
+                    parent: parent.to_string(),
+                    fixed: None,
+                    samples: Vec::new(),
+                }
             });
             if edge.parent != parent {
                 // Reparented: the newest word on the tree holds.
                 edge.parent = parent.to_string();
                 edge.samples.clear();
                 edge.fixed = None;
+                reshaped = true;
             }
-            self.world = None;
+            if reshaped {
+                // The world frame is found again when the tree changes shape.
+                self.world = None;
+            }
             if is_static {
                 edge.fixed = Some(p);
                 edge.samples.clear();
@@ -317,6 +331,12 @@ impl FrameTree {
         stamp: Time,
     ) -> Result<Option<Placed>, Unplaced> {
         let frame = frame_name(frame);
+        if self.edges.is_empty() && self.expect_transforms {
+            return Err(Unplaced {
+                frame: frame.to_string(),
+                missing: "transform before it (the first comes later)".to_string(),
+            });
+        }
         let Some(world) = self.world() else {
             return Ok(None);
         };
@@ -394,7 +414,7 @@ mod tests {
 
     #[test]
     fn static_odom_frames_place_each_robot_in_the_common_root() {
-        let mut tree = FrameTree::new("");
+        let mut tree = FrameTree::new("", true);
         tree.add(
             "",
             true,
@@ -424,8 +444,33 @@ mod tests {
     }
 
     #[test]
+    fn odometry_before_the_logs_first_transform_is_not_placed_as_logged() {
+        // The log has transform topics, the first comes late (a latched
+        // /tf_static recorded after the first odometry).
+        let mut tree = FrameTree::new("", true);
+        let early = tree.place_odometry("r1", "r1/odom", Time::default());
+        assert!(early.unwrap_err().missing.contains("before it"));
+        tree.add(
+            "",
+            true,
+            &msg(vec![tf("world", "r1/odom", 0, [1.0, 0.0, 0.0])]),
+        );
+        let p = tree
+            .place_odometry("r1", "r1/odom", Time::default())
+            .unwrap()
+            .unwrap();
+        assert_eq!(p.transform.x, 1.0);
+        // A log without transform topics keeps its frames as logged.
+        let mut none = FrameTree::new("", false);
+        assert_eq!(
+            none.place_odometry("r1", "r1/odom", Time::default()),
+            Ok(None)
+        );
+    }
+
+    #[test]
     fn a_tree_that_says_nothing_of_odometry_leaves_frames_as_logged() {
-        let mut tree = FrameTree::new("");
+        let mut tree = FrameTree::new("", true);
         tree.add(
             "",
             true,
@@ -436,7 +481,7 @@ mod tests {
 
     #[test]
     fn dynamic_transforms_are_interpolated_and_chains_compose() {
-        let mut tree = FrameTree::new("map");
+        let mut tree = FrameTree::new("map", true);
         for k in 0..3 {
             let t = k as f64;
             tree.add(
@@ -467,7 +512,7 @@ mod tests {
 
     #[test]
     fn a_namespace_tree_is_the_robots_own() {
-        let mut tree = FrameTree::new("");
+        let mut tree = FrameTree::new("", true);
         tree.add(
             "r1",
             true,

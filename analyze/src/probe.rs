@@ -21,7 +21,6 @@ use std::sync::Arc;
 
 use serde::Serialize;
 
-use crate::clock::ClockMap;
 use crate::fit::MIN_SAMPLES;
 use crate::model::timing::Timing;
 use crate::noise::measured_spread;
@@ -83,18 +82,20 @@ pub struct TimingProbe {
 impl TimingProbe {
     /// A probe of a log whose first message was logged at `start_ns`, under
     /// the candidate `rules` (every rule, [`Timing::ALL`], when the mission
-    /// leaves it to the log).
+    /// leaves it to the log). Of `log`, the replay options the log asks for
+    /// (its clocks, whether it has transforms) are taken.
     pub fn new(
         setup: &DetectorSetup,
         profile: Profile,
         robots: &RobotTable,
         start_ns: u64,
-        clocks: &ClockMap,
+        log: &ReplayOptions,
         rules: &[Timing],
     ) -> Self {
         let options = ReplayOptions {
             probe: true,
-            clocks: clocks.clone(),
+            clocks: log.clocks.clone(),
+            transforms: log.transforms,
             ..ReplayOptions::default()
         };
         let replays = rules

@@ -77,6 +77,7 @@ fn analyze(path: &Path) -> anyhow::Result<()> {
         series: true,
         trails: true,
         clocks: opening.clocks,
+        transforms: info.has_transforms,
         ..ReplayOptions::default()
     };
     let robots = RobotTable::new(&info.robots);

@@ -65,6 +65,10 @@ pub struct ReplayOptions {
     /// Each robot's clock on the log's time base ([`ClockMap`]); by
     /// default every stamp is on the log's clock.
     pub clocks: ClockMap,
+    /// The log has `/tf` or `/tf_static` topics: odometry that comes before
+    /// the first transform is not placed (counted), rather than taken as
+    /// logged (`frames`).
+    pub transforms: bool,
 }
 
 /// The replay of one log.
@@ -123,7 +127,7 @@ impl Replay {
             .iter()
             .map(|o| Vec2::new(o[0], o[1]))
             .collect();
-        let frames = FrameTree::new(&setup.mission.map.world_frame);
+        let frames = FrameTree::new(&setup.mission.map.world_frame, options.transforms);
         let mut r = Replay {
             collector: Collector {
                 record_series: options.series,

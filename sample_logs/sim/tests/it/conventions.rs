@@ -20,7 +20,6 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use meshwatch_analyze::ClockMap;
 use meshwatch_analyze::DetectorSetup;
 use meshwatch_analyze::Mission;
 use meshwatch_analyze::Timing;
@@ -98,13 +97,20 @@ fn analyse(log: &Path) -> Analysed {
     let mut setup = DetectorSetup::new(&mission);
     let robots = RobotTable::new(&names);
     // The simulator stamps on the log's clock (a log time is its stamp plus
-    // a latency of a few ms): no clock to map.
-    let clocks = ClockMap::default();
+    // a latency of a few ms): no clock to map, and no transform.
+    let options = ReplayOptions::default();
     let mut probe: Option<TimingProbe> = None;
     each_event(log, |t, ev| {
         probe
             .get_or_insert_with(|| {
-                TimingProbe::new(&setup, Profile::Received, &robots, t, &clocks, &Timing::ALL)
+                TimingProbe::new(
+                    &setup,
+                    Profile::Received,
+                    &robots,
+                    t,
+                    &options,
+                    &Timing::ALL,
+                )
             })
             .push(ev, t)
     });
