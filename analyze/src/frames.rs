@@ -21,7 +21,7 @@
 //! odometry frame is in the tree, the tree says nothing of odometry, and the
 //! frames are taken as the world's, as logged.
 
-use std::collections::{BTreeMap, BTreeSet, HashMap};
+use std::collections::{BTreeMap, HashMap};
 
 use serde::Serialize;
 
@@ -119,16 +119,6 @@ impl Edge {
     }
 }
 
-/// Where a frame was placed: the transform into the world frame, and the
-/// chain of frames it went up.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Placed {
-    /// The frame in the world frame.
-    pub transform: Planar,
-    /// The frames from the one placed up to the world's, inclusive.
-    pub chain: Vec<String>,
-}
-
 /// Why a frame could not be placed in the world frame.
 #[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
 pub struct Unplaced {
@@ -141,18 +131,18 @@ pub struct Unplaced {
 /// The transform tree of a log, as it has been read so far.
 #[derive(Clone, Debug, Default)]
 pub struct FrameTree {
-    /// Edges by (namespace, child frame); the namespace is empty for `/tf`.
-    edges: HashMap<(String, String), Edge>,
+    /// Edges by namespace (empty for `/tf`), then child frame.
+    edges: HashMap<String, HashMap<String, Edge>>,
     /// The mission's world frame, when it names one.
     world_setting: Option<String>,
-    /// The world frame found, cached until the tree changes shape or a new
-    /// odometry frame is seen.
-    world: Option<String>,
+    /// The world frame found (`Some(None)`: none yet), cached until the tree
+    /// changes shape or a new odometry frame is seen.
+    world: Option<Option<String>>,
     /// The log has transform topics: until the first transform, a frame is
     /// not placed rather than taken as logged.
     expect_transforms: bool,
-    /// Robot odometry frames seen, by (robot, frame): in the tree or not.
-    odometry_frames: BTreeSet<(String, String)>,
+    /// Robot odometry frames seen, by robot: in the tree or not.
+    odometry_frames: HashMap<String, Vec<String>>,
 }
 
 impl FrameTree {
@@ -169,7 +159,7 @@ impl FrameTree {
 
     /// Whether the tree has any transform.
     pub fn is_empty(&self) -> bool {
-        self.edges.is_empty()
+        self.edges.values().all(HashMap::is_empty)
     }
 
     /// Adds the transforms of one message of `/tf` (dynamic) or
@@ -191,25 +181,27 @@ impl FrameTree {
                 continue;
             }
             let p = Planar { x, y, yaw };
-            let key = (namespace.to_string(), child.to_string());
-            let mut reshaped = false;
-            let edge = self.edges.entry(key).or_insert_with(|| {
-                reshaped = true;
-                Edge {
-                    parent: parent.to_string(),
-                    fixed: None,
-                    samples: Vec::new(),
-                }
-            });
+            if !self.edges.contains_key(namespace) {
+                self.edges.insert(namespace.to_string(), HashMap::new());
+            }
+            let tree = self.edges.get_mut(namespace).expect("inserted above");
+            if !tree.contains_key(child) {
+                tree.insert(
+                    child.to_string(),
+                    Edge {
+                        parent: parent.to_string(),
+                        fixed: None,
+                        samples: Vec::new(),
+                    },
+                );
+                self.world = None;
+            }
+            let edge = tree.get_mut(child).expect("inserted above");
             if edge.parent != parent {
                 // Reparented: the newest word on the tree holds.
                 edge.parent = parent.to_string();
                 edge.samples.clear();
                 edge.fixed = None;
-                reshaped = true;
-            }
-            if reshaped {
-                // The world frame is found again when the tree changes shape.
                 self.world = None;
             }
             if is_static {
@@ -237,43 +229,40 @@ impl FrameTree {
     }
 
     /// The edge of `frame` as seen from `namespace`: its own tree first,
-    /// then the global one.
+    /// then the global one; with the namespace it was found in.
     fn edge(&self, namespace: &str, frame: &str) -> Option<(&str, &Edge)> {
+        fn in_tree<'a>(
+            (ns, tree): (&'a String, &'a HashMap<String, Edge>),
+            frame: &str,
+        ) -> Option<(&'a str, &'a Edge)> {
+            tree.get(frame).map(|e| (ns.as_str(), e))
+        }
         let own = (!namespace.is_empty())
-            .then(|| {
-                self.edges
-                    .get_key_value(&(namespace.to_string(), frame.to_string()))
-            })
+            .then(|| self.edges.get_key_value(namespace))
             .flatten();
-        own.or_else(|| {
-            self.edges
-                .get_key_value(&(String::new(), frame.to_string()))
-        })
-        .map(|((ns, _), e)| (ns.as_str(), e))
+        own.and_then(|t| in_tree(t, frame))
+            .or_else(|| self.edges.get_key_value("").and_then(|t| in_tree(t, frame)))
     }
 
     /// Whether `frame` is in the tree, as a child or a parent.
     fn knows(&self, namespace: &str, frame: &str) -> bool {
         self.edge(namespace, frame).is_some()
-            || self
-                .edges
-                .iter()
-                .any(|((ns, _), e)| e.parent == frame && (ns.is_empty() || ns == namespace))
+            || self.edges.iter().any(|(ns, tree)| {
+                (ns.is_empty() || ns == namespace) && tree.values().any(|e| e.parent == frame)
+            })
     }
 
-    /// The root above `frame`, and the chain to it.
-    fn root_of(&self, namespace: &str, frame: &str) -> Vec<String> {
-        let mut chain = vec![frame.to_string()];
-        let mut ns = namespace.to_string();
-        while let Some((found_in, e)) = self.edge(&ns, chain.last().expect("non-empty")) {
+    /// The frames from `frame` up to its root, inclusive.
+    pub fn chain(&self, namespace: &str, frame: &str) -> Vec<String> {
+        let mut chain = vec![frame_name(frame).to_string()];
+        let mut ns = namespace;
+        while let Some((found_in, e)) = self.edge(ns, chain.last().expect("non-empty")) {
             if chain.len() > 64 || chain.contains(&e.parent) {
                 break; // a cycle: stop where it closes
             }
-            ns = if found_in.is_empty() {
-                namespace.to_string()
-            } else {
-                found_in.to_string()
-            };
+            if !found_in.is_empty() {
+                ns = found_in;
+            }
             chain.push(e.parent.clone());
         }
         chain
@@ -281,26 +270,25 @@ impl FrameTree {
 
     /// The world frame: the mission's, or the root the most odometry frames
     /// seen reach.
-    fn world(&mut self) -> Option<String> {
-        if let Some(w) = &self.world_setting {
-            return Some(w.clone());
-        }
-        if self.world.is_none() {
+    fn world(&mut self) -> Option<&str> {
+        if self.world_setting.is_none() && self.world.is_none() {
             let mut votes: BTreeMap<String, usize> = BTreeMap::new();
-            for (robot, frame) in &self.odometry_frames {
-                if self.knows(robot, frame) {
-                    let chain = self.root_of(robot, frame);
-                    *votes
-                        .entry(chain.last().cloned().unwrap_or_default())
-                        .or_default() += 1;
+            for (robot, frames) in &self.odometry_frames {
+                for frame in frames.iter().filter(|f| self.knows(robot, f)) {
+                    let root = self.chain(robot, frame).pop().unwrap_or_default();
+                    *votes.entry(root).or_default() += 1;
                 }
             }
-            self.world = votes
+            let found = votes
                 .into_iter()
                 .max_by(|a, b| a.1.cmp(&b.1).then_with(|| b.0.cmp(&a.0)))
                 .map(|(w, _)| w);
+            self.world = Some(found);
         }
-        self.world.clone()
+        match &self.world_setting {
+            Some(w) => Some(w),
+            None => self.world.as_ref().and_then(|w| w.as_deref()),
+        }
     }
 
     /// Places robot `robot`'s odometry frame `frame` in the world frame at
@@ -312,10 +300,17 @@ impl FrameTree {
         robot: &str,
         frame: &str,
         stamp: Time,
-    ) -> Result<Option<Placed>, Unplaced> {
+    ) -> Result<Option<Planar>, Unplaced> {
         let frame = frame_name(frame);
-        let key = (robot.to_string(), frame.to_string());
-        if self.odometry_frames.insert(key) {
+        let seen = self
+            .odometry_frames
+            .get(robot)
+            .is_some_and(|f| f.iter().any(|f| f == frame));
+        if !seen {
+            self.odometry_frames
+                .entry(robot.to_string())
+                .or_default()
+                .push(frame.to_string());
             self.world = None;
         }
         self.place(robot, frame, stamp)
@@ -329,61 +324,66 @@ impl FrameTree {
         namespace: &str,
         frame: &str,
         stamp: Time,
-    ) -> Result<Option<Placed>, Unplaced> {
+    ) -> Result<Option<Planar>, Unplaced> {
         let frame = frame_name(frame);
-        if self.edges.is_empty() && self.expect_transforms {
-            return Err(Unplaced {
-                frame: frame.to_string(),
-                missing: "transform before it (the first comes later)".to_string(),
-            });
+        if self.edges.is_empty() {
+            return if self.expect_transforms {
+                Err(Unplaced {
+                    frame: frame.to_string(),
+                    missing: "transform before it (the first comes later)".to_string(),
+                })
+            } else {
+                Ok(None)
+            };
         }
-        let Some(world) = self.world() else {
+        if self.world().is_none() {
             return Ok(None);
-        };
-        if frame == world || frame.is_empty() {
-            return Ok(Some(Placed {
-                transform: Planar::default(),
-                chain: vec![world],
-            }));
         }
+        let tree = &*self;
+        let world = tree.world_frame_cached();
+        if frame == world || frame.is_empty() {
+            return Ok(Some(Planar::default()));
+        }
+        let unplaced = |missing: String| Unplaced {
+            frame: frame.to_string(),
+            missing,
+        };
         let t = stamp.as_nanos();
         let mut transform = Planar::default();
-        let mut chain = vec![frame.to_string()];
-        let mut ns = namespace.to_string();
-        loop {
-            let current = chain.last().expect("non-empty").clone();
+        let mut current = frame;
+        let mut ns = namespace;
+        for _ in 0..64 {
             if current == world {
-                return Ok(Some(Placed { transform, chain }));
+                return Ok(Some(transform));
             }
-            let Some((found_in, edge)) = self.edge(&ns, &current) else {
-                return Err(Unplaced {
-                    frame: frame.to_string(),
-                    missing: format!("{world} -> {current}"),
-                });
+            let Some((found_in, edge)) = tree.edge(ns, current) else {
+                return Err(unplaced(format!("{world} -> {current}")));
             };
-            if chain.len() > 64 || chain.contains(&edge.parent) {
-                return Err(Unplaced {
-                    frame: frame.to_string(),
-                    missing: format!("{world} -> {current} (the tree has a cycle)"),
-                });
-            }
             let Some(step) = edge.at(t) else {
-                return Err(Unplaced {
-                    frame: frame.to_string(),
-                    missing: format!("{} -> {current}", edge.parent),
-                });
+                return Err(unplaced(format!("{} -> {current}", edge.parent)));
             };
             transform = step.then(transform);
             if !found_in.is_empty() {
-                ns = found_in.to_string();
+                ns = found_in;
             }
-            chain.push(edge.parent.clone());
+            current = &edge.parent;
+        }
+        Err(unplaced(format!(
+            "{world} -> {frame} (the tree has a cycle)"
+        )))
+    }
+
+    /// The world frame once [`FrameTree::world`] has found it.
+    fn world_frame_cached(&self) -> &str {
+        match &self.world_setting {
+            Some(w) => w,
+            None => self.world.as_ref().and_then(|w| w.as_deref()).unwrap_or(""),
         }
     }
 
     /// The world frame in force, when there is one.
     pub fn world_frame(&mut self) -> Option<String> {
-        self.world()
+        self.world().map(str::to_string)
     }
 }
 
@@ -433,8 +433,8 @@ mod tests {
             .unwrap()
             .unwrap();
         // (1, 0) in r1/odom, a quarter turn: (1, 3) in the world.
-        assert!(close(p.transform.apply([1.0, 0.0]), [1.0, 3.0]), "{p:?}");
-        assert_eq!(p.chain, ["r1/odom", "world"]);
+        assert!(close(p.apply([1.0, 0.0]), [1.0, 3.0]), "{p:?}");
+        assert_eq!(tree.chain("r1", "r1/odom"), ["r1/odom", "world"]);
         assert_eq!(tree.world_frame().as_deref(), Some("world"));
         // r3's link is missing: named.
         let e = tree
@@ -459,7 +459,7 @@ mod tests {
             .place_odometry("r1", "r1/odom", Time::default())
             .unwrap()
             .unwrap();
-        assert_eq!(p.transform.x, 1.0);
+        assert_eq!(p.x, 1.0);
         // A log without transform topics keeps its frames as logged.
         let mut none = FrameTree::new("", false);
         assert_eq!(
@@ -499,7 +499,6 @@ mod tests {
             tree.place("tb1", "base", Time::from_nanos(ns))
                 .unwrap()
                 .unwrap()
-                .transform
         };
         let p = at(&mut tree, 1_500_000_000);
         assert!(close([p.x, p.y], [1.5, 1.0]), "{p:?}");
@@ -527,7 +526,6 @@ mod tests {
             tree.place_odometry(r, "odom", Time::default())
                 .unwrap()
                 .unwrap()
-                .transform
                 .x
         };
         assert_eq!((x(&mut tree, "r1"), x(&mut tree, "r2")), (1.0, 5.0));

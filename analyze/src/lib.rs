@@ -51,7 +51,7 @@ pub use clock::{ClockMap, ClockOffset, ClockProbe};
 pub use detect::bounds::AlarmBounds;
 pub use detect::mre_distribution::{ExitRateBounds, MreDistribution};
 pub use fit::{ElementFit, Misfit, OpeningStats, PairFit};
-pub use frames::{FrameTree, Placed, Planar, Unplaced};
+pub use frames::{FrameTree, Planar, Unplaced};
 pub use mission::{
     Computed, DetectorParams, HiddenParams, MapParams, Mission, MissionError, ModelParams,
     NoiseParams, ProcessModel, RobotParams, SignatureParams, TimingSetting, DEFAULT_NOISE,

@@ -240,7 +240,7 @@ impl Replay {
                     .place(robot, &msg.header.frame_id, msg.header.stamp)
                 {
                     Ok(None) => [p[0], p[1]],
-                    Ok(Some(placed)) => placed.transform.apply([p[0], p[1]]),
+                    Ok(Some(to_world)) => to_world.apply([p[0], p[1]]),
                     Err(unplaced) => {
                         self.messages.skip(unreachable(robot, unplaced));
                         return;
@@ -342,28 +342,33 @@ impl Replay {
         msg: &Odometry,
     ) -> Result<State, Unplaced> {
         let p = msg.pose.position;
-        let frame = match self.odom_origin[robot as usize] {
-            Some([x, y, yaw]) => Some(("odom_origin", Planar { x, y, yaw }, None)),
-            None => match self
-                .frames
-                .place_odometry(name, &msg.header.frame_id, msg.header.stamp)
-            {
-                Ok(None) => None,
-                Ok(Some(placed)) => Some(("tf", placed.transform, Some(placed.chain))),
-                Err(unplaced) => return Err(unplaced),
-            },
+        let (by, to_world) = match self.odom_origin[robot as usize] {
+            Some([x, y, yaw]) => ("odom_origin", Planar { x, y, yaw }),
+            None => {
+                match self
+                    .frames
+                    .place_odometry(name, &msg.header.frame_id, msg.header.stamp)?
+                {
+                    None => ("as_logged", Planar::default()),
+                    Some(to_world) => ("tf", to_world),
+                }
+            }
         };
-        let (by, to_world, chain) = frame.unwrap_or(("as_logged", Planar::default(), None));
         let placement = self.placements[robot as usize].get_or_insert_with(|| Placement {
             by,
             chain: Vec::new(),
             messages: 0,
         });
-        placement.by = by;
-        placement.messages += 1;
-        if let Some(chain) = chain.filter(|c| *c != placement.chain) {
-            placement.chain = chain;
+        if placement.by != by || (by == "tf" && placement.chain.is_empty()) {
+            // The chain is the report's: found when the placement starts.
+            placement.by = by;
+            placement.chain = if by == "tf" {
+                self.frames.chain(name, &msg.header.frame_id)
+            } else {
+                Vec::new()
+            };
         }
+        placement.messages += 1;
         let [x, y] = to_world.apply([p[0], p[1]]);
         let heading = msg.pose.yaw() + to_world.yaw;
         let [bx, by, _] = msg.twist_linear;
