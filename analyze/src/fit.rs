@@ -107,50 +107,53 @@ impl OpeningStats {
         Some((2.0 * positive - n).powi(2) / n)
     }
 
-    /// The share of positive residuals of element `q` over the blocks
-    /// `from..to` (the last possibly incomplete), with its count.
-    fn share(&self, from: usize, to: usize, q: usize) -> (f64, f64) {
-        let positive: u64 = self.blocks[from..to].iter().map(|b| b[q] as u64).sum();
+    /// The share of residuals of element `q` that `counts` (one of the
+    /// per-block counts) counted over the blocks `from..to` (the last
+    /// possibly incomplete), with the number of residuals.
+    fn block_share(&self, counts: &[[u16; 4]], from: usize, to: usize, q: usize) -> (f64, f64) {
+        let counted: u64 = counts[from..to].iter().map(|b| b[q] as u64).sum();
         let n = ((to * BLOCK).min(self.n as usize) - from * BLOCK) as f64;
-        (positive as f64 / n.max(1.0), n)
+        (counted as f64 / n.max(1.0), n)
+    }
+
+    /// The share of positive residuals of element `q` over the blocks
+    /// `from..to`, with its count.
+    fn share(&self, from: usize, to: usize, q: usize) -> (f64, f64) {
+        self.block_share(&self.blocks, from, to, q)
     }
 
     /// The share of sign switches of element `q` over the blocks `from..to`.
     fn switch_share(&self, from: usize, to: usize, q: usize) -> (f64, f64) {
-        let switches: u64 = self.block_switches[from..to]
-            .iter()
-            .map(|b| b[q] as u64)
-            .sum();
-        let n = ((to * BLOCK).min(self.n as usize) - from * BLOCK) as f64;
-        (switches as f64 / n.max(1.0), n)
+        self.block_share(&self.block_switches, from, to, q)
     }
 
     /// CUSIGN alarms per residual of element `q` over the blocks `from..to`.
     fn alarm_share(&self, from: usize, to: usize, q: usize) -> (f64, f64) {
-        let alarms: u64 = self.block_alarms[from..to]
-            .iter()
-            .map(|b| b[q] as u64)
-            .sum();
-        let n = ((to * BLOCK).min(self.n as usize) - from * BLOCK) as f64;
-        (alarms as f64 / n.max(1.0), n)
+        self.block_share(&self.block_alarms, from, to, q)
     }
 
     /// The median `|r|` of element `q` over `0.6745`: the standard deviation
     /// of a normal residual, robust to outliers.
     pub fn robust_sd(&self, q: usize) -> f64 {
-        let mut v = self.abs[q].clone();
-        if v.is_empty() {
-            return f64::NAN;
-        }
-        let mid = v.len() / 2;
-        v.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
-        v[mid] / 0.674_489_75
+        robust_sd(&self.abs[q])
     }
 
     /// The mean of element `q`.
     pub fn mean(&self, q: usize) -> f64 {
         self.sum[q] / (self.n as f64).max(1.0)
     }
+}
+
+/// The median of `abs` (absolute residuals) over `0.6745`: the standard
+/// deviation of a normal residual, robust to outliers; NaN for none.
+pub(crate) fn robust_sd(abs: &[f64]) -> f64 {
+    if abs.is_empty() {
+        return f64::NAN;
+    }
+    let mut v = abs.to_vec();
+    let mid = v.len() / 2;
+    v.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
+    v[mid] / 0.674_489_75
 }
 
 /// One element's fit over a pair's opening.

@@ -15,8 +15,10 @@
 
 use serde_json::Value;
 
-use crate::common::{meshwatch, python};
-use crate::independent::{analyze, check_attack_within, generate, others};
+use crate::common::python;
+use crate::independent::{
+    analyze, analyze_with, check_attack_within, check_victims_own_accusations, generate, others,
+};
 
 /// How long after its attack the attacked robot must be isolated, s.
 const WITHIN_S: f64 = 15.0;
@@ -237,9 +239,7 @@ fn received_broadcasts_with_odometry_in_per_robot_frames() {
     // the world's: the tree puts them together. The attacked robot's own
     // accusations (it predicts from its true estimate, its teammates used
     // the falsified one) are marked as a compromised observer's.
-    let Some(python) = python() else { return };
-    let g = generate(
-        &python,
+    check_victims_own_accusations(
         "frames_received_with_odom",
         &[
             "--odom-frames",
@@ -250,18 +250,6 @@ fn received_broadcasts_with_odometry_in_per_robot_frames() {
             "--with-odom",
         ],
     );
-    let report = analyze(&g);
-    let attacked = g.truth["attacked"].as_str().unwrap();
-    assert_eq!(report["robots"][attacked]["verdict"], "compromised");
-    for (name, robot) in report["robots"].as_object().unwrap() {
-        if name == attacked {
-            continue;
-        }
-        assert_eq!(robot["verdict"], "trusted", "{name}");
-        for a in robot["accusations"].as_array().unwrap() {
-            assert_eq!(a["by_compromised_observer"], true, "{name}: {a}");
-        }
-    }
 }
 
 #[test]
@@ -285,19 +273,8 @@ fn a_robot_whose_frame_the_tree_does_not_reach_is_named_with_the_missing_link() 
             "robot3",
         ],
     );
-    let report = g.bag.with_file_name("report.json");
-    let out = meshwatch()
-        .arg("analyze")
-        .args(&g.logs)
-        .arg("--mission")
-        .arg(&g.mission)
-        .arg("--report")
-        .arg(&report)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(out.status.code(), Some(2), "{stdout}");
-    let r: Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    let (code, stdout, r) = analyze_with(&g, &[]);
+    assert_eq!(code, Some(2), "{stdout}");
     let skipped = r["messages"]["skipped"].as_object().expect("skipped");
     let (reason, n) = skipped
         .iter()
@@ -404,19 +381,8 @@ fn a_real_fleets_log_with_every_convention_at_once() {
 fn the_wrong_damping_is_still_a_misfit_for_every_robot_under_the_fleets_noise() {
     let Some(python) = python() else { return };
     let g = generate(&python, "state_noise_wrong_damping", &STATE_NOISE);
-    let report = g.bag.with_file_name("report.json");
-    let out = meshwatch()
-        .arg("analyze")
-        .args(&g.logs)
-        .arg("--mission")
-        .arg(&g.mission)
-        .args(["--set", "model.gamma_v=0.5", "--report"])
-        .arg(&report)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(out.status.code(), Some(3), "{stdout}");
-    let r: Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    let (code, stdout, r) = analyze_with(&g, &["--set", "model.gamma_v=0.5"]);
+    assert_eq!(code, Some(3), "{stdout}");
     assert_eq!(
         r["model_fit"]["misfit_robots"].as_array().unwrap().len(),
         6,

@@ -72,25 +72,37 @@ pub(crate) fn generate(python: &Path, case: &str, args: &[&str]) -> Generated {
 /// `meshwatch analyze` with the mission file and nothing else: the report,
 /// after checking that the run exited 0 (everything used, the model fits).
 pub(crate) fn analyze(g: &Generated) -> Value {
+    let (code, stdout, report) = analyze_with(g, &[]);
+    assert_eq!(code, Some(0), "analyze {:?}:\n{stdout}", g.logs);
+    report
+}
+
+/// `meshwatch analyze` with the mission file and `extra` arguments: its
+/// exit code, what it printed (standard output, then error), and the report.
+pub(crate) fn analyze_with(g: &Generated, extra: &[&str]) -> (Option<i32>, String, Value) {
     let report = g.bag.with_file_name("report.json");
     let out = meshwatch()
         .arg("analyze")
         .args(&g.logs)
         .arg("--mission")
         .arg(&g.mission)
+        .args(extra)
         .arg("--report")
         .arg(&report)
         .output()
         .expect("meshwatch starts");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "analyze {:?}:\n{stdout}\n{}",
-        g.logs,
+    let printed = format!(
+        "{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
         String::from_utf8_lossy(&out.stderr)
     );
-    serde_json::from_str(&std::fs::read_to_string(&report).expect("the report")).expect("JSON")
+    let text =
+        std::fs::read_to_string(&report).unwrap_or_else(|e| panic!("no report ({e}):\n{printed}"));
+    (
+        out.status.code(),
+        printed,
+        serde_json::from_str(&text).expect("JSON"),
+    )
 }
 
 /// Every event of the report whose subject is not `attacked`, as text.
@@ -352,23 +364,32 @@ fn a_received_log_with_odometry_shows_the_victims_own_accusations_as_such() {
     // teammates from a position they never used (they used the falsified
     // one): it accuses them, as it would have on board. Those accusations
     // are its alone, and marked as made by a compromised observer.
-    let Some(python) = python() else { return };
-    let g = generate(
-        &python,
+    check_victims_own_accusations(
         "sync_received_with_odom",
         &["--timing", "sync", "--profile", "received", "--with-odom"],
     );
+}
+
+/// A received-profile log with every robot's odometry (`args`): the attacked
+/// robot alone compromised; every other robot trusted, accused only by the
+/// attacked one, and marked as accused by a compromised observer.
+pub(crate) fn check_victims_own_accusations(case: &str, args: &[&str]) {
+    let Some(python) = python() else { return };
+    let g = generate(&python, case, args);
     let report = analyze(&g);
     let attacked = g.truth["attacked"].as_str().expect("an attacked robot");
-    assert_eq!(report["robots"][attacked]["verdict"], "compromised");
+    assert_eq!(
+        report["robots"][attacked]["verdict"], "compromised",
+        "{case}"
+    );
     for (name, robot) in report["robots"].as_object().expect("robots") {
         if name == attacked {
             continue;
         }
-        assert_eq!(robot["verdict"], "trusted", "{name}");
+        assert_eq!(robot["verdict"], "trusted", "{case}: {name}");
         for a in robot["accusations"].as_array().expect("accusations") {
-            assert_eq!(a["observer"], attacked, "{name}: {a}");
-            assert_eq!(a["by_compromised_observer"], true, "{name}: {a}");
+            assert_eq!(a["observer"], attacked, "{case}: {name}: {a}");
+            assert_eq!(a["by_compromised_observer"], true, "{case}: {name}: {a}");
         }
     }
 }
@@ -422,19 +443,8 @@ fn a_mission_whose_damping_is_not_the_fleets_is_a_model_misfit_never_an_accusati
             "mcap",
         ],
     );
-    let report = g.bag.with_file_name("report.json");
-    let out = meshwatch()
-        .arg("analyze")
-        .arg(&g.bag)
-        .arg("--mission")
-        .arg(&g.mission)
-        .args(["--set", "model.gamma_v=1.5", "--report"])
-        .arg(&report)
-        .output()
-        .expect("meshwatch starts");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert_eq!(out.status.code(), Some(3), "{stdout}");
-    let r: Value = serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    let (code, stdout, r) = analyze_with(&g, &["--set", "model.gamma_v=1.5"]);
+    assert_eq!(code, Some(3), "{stdout}");
     let misfits = r["model_fit"]["misfit_robots"].as_array().expect("a list");
     assert_eq!(misfits.len(), 6, "{}", r["model_fit"]);
     assert!(!r["model_fit"]["remedies"].as_array().unwrap().is_empty());

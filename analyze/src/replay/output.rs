@@ -51,15 +51,7 @@ impl WindowStats {
     /// The robust residual spread `[position, velocity]` (median `|r|` over
     /// 0.6745, each axis averaged), when there are residuals.
     pub fn spread(&self) -> Option<[f64; 2]> {
-        let sd = |q: usize| {
-            let mut v = self.abs_residual[q].clone();
-            if v.is_empty() {
-                return f64::NAN;
-            }
-            let mid = v.len() / 2;
-            v.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
-            v[mid] / 0.674_489_75
-        };
+        let sd = |q: usize| crate::fit::robust_sd(&self.abs_residual[q]);
         let s = [0.5 * (sd(0) + sd(1)), 0.5 * (sd(2) + sd(3))];
         s.iter().all(|x| x.is_finite() && *x > 0.0).then_some(s)
     }
