@@ -62,7 +62,7 @@ pub use model::hidden::HiddenProfile;
 pub use model::kalman::SteadyKalman;
 pub use model::noise::NoiseSampler;
 pub use model::springs::{hidden_control, primary_control};
-pub use model::timing::{History, Timing};
+pub use model::timing::{History, Lookup, Timing};
 pub use model::{State, Vec2};
 pub use motion::Motion;
 pub use neighbor_fit::NeighborSpan;
