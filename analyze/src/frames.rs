@@ -78,6 +78,9 @@ fn frame_name(f: &str) -> &str {
     f.strip_prefix('/').unwrap_or(f)
 }
 
+/// Odometry frames of one robot that vote for the world frame.
+const VOTING_FRAMES: usize = 8;
+
 /// How long a dynamic transform's samples are kept behind its newest, ns.
 const HORIZON_NS: i64 = 30_000_000_000;
 
@@ -302,11 +305,13 @@ impl FrameTree {
         stamp: Time,
     ) -> Result<Option<Planar>, Unplaced> {
         let frame = frame_name(frame);
-        let seen = self
-            .odometry_frames
-            .get(robot)
-            .is_some_and(|f| f.iter().any(|f| f == frame));
-        if !seen {
+        let frames = self.odometry_frames.get(robot);
+        let seen = frames.is_some_and(|f| f.iter().any(|f| f == frame));
+        // A robot logs its odometry in a frame or two; a log that names a
+        // new one per message votes with its first few only (the vote is
+        // taken again for each new frame).
+        let room = frames.is_none_or(|f| f.len() < VOTING_FRAMES);
+        if !seen && room {
             self.odometry_frames
                 .entry(robot.to_string())
                 .or_default()
