@@ -13,7 +13,6 @@ use meshwatch_analyze::TopicRole;
 use meshwatch_analyze::{
     Analysis, ClockMap, ClockProbe, DetectorSetup, LogEvent, LostCount, MessageUse, NoiseFit,
     OwnedEvent, Profile, Replay, ReplayOptions, RobotTable, Timing, TimingFit, TimingProbe, Unused,
-    NOISE_TOLERANCE,
 };
 use meshwatch_ingest::{KnownType, LogReader, LogSource, Message, OpenOptions};
 
@@ -412,7 +411,7 @@ fn probe_opening(
                 )
             };
             let (a, b) = (theory(probed.noise), theory(noise.used.as_array()));
-            (0..2).any(|k| !(1.0 / NOISE_TOLERANCE..=NOISE_TOLERANCE).contains(&(a[k] / b[k])))
+            !meshwatch_analyze::spreads_agree([a[0] / b[0], a[1] / b[1]])
         };
         result = Some((auto.then_some(fit), noise.clone()));
         if !far {

@@ -67,7 +67,8 @@ pub use model::{State, Vec2};
 pub use motion::Motion;
 pub use neighbor_fit::NeighborSpan;
 pub use noise::{
-    levels_for_spread, measured_spread, theory_spread, NoiseFit, NoiseLevels, NOISE_TOLERANCE,
+    levels_for_spread, measured_spread, spreads_agree, theory_spread, NoiseFit, NoiseLevels,
+    NOISE_TOLERANCE,
 };
 pub use observer::{
     Evidence, NoResidual, Observer, ObserverSink, Packet, PairSample, RobotId, Transition, Verdict,

@@ -23,6 +23,14 @@ use crate::model::kalman::SteadyKalman;
 /// factor of the spread measured, in position and in velocity.
 pub const NOISE_TOLERANCE: f64 = 1.5;
 
+/// Whether spread ratios `[position, velocity]` are both within
+/// [`NOISE_TOLERANCE`] of 1: the two spreads agree.
+pub fn spreads_agree(ratio: [f64; 2]) -> bool {
+    ratio
+        .iter()
+        .all(|x| (1.0 / NOISE_TOLERANCE..=NOISE_TOLERANCE).contains(x))
+}
+
 /// Noise levels: process (as the process model states it) and measurement.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct NoiseLevels {
@@ -137,7 +145,8 @@ pub struct NoiseFit {
     /// [`levels_for_spread`]).
     pub measured_exact: bool,
     /// The measured spread over the one the stated levels predict,
-    /// `[position, velocity]`, when both levels are stated.
+    /// `[position, velocity]`, when a level is stated (one left `"auto"`
+    /// taken as measured).
     pub stated_spread_ratio: Option<[f64; 2]>,
     /// Whether the stated levels fit the log (within [`NOISE_TOLERANCE`]).
     pub stated_fit: Option<bool>,
@@ -172,11 +181,7 @@ impl NoiseFit {
             let theory = theory_spread(dt, model, candidate);
             [s[0] / theory[0], s[1] / theory[1]]
         });
-        let fits = |r: &[f64; 2]| {
-            r.iter()
-                .all(|x| (1.0 / NOISE_TOLERANCE..=NOISE_TOLERANCE).contains(x))
-        };
-        let stated_fit = stated_spread_ratio.as_ref().map(fits);
+        let stated_fit = stated_spread_ratio.map(spreads_agree);
         let keep_stated = noise.when_misfit == "stated" || stated_fit != Some(false);
         let (used, source) = match measured {
             Some((m, _)) if !any_stated || !keep_stated => (m, "measured"),

@@ -18,7 +18,7 @@ use serde::Serialize;
 use crate::clock::ClockMap;
 use crate::fit::{assess, PairFit};
 use crate::model::timing::Timing;
-use crate::noise::{levels_for_spread, NoiseFit, NoiseLevels, NOISE_TOLERANCE};
+use crate::noise::{levels_for_spread, spreads_agree, NoiseFit, NoiseLevels};
 use crate::observer::{Evidence, RobotId, Verdict};
 use crate::probe::TimingFit;
 use crate::replay::{Analysis, MessageUse, Placement};
@@ -775,10 +775,7 @@ fn model_fit(
                 v[v.len() / 2][q]
             };
             let ratio = [median(0, v), median(1, v)];
-            let off = ratio
-                .iter()
-                .any(|x| !(1.0 / NOISE_TOLERANCE..=NOISE_TOLERANCE).contains(x));
-            off.then(|| SpreadFinding {
+            (!spreads_agree(ratio)).then(|| SpreadFinding {
                 robot: name(r as RobotId),
                 spread_ratio: ratio,
                 noise_levels: levels_for_spread(
