@@ -7,10 +7,13 @@ Run with the project's venv (scripts/pyenv.sh: mcap, rosbags, zstandard).
 Sources: small logs `meshwatch simulate` writes in each format, pieces of
 sample_logs/turtlebot_exp_n5.mcap, a bag rosbags writes
 (tests/python/write_rosbag2.py), MCAP variants the Python `mcap` writer makes
-(lz4, uncompressed, unchunked), and the hand-written texts in fuzz/seeds/.
+(lz4, uncompressed, unchunked), ROS 1 bags rosbags writes
+(ingest/tests/it/rosbag1_peer.py) and their payloads with their definitions,
+and the hand-written texts in fuzz/seeds/.
 Binary seeds stay small (a few KiB to 64 KiB) so that each execution is fast.
 """
 
+import json
 import shutil
 import sqlite3
 import struct
@@ -24,7 +27,7 @@ from mcap.writer import CompressionType, Writer
 
 FUZZ = Path(__file__).resolve().parent
 ROOT = FUZZ.parent
-TARGETS = ["ros2msg", "ros2idl", "cdr_typed", "cdr_dynamic", "mcap_ingest", "rosbag2_ingest", "mission_toml", "analyze_replay"]
+TARGETS = ["ros2msg", "ros2idl", "cdr_typed", "cdr_dynamic", "mcap_ingest", "rosbag2_ingest", "ros1_decode", "ros1bag_ingest", "mission_toml", "analyze_replay"]
 TYPE_BYTE = {
     "meshwatch_msgs/msg/Broadcast": 0,
     "nav_msgs/msg/Odometry": 1,
@@ -154,6 +157,33 @@ def replay_seeds(small: Path, tmp: Path, out: Path):
         put(out, "analyze_replay", f"{name}.mcap", path.read_bytes())
 
 
+def ros1_seeds(tmp: Path, out: Path):
+    """ros1bag_ingest: small ROS 1 bags rosbags writes (uncompressed, bz2,
+    lz4; one cut inside a chunk); ros1_decode: each connection's
+    definition with its first payloads."""
+    peer = ROOT / "ingest/tests/it/rosbag1_peer.py"
+    for compression in ("none", "bz2", "lz4"):
+        bag = tmp / f"ros1-{compression}.bag"
+        subprocess.run(
+            [sys.executable, str(peer), "write", str(bag), compression, "1024", "3"],
+            check=True, stdout=subprocess.DEVNULL,
+        )
+        data = bag.read_bytes()
+        put(out, "ros1bag_ingest", bag.name, data)
+        if compression == "none":
+            put(out, "ros1bag_ingest", "ros1-cut.bag", data[: len(data) * 2 // 3])
+            read = subprocess.run(
+                [sys.executable, str(peer), "read", str(bag)], check=True, capture_output=True
+            )
+            peer_read = json.loads(read.stdout)
+            for c in peer_read["connections"]:
+                head = f"{c['type']}\n{c['definition']}".encode()
+                msgs = [m for m in peer_read["messages"][c["topic"]] if m["type"] == c["type"]]
+                for n, m in enumerate(msgs[:2]):
+                    name = f"{c['type'].replace('/', '_')}-{n}"
+                    put(out, "ros1_decode", name, split2(head, bytes.fromhex(m["raw"])))
+
+
 def main(meshwatch: str, out: Path):
     out.mkdir(parents=True, exist_ok=True)
     for target in TARGETS:
@@ -218,6 +248,7 @@ def main(meshwatch: str, out: Path):
             check=True, stdout=subprocess.DEVNULL,
         )
         put(out, "mcap_ingest", "rosbags-storage.mcap", next(rbm.glob("*.mcap")).read_bytes())
+        ros1_seeds(tmp, out)
 
     for target in TARGETS:
         n = len(list((out / target).iterdir()))

@@ -22,7 +22,7 @@ set -euo pipefail
 
 root="$(cd "$(dirname "$0")/.." && pwd)"
 fuzz="$root/fuzz"
-all_targets=(ros2msg ros2idl cdr_typed cdr_dynamic mcap_ingest rosbag2_ingest mission_toml analyze_replay)
+all_targets=(ros2msg ros2idl cdr_typed cdr_dynamic mcap_ingest rosbag2_ingest ros1_decode ros1bag_ingest mission_toml analyze_replay)
 seconds=30
 regressions=1
 keep_going=0
@@ -76,7 +76,7 @@ fi
 # 64 MiB is one that no cap bounded.
 limits() {
     case "$1" in
-        mcap_ingest|rosbag2_ingest) echo "-rss_limit_mb=1024 -malloc_limit_mb=64" ;;
+        mcap_ingest|rosbag2_ingest|ros1bag_ingest) echo "-rss_limit_mb=1024 -malloc_limit_mb=64" ;;
         *) echo "-rss_limit_mb=1024 -malloc_limit_mb=256" ;;
     esac
 }

@@ -41,6 +41,15 @@ pub(crate) enum Command {
     /// analysis with the mission as it was applied, and say whether the
     /// report is reproduced or name its first difference.
     Verify(cmd::verify::VerifyArgs),
+    /// Analyse each log and hold it to an expectation file (who ends
+    /// compromised, how late, no false isolation, signatures, object error,
+    /// model fit): exit 0 when every expectation holds, 1 otherwise;
+    /// --junit for CI's test reports.
+    Check(cmd::check::CheckArgs),
+    /// What changed between two reports of the same logs: verdicts,
+    /// accusations, detection delays, the score, the parameters; exit 0
+    /// when nothing did, 2 when something did.
+    Diff(cmd::diff::DiffArgs),
 }
 
 /// Runs one command; the exit code says whether everything read was used.
@@ -56,5 +65,7 @@ pub(crate) fn run(cli: Cli) -> Result<ExitCode> {
         }
         Command::View(args) => cmd::view::run(args),
         Command::Verify(args) => cmd::verify::run(&args),
+        Command::Check(args) => cmd::check::run(&args),
+        Command::Diff(args) => cmd::diff::run(&args),
     }
 }

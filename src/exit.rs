@@ -15,3 +15,9 @@ pub(crate) const DOUBTS: u8 = 3;
 /// or nothing a residual could be computed from (the summary says which).
 /// The report and drawing are written. It outranks the others.
 pub(crate) const NOTHING_JUDGED: u8 = 4;
+/// `check`: some expectation does not hold (the failure code, as test
+/// runners use it; an input error exits with it too, and says so).
+pub(crate) const UNMET: u8 = FAILURE;
+/// `diff`: the reports differ (the code `verify` gives a report that is
+/// not reproduced).
+pub(crate) const CHANGED: u8 = INCOMPLETE;

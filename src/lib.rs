@@ -13,6 +13,10 @@
 //! - [`sweep`]: `tune`'s grid of settings replayed over decoded logs
 //!   ([`decode`], [`replay_one`]), the rows ranked;
 //! - [`describe`]: what recordings hold;
+//! - [`check`]: logs held to an expectation file ([`ExpectationFile`]),
+//!   for CI ([`CheckRun`]: JUnit XML, Markdown);
+//! - [`ReportDiff`]: what changed between two reports;
+//! - [`summary_markdown`]: a report's summary as Markdown tables;
 //! - [`Simulation`]: a scenario recorded as a log.
 //!
 //! It prints nothing and shows no progress (its callers do, through
@@ -33,15 +37,22 @@
 
 #![warn(missing_docs)]
 
+mod check;
 mod describe;
+mod diff;
 mod load;
+mod markdown;
 mod mission;
 mod pipeline;
 mod simulate;
+mod summary_md;
 mod sweep;
 mod verify;
 
+pub use check::{check, Case, CheckOptions, CheckRun, CheckedLog, Expectation, ExpectationFile};
 pub use describe::{damaged, describe};
+pub use diff::{Change, ReportDiff, Section as DiffSection, Stretch};
+pub use summary_md::summary_markdown;
 pub use verify::{verify, Verdict as VerifyVerdict};
 
 /// meshwatch's version.
@@ -51,7 +62,7 @@ pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 pub const COMMIT: Option<&str> = option_env!("MESHWATCH_GIT_COMMIT");
 pub use load::{
     classify, load, open_log, opening_in_memory, opening_of_files, reader_losses, Classified,
-    Loaded, LogInfo, Opening,
+    Decoding, Loaded, LogInfo, Opening,
 };
 pub use mission::{MissionFile, MissionOptions};
 pub use pipeline::{analyze, finish_drawing, recording_name, AnalyzeOptions, Outcome, Progress};

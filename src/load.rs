@@ -9,11 +9,11 @@ use std::sync::Arc;
 
 use anyhow::{Context, Result};
 use meshwatch_analyze::GroundTruth;
-use meshwatch_analyze::TopicRole;
 use meshwatch_analyze::{
     Analysis, ClockMap, ClockProbe, DetectorSetup, LogEvent, LostCount, MessageUse, NoiseFit,
     OwnedEvent, Profile, Replay, ReplayOptions, RobotTable, Timing, TimingFit, TimingProbe, Unused,
 };
+use meshwatch_analyze::{TopicMapping, TopicRole};
 use meshwatch_ingest::{KnownType, LogReader, LogSource, Message, OpenOptions};
 
 /// What a recording says about itself before its messages are read.
@@ -48,25 +48,45 @@ impl LogInfo {
     }
 }
 
+/// How a recording's messages are decoded: a user's `.msg` directories
+/// (`--msg-path`) and the mission's `[[topics]]` mappings of a team's own
+/// types.
+#[derive(Clone, Debug, Default)]
+pub struct Decoding {
+    /// Directories of `.msg` files for types a recording carries no
+    /// definition of.
+    pub msg_paths: Vec<PathBuf>,
+    /// The mission's `[[topics]]`.
+    pub mappings: Vec<TopicMapping>,
+}
+
+impl Decoding {
+    /// The reader's options, hashing the inputs or not.
+    pub fn open_options(&self, hash_inputs: bool) -> OpenOptions {
+        OpenOptions {
+            msg_paths: self.msg_paths.clone(),
+            mappings: self.mappings.clone(),
+            hash_inputs,
+            ..OpenOptions::default()
+        }
+    }
+}
+
 /// Opens recordings (merged by log time when several) and reads what they
 /// say about themselves. The reader's errors name the file they concern.
 /// Every input is hashed as it is read (the report's provenance).
-pub fn open_log(sources: &[LogSource], msg_paths: &[PathBuf]) -> Result<(LogReader, LogInfo)> {
-    open_hashed(sources, msg_paths, true)
+pub fn open_log(sources: &[LogSource], decoding: &Decoding) -> Result<(LogReader, LogInfo)> {
+    open_hashed(sources, decoding, true)
 }
 
 /// [`open_log`], hashing the inputs or not: the short passes of the opening
 /// need no hash, the main pass makes it.
 fn open_hashed(
     sources: &[LogSource],
-    msg_paths: &[PathBuf],
+    decoding: &Decoding,
     hash_inputs: bool,
 ) -> Result<(LogReader, LogInfo)> {
-    let options = OpenOptions {
-        msg_paths: msg_paths.to_vec(),
-        hash_inputs,
-        ..OpenOptions::default()
-    };
+    let options = decoding.open_options(hash_inputs);
     let names: Vec<String> = sources.iter().map(LogSource::to_string).collect();
     let reader = meshwatch_ingest::open_many(sources, &options)?;
     let path = names.join(" + ");
@@ -89,7 +109,27 @@ fn open_hashed(
     }
     // A recording cut before its summary declares no topics: find them by
     // reading it once (the damaged-file path only).
-    let mut topic_names: Vec<String> = reader.topics().iter().map(|t| t.topic.clone()).collect();
+    // A mapping that does not fit the type it reads fails here, naming the
+    // topic, the type and the path, before anything is replayed.
+    if let Some(why) = reader
+        .topics()
+        .iter()
+        .filter_map(|t| t.undecodable.as_deref())
+        .find(|why| why.starts_with("mapping topics["))
+    {
+        anyhow::bail!("{path}: {why}");
+    }
+    // A mapped topic is read as the schema topic its mapping names.
+    let mut topic_names: Vec<String> = reader
+        .topics()
+        .iter()
+        .map(|t| {
+            t.mapped
+                .as_ref()
+                .map_or(&t.topic, |(_, as_topic)| as_topic)
+                .clone()
+        })
+        .collect();
     if topic_names.is_empty() {
         let scan_options = OpenOptions {
             hash_inputs: false,
@@ -282,8 +322,8 @@ impl Loaded {
 }
 
 /// Decodes a whole recording into memory.
-pub fn load(source: &LogSource) -> Result<Loaded> {
-    let (mut reader, info) = open_log(std::slice::from_ref(source), &[])?;
+pub fn load(source: &LogSource, decoding: &Decoding) -> Result<Loaded> {
+    let (mut reader, info) = open_log(std::slice::from_ref(source), decoding)?;
     let mut events = Vec::new();
     let mut log_times = Vec::new();
     let mut unread = MessageUse::default();
@@ -427,14 +467,14 @@ fn probe_opening(
 /// soon as it knows).
 pub fn opening_of_files(
     sources: &[LogSource],
-    msg_paths: &[PathBuf],
+    decoding: &Decoding,
     setup: &DetectorSetup,
     profile: Profile,
     info: &LogInfo,
 ) -> Result<Opening> {
     let mut probe = ClockProbe::default();
     let mut start_ns = None;
-    each_event(sources, msg_paths, |log_time_ns, event| {
+    each_event(sources, decoding, |log_time_ns, event| {
         start_ns = Some(start_ns.map_or(log_time_ns, |s: u64| s.min(log_time_ns)));
         Ok(match event.clock() {
             Some((owner, stamp)) => {
@@ -452,7 +492,7 @@ pub fn opening_of_files(
     };
     let (timing, noise) = match start_ns {
         Some(start) => probe_opening(setup, profile, &robots, start, &log, |mut p| {
-            each_event(sources, msg_paths, |t, event| Ok(p.push(event, t)))?;
+            each_event(sources, decoding, |t, event| Ok(p.push(event, t)))?;
             Ok(p)
         })?,
         None => (None, NoiseFit::resolve(&setup.mission, None)),
@@ -506,10 +546,10 @@ pub fn opening_in_memory(log: &Loaded, setup: &DetectorSetup, profile: Profile) 
 /// recordings, in order, until it returns false.
 fn each_event(
     sources: &[LogSource],
-    msg_paths: &[PathBuf],
+    decoding: &Decoding,
     mut f: impl FnMut(u64, LogEvent<'_>) -> Result<bool>,
 ) -> Result<()> {
-    let (mut reader, _) = open_hashed(sources, msg_paths, false)?;
+    let (mut reader, _) = open_hashed(sources, decoding, false)?;
     let mut roles: std::collections::HashMap<Arc<str>, Option<TopicRole>> = Default::default();
     let mut record = meshwatch_ingest::Record::default();
     while let Some(item) = reader.next_into(&mut record) {

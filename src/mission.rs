@@ -5,7 +5,7 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
-use meshwatch_analyze::{DetectorSetup, Mission, Profile};
+use meshwatch_analyze::{DetectorSetup, Mission, Profile, TopicMapping};
 
 use crate::load::LogInfo;
 
@@ -88,6 +88,20 @@ impl MissionOptions {
             None => format!("mission (embedded in {}, then --set)", info.path),
         })?;
         Ok(DetectorSetup::new(&mission))
+    }
+
+    /// The `[[topics]]` mappings of the mission file and `sets`: what the
+    /// recordings are opened with, before the mission they embed is known
+    /// (a log meshwatch wrote needs none).
+    pub fn mappings(&self) -> Result<Vec<TopicMapping>> {
+        let text = self.file_text()?;
+        let mission = Mission::layered(None, text.as_deref(), &self.sets).with_context(|| {
+            match &self.file {
+                Some(f) => format!("mission {} (then --set)", f.name()),
+                None => "mission (--set)".to_owned(),
+            }
+        })?;
+        Ok(mission.topics)
     }
 
     /// The profile to replay `info`'s log in.

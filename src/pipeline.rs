@@ -14,7 +14,9 @@ use meshwatch_analyze::{
 use meshwatch_ingest::{is_unnamespaced_schema_topic, suggested_robot_name, LogReader, LogSource};
 use meshwatch_viz::{DrawInput, DrawStats, Drawing};
 
-use crate::load::{classify, open_log, opening_of_files, reader_losses, time_origin, Classified};
+use crate::load::{
+    classify, open_log, opening_of_files, reader_losses, time_origin, Classified, Decoding,
+};
 use crate::mission::MissionOptions;
 
 /// What to analyse, and how.
@@ -133,8 +135,13 @@ pub fn analyze(
         trails: drawing.is_some(),
         ..Default::default()
     };
-    let (reader, info) = open_log(logs, &options.msg_paths)?;
+    let decoding = Decoding {
+        msg_paths: options.msg_paths.clone(),
+        mappings: options.mission.mappings()?,
+    };
+    let (reader, info) = open_log(logs, &decoding)?;
     let hint = unnamespaced_hint(logs, &reader);
+    let unmapped = unmapped_state_hint(logs, &reader);
     if let Some(d) = drawing.as_deref() {
         d.check_observer(&info.robots)?;
     }
@@ -142,7 +149,7 @@ pub fn analyze(
     let profile = options.mission.profile(&info)?;
     // What the replay must know first: the robots' clocks, and the timing
     // rule when the mission leaves it to the log.
-    let opening = opening_of_files(logs, &options.msg_paths, &setup, profile, &info)?;
+    let opening = opening_of_files(logs, &decoding, &setup, profile, &info)?;
     opening.apply(&mut setup);
     let setup = Arc::new(setup);
     progress.start(info.declared);
@@ -192,6 +199,7 @@ pub fn analyze(
         report.duration_s = log_span_s;
     }
     report.hints.extend(hint);
+    report.hints.extend(unmapped);
     report.provenance = Some(provenance(&reader, &setup, options));
     let incomplete = !(unread.is_complete() && analysis.messages.is_complete());
     Ok(Outcome {
@@ -249,6 +257,34 @@ fn unnamespaced_hint(logs: &[LogSource], reader: &LogReader) -> Option<String> {
             bare.join(", "),
             suggested_robot_name(&example.path),
             example.path.display()
+        )
+    })
+}
+
+/// What to do when topics of types outside the log schema hold a robot's
+/// state (a team's own broadcast type) and nothing reads them: the starter
+/// mapping `meshwatch info` prints.
+fn unmapped_state_hint(logs: &[LogSource], reader: &LogReader) -> Option<String> {
+    let mut types: Vec<&str> = Vec::new();
+    let mut count = 0;
+    for t in reader
+        .topics()
+        .iter()
+        .filter(|t| t.starter_mapping.is_some())
+    {
+        count += 1;
+        if !types.contains(&t.type_name.as_str()) {
+            types.push(&t.type_name);
+        }
+    }
+    (count > 0).then(|| {
+        format!(
+            "{count} topic{} of {} hold{} a robot's state but nothing reads {}: `meshwatch info {}` prints a [[topics]] mapping to paste into the mission (--mission)",
+            if count == 1 { "" } else { "s" },
+            types.join(", "),
+            if count == 1 { "s" } else { "" },
+            if count == 1 { "it" } else { "them" },
+            logs.iter().map(LogSource::to_string).collect::<Vec<_>>().join(" ")
         )
     })
 }

@@ -15,7 +15,7 @@ use meshwatch_analyze::{
 use meshwatch_ingest::{write_atomically, LogSource};
 use rayon::prelude::*;
 
-use crate::load::{load, opening_in_memory, Loaded};
+use crate::load::{load, opening_in_memory, Decoding, Loaded};
 use crate::mission::MissionOptions;
 
 /// One setting of a grid: `(key, value)` per grid, in grid order.
@@ -29,9 +29,14 @@ pub fn parse_grids(specs: &[String]) -> Result<Vec<Grid>> {
         .collect()
 }
 
-/// Decodes every recording into memory (the reader's errors name the file).
-pub fn decode(sources: &[LogSource]) -> Result<Vec<Loaded>> {
-    sources.iter().map(load).collect()
+/// Decodes every recording into memory (the reader's errors name the file),
+/// with the mappings of `mission`'s file and overrides.
+pub fn decode(sources: &[LogSource], mission: &MissionOptions) -> Result<Vec<Loaded>> {
+    let decoding = Decoding {
+        mappings: mission.mappings()?,
+        ..Decoding::default()
+    };
+    sources.iter().map(|s| load(s, &decoding)).collect()
 }
 
 /// Checks every setting against `log`'s mission and the overrides (not the

@@ -43,8 +43,10 @@ mod script;
 mod setup;
 mod sweep;
 mod switch_rate;
+mod topic_map;
 mod truth;
 mod unused;
+mod witness;
 
 pub use calibrate::{Calibration, EmpiricalRate};
 pub use clock::{ClockMap, ClockOffset, ClockProbe};
@@ -88,12 +90,17 @@ pub use report::{
 };
 pub use schema::{
     Broadcast, Header, Odometry, Pose, PoseStamped, Status, TfMessage, Time, TopicRole,
-    TransformStamped,
+    TransformStamped, MOCAP_BRIDGES,
 };
 pub use setup::{DetectorSetup, SetupSummary};
 pub use sweep::{
     measure, rank, settings, to_csv, Grid, RateBounds, RateDistribution, Row, RATE_BINS,
 };
 pub use switch_rate::SwitchCalibration;
+pub use topic_map::{
+    match_pattern, FieldShape, MappedField, MappedRole, MappingError, MessagePath, Step,
+    TopicMapping,
+};
 pub use truth::{AttackWindow, Discovery, GroundTruth, ObjectTruth, TaskTruth};
 pub use unused::{LostCount, Unused};
+pub use witness::{Witness, Witnessed};

@@ -19,6 +19,7 @@ use std::fmt;
 use serde::{Deserialize, Serialize};
 
 use crate::model::timing::Timing;
+use crate::topic_map::TopicMapping;
 
 /// A mission file, deserialised. `#[serde(default)]` everywhere: a key the
 /// file leaves out takes its default.
@@ -39,6 +40,10 @@ pub struct Mission {
     pub map: MapParams,
     /// Per-robot settings, keyed by robot name (`[robots.robot4]`).
     pub robots: BTreeMap<String, RobotParams>,
+    /// `[[topics]]`: a team's own message types read as the log schema
+    /// ([`TopicMapping`]). A layer that gives any replaces the ones below.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub topics: Vec<TopicMapping>,
 }
 
 /// `[model]`: the vehicles and the primary control of eq:spring_force.
@@ -517,8 +522,15 @@ impl Mission {
         let mut base = toml::Table::try_from(&*self).expect("a Mission serialises to a table");
         let mut last_key = String::new();
         for (section, value) in overrides {
+            if section == "topics" {
+                validate_topics(value)?;
+                base.insert(section.clone(), value.clone());
+                last_key = section.clone();
+                continue;
+            }
             let Some(known_section) = known.get(section).and_then(|s| s.as_table()) else {
-                let names: Vec<_> = known.keys().cloned().collect();
+                let mut names: Vec<_> = known.keys().cloned().collect();
+                names.push("[[topics]]".into());
                 return Err(err(
                     section.clone(),
                     format!("unknown section (known: {})", names.join(", ")),
@@ -687,6 +699,25 @@ impl Mission {
         }
         Ok(())
     }
+}
+
+/// Each `[[topics]]` entry deserialised and checked on its own, so that an
+/// error names its index: `topics[1].fields.sendr`.
+fn validate_topics(value: &toml::Value) -> Result<(), MissionError> {
+    let Some(entries) = value.as_array() else {
+        return Err(err(
+            "topics",
+            "expected [[topics]] tables (an array of mappings)",
+        ));
+    };
+    for (i, entry) in entries.iter().enumerate() {
+        let mapping = TopicMapping::deserialize(entry.clone())
+            .map_err(|e| err(format!("topics[{i}]"), bad_value(&e)))?;
+        mapping
+            .validate()
+            .map_err(|e| err(format!("topics[{i}].{}", e.key), e.message))?;
+    }
+    Ok(())
 }
 
 fn bad_value(e: &toml::de::Error) -> String {

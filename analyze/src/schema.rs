@@ -176,6 +176,10 @@ pub struct TfMessage {
     pub transforms: Vec<TransformStamped>,
 }
 
+/// The motion-capture bridges whose `/<bridge>/<r>/pose`
+/// (`geometry_msgs/msg/PoseStamped`) is read as robot `r`'s true pose.
+pub const MOCAP_BRIDGES: &[&str] = &["vrpn_client_node", "mocap_node", "natnet_ros"];
+
 /// What a topic of the log schema carries, and for which robot.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum TopicRole {
@@ -185,7 +189,8 @@ pub enum TopicRole {
     Odometry(String),
     /// `/<r>/status`: what the robot decided on board.
     Status(String),
-    /// `/ground_truth/<r>/pose`: its true pose.
+    /// `/ground_truth/<r>/pose`, or a motion-capture bridge's
+    /// `/vrpn_client_node/<r>/pose` ([`MOCAP_BRIDGES`]): its true pose.
     GroundTruth(String),
     /// `/tf` and `/tf_static` (REP 105's transform tree), or a namespace's
     /// own (`/<ns>/tf`, `/<ns>/tf_static`): the frames odometry is placed
@@ -213,6 +218,15 @@ impl TopicRole {
         if let Some(rest) = t.strip_prefix("ground_truth/") {
             let robot = rest.strip_suffix("/pose")?;
             return (!robot.is_empty()).then(|| TopicRole::GroundTruth(robot.to_string()));
+        }
+        // Motion capture bridges publish each rigid body's pose under their
+        // node: vrpn_client_ros, mocap_optitrack, natnet_ros.
+        for bridge in MOCAP_BRIDGES {
+            if let Some(rest) = t.strip_prefix(bridge).and_then(|r| r.strip_prefix('/')) {
+                let robot = rest.strip_suffix("/pose")?;
+                return (!robot.is_empty() && !robot.contains('/'))
+                    .then(|| TopicRole::GroundTruth(robot.to_string()));
+            }
         }
         let (robot, leaf) = t.rsplit_once('/')?;
         if robot.is_empty() {
@@ -268,6 +282,12 @@ mod tests {
             Some(TopicRole::Status("fleet/robot1".into()))
         );
         assert_eq!(TopicRole::classify("/odom"), None);
+        assert_eq!(
+            TopicRole::classify("/vrpn_client_node/tb3_2/pose"),
+            Some(TopicRole::GroundTruth("tb3_2".into()))
+        );
+        assert_eq!(TopicRole::classify("/vrpn_client_node/pose"), None);
+        assert_eq!(TopicRole::classify("/mocap_node/a/b/pose"), None);
         let tf = |namespace: &str, is_static| {
             Some(TopicRole::Transforms {
                 namespace: namespace.into(),

@@ -66,10 +66,11 @@ fn setup_of(info: &load::LogInfo) -> anyhow::Result<DetectorSetup> {
 
 fn analyze(path: &Path) -> anyhow::Result<()> {
     let logs = [LogSource::path(path)];
-    let (mut reader, info) = load::open_log(&logs, &[])?;
+    let decoding = load::Decoding::default();
+    let (mut reader, info) = load::open_log(&logs, &decoding)?;
     let mut setup = setup_of(&info)?;
     let profile = mission::MissionOptions::default().profile(&info)?;
-    let opening = load::opening_of_files(&logs, &[], &setup, profile, &info)?;
+    let opening = load::opening_of_files(&logs, &decoding, &setup, profile, &info)?;
     opening.apply(&mut setup);
     let opening_start = opening.start_ns;
     let setup = Arc::new(setup);

@@ -30,6 +30,13 @@ pub struct TopicInfo {
     /// contradicts the log schema's, no usable definition for dynamic
     /// decoding.
     pub undecodable: Option<String>,
+    /// The mapping that reads it (the mission's `topics[i]`) and the schema
+    /// topic its records are read as, when one does.
+    pub mapped: Option<(usize, String)>,
+    /// For a type outside the log schema that holds a position and a
+    /// velocity: a `[[topics]]` block that would read it, to paste into a
+    /// mission.
+    pub starter_mapping: Option<String>,
 }
 
 /// Part of a recording that could not be read at all: a cut-off end, a chunk
@@ -63,6 +70,48 @@ pub struct Warning {
     pub topic: Option<String>,
     /// What is not right.
     pub message: String,
+}
+
+/// The log times a reader handed out: their least and greatest, and how
+/// many came before the one handed out just before them.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct HandedOut {
+    last: u64,
+    /// Messages that came out of log-time order.
+    pub(crate) out_of_order: u64,
+    /// The least and the greatest log time.
+    pub(crate) bounds: Option<(u64, u64)>,
+}
+
+impl HandedOut {
+    /// A message of log time `t` was handed out.
+    pub(crate) fn note(&mut self, t: u64) {
+        if t < self.last {
+            self.out_of_order += 1;
+        }
+        self.last = t;
+        self.bounds = Some(
+            self.bounds
+                .map_or((t, t), |(lo, hi)| (lo.min(t), hi.max(t))),
+        );
+    }
+}
+
+impl Warning {
+    /// Chunks that overlap in log time went over the held-bytes cap `cap`
+    /// (MCAP and ROS 1 bags alike): `out_of_order` messages came out of
+    /// log-time order.
+    pub(crate) fn held_cap(file: &std::path::Path, cap: u64, out_of_order: u64) -> Warning {
+        Warning {
+            file: file.to_owned(),
+            topic: None,
+            message: format!(
+                "chunks that overlap in log time would need more than {cap} bytes held \
+                 decompressed (the cap): read partly in file order, {out_of_order} messages out of \
+                 log-time order"
+            ),
+        }
+    }
 }
 
 /// Every message a recording declares, as used, skipped or lost.

@@ -5,16 +5,24 @@
 use std::sync::Arc;
 
 use crate::accounting::{SkipCounter, TopicInfo};
+use crate::cdr::CdrError;
 use crate::definition::{service_event_schema, DefError};
 use crate::dynamic::decode_value;
+use crate::mapping::{self, known_from_value, ChannelMapping, Latest};
 use crate::options::DecodeContext;
 use crate::record::{KnownType, Message, Record};
 use crate::registry::{DefinitionSource, MsgLayout, MsgRegistry};
+use crate::ros1::decode_ros1_value;
 
 /// How one topic's payloads are turned into [`Record`]s.
 #[derive(Clone, Debug)]
 pub(crate) struct ChannelDecoder {
+    /// The topic as the recording names it (as exposed for a robot's own
+    /// recording): what the accounting and the skips name.
     topic: Arc<str>,
+    /// The topic its records carry: `topic`, or the schema topic a
+    /// mapping reads it as (`/tb3_1/received`).
+    record_topic: Arc<str>,
     type_name: Arc<str>,
     decoder: Decoder,
     definition: DefinitionSource,
@@ -29,18 +37,57 @@ pub(crate) struct ChannelDecoder {
     /// Why it cannot be decoded and what meshwatch decodes, when longer
     /// than the skip reason.
     explained: Option<String>,
+    /// A mapping that would read this type outside the log schema.
+    starter_mapping: Option<String>,
+    /// A mapping's path reads this topic's latest message: its layout and
+    /// wire form, and where it is kept.
+    watched: Option<(Arc<MsgLayout>, Wire, Arc<Latest>)>,
 }
 
 #[derive(Clone, Debug)]
 enum Decoder {
+    /// A log-schema type in CDR: the typed fast path.
     Known(KnownType),
+    /// A log-schema type in another wire form (ROS 1), decoded to a value
+    /// tree from the recording's definition and read from it.
+    Converted {
+        layout: Arc<MsgLayout>,
+        kind: KnownType,
+    },
     /// Outside the log schema, decoded to a value tree.
-    Dynamic(Arc<MsgLayout>),
+    Dynamic(Arc<MsgLayout>, Wire),
     /// Outside the log schema: yielded as [`Message::Other`].
     Other,
     /// Cannot be decoded at all (not CDR, a definition that contradicts the
     /// log schema's); every message is skipped.
     Unusable(String),
+    /// Decoded to a value tree from its definition, then read as the log
+    /// schema by a mapping (the mission's `[[topics]]`).
+    Mapped {
+        layout: Arc<MsgLayout>,
+        wire: Wire,
+        mapping: Arc<ChannelMapping>,
+        /// The latest messages of the other topics its paths read.
+        latest: Arc<Latest>,
+    },
+}
+
+/// The serialization a channel's payloads are in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Wire {
+    /// ROS 2's CDR (`cdr`).
+    Cdr,
+    /// ROS 1's (`ros1`): a `.bag`, or an MCAP converted from one.
+    Ros1,
+}
+
+impl Wire {
+    fn decode(self, layout: &MsgLayout, data: &[u8]) -> Result<crate::dynamic::Value, CdrError> {
+        match self {
+            Wire::Cdr => decode_value(layout, data),
+            Wire::Ros1 => decode_ros1_value(layout, data),
+        }
+    }
 }
 
 /// An embedded schema: its encoding (`ros2msg`, `ros2idl`) and text.
@@ -48,20 +95,27 @@ pub(crate) type SchemaRef<'a> = Option<(&'a str, &'a [u8])>;
 
 /// Why messages of the message encoding `encoding` cannot be decoded.
 pub(crate) fn not_cdr(encoding: &str) -> String {
-    format!("message encoding {encoding:?} is not CDR (meshwatch decodes ROS 2 CDR, `cdr`)")
+    format!(
+        "message encoding {encoding:?} is neither CDR nor ROS 1 (meshwatch decodes `cdr` and `ros1`)"
+    )
 }
 
 /// The definition encodings meshwatch parses.
 fn is_ros_schema_encoding(encoding: &str) -> bool {
-    matches!(encoding, "ros2msg" | "ros2idl" | "")
+    matches!(encoding, "ros2msg" | "ros2idl" | "ros1msg" | "")
 }
 
 impl ChannelDecoder {
-    /// `encoding` is the message (serialization) encoding, `cdr` for ROS 2;
-    /// `schema` the definition the recording embeds, if any. The topic is
-    /// exposed under the context's robot when it names one.
+    /// `encoding` is the message (serialization) encoding, `cdr` for ROS 2,
+    /// `ros1` for ROS 1; `schema` the definition the recording embeds, if
+    /// any (`ros1msg` for ROS 1). The topic is exposed under the context's
+    /// robot when it names one, and read as a mapping's schema topic when
+    /// one of the context's mappings reads it.
     ///
-    /// A channel whose message encoding is not CDR is not decoded, and its
+    /// A ROS 1 channel is decoded from its definition; a log-schema type
+    /// (`nav_msgs/Odometry`, with its header's `seq`) is then read as the
+    /// schema's. A channel whose message encoding is neither is not
+    /// decoded, and its
     /// definition is not parsed (a JSON channel's `jsonschema` is no
     /// definition meshwatch reads, and no fault of the recording). An
     /// embedded definition that is empty (`std_msgs/msg/Empty`, 0 bytes) is
@@ -80,9 +134,11 @@ impl ChannelDecoder {
         let topic = ctx.exposed_topic(topic);
         let schema_encoding = schema.map_or("", |(e, _)| e).to_owned();
         let known = KnownType::from_type_name(type_name);
-        if encoding != "cdr" {
-            return Self::not_cdr(&topic, type_name, encoding, schema, schema_encoding, ctx);
-        }
+        let wire = match encoding {
+            "cdr" => Wire::Cdr,
+            "ros1" => Wire::Ros1,
+            _ => return Self::not_cdr(&topic, type_name, encoding, schema, schema_encoding, ctx),
+        };
         let srv_text;
         let schema = match schema {
             Some((enc, text)) if enc == "ros2msg" || enc.is_empty() => {
@@ -96,10 +152,16 @@ impl ChannelDecoder {
             }
             _ => schema,
         };
-        let empty_embedded = matches!(schema, Some((enc, text))
+        // (The registry reads an empty ROS 1 definition as the empty message.)
+        let empty_embedded = wire == Wire::Cdr
+            && matches!(schema, Some((enc, text))
             if is_ros_schema_encoding(enc) && text.iter().all(u8::is_ascii_whitespace))
             && ctx.registry.get(type_name).is_none();
-        let (schema_enc, schema_text) = schema.unwrap_or(("ros2msg", b""));
+        let default_encoding = match wire {
+            Wire::Cdr => "ros2msg",
+            Wire::Ros1 => "ros1msg",
+        };
+        let (schema_enc, schema_text) = schema.unwrap_or((default_encoding, b""));
         let resolved = if empty_embedded {
             ctx.registry.resolve_empty(type_name)
         } else {
@@ -116,6 +178,9 @@ impl ChannelDecoder {
         };
         let definition_error = match &resolved {
             Err(e) if !schema_text.is_empty() => Some(match known {
+                Some(_) if wire == Wire::Ros1 => format!(
+                    "the recording's definition of {type_name} is unusable ({e}): its messages are skipped"
+                ),
                 Some(_) => format!(
                     "the recording's definition of {type_name} is unusable ({e}): decoded with the log schema's"
                 ),
@@ -128,18 +193,61 @@ impl ChannelDecoder {
             }),
             _ => None,
         };
-        let decoder = if let Some(kind) = known {
-            known_decoder(kind, &resolved)
+        let mapped = mapping::find(&ctx.mappings, &topic, type_name);
+        let decoder = if let Some((index, m, robot)) = mapped {
+            match &resolved {
+                Ok((layout, _)) => {
+                    match ChannelMapping::compile(index, m, &topic, robot, type_name, layout) {
+                        Ok(mapping) => Decoder::Mapped {
+                            layout: layout.clone(),
+                            wire,
+                            mapping: Arc::new(mapping),
+                            latest: ctx.latest.clone(),
+                        },
+                        Err(why) => Decoder::Unusable(why),
+                    }
+                }
+                Err(e) => Decoder::Unusable(format!(
+                    "mapping topics[{index}] ({}) of {topic} ({type_name}) cannot be applied: no usable definition of the type: {e}",
+                    m.topic
+                )),
+            }
+        } else if let Some(kind) = known {
+            match (wire, &resolved) {
+                (Wire::Cdr, _) => known_decoder(kind, &resolved),
+                (Wire::Ros1, Ok((layout, _))) => Decoder::Converted {
+                    layout: layout.clone(),
+                    kind,
+                },
+                (Wire::Ros1, Err(e)) => Decoder::Unusable(format!("no usable definition: {e}")),
+            }
         } else {
-            match resolved {
-                Ok((layout, _)) if ctx.decode_other => Decoder::Dynamic(layout),
+            match &resolved {
+                Ok((layout, _)) if ctx.decode_other => Decoder::Dynamic(layout.clone(), wire),
                 Err(e) if ctx.decode_other => {
                     Decoder::Unusable(format!("no usable definition: {e}"))
                 }
                 _ => Decoder::Other,
             }
         };
+        let record_topic: Arc<str> = match &decoder {
+            Decoder::Mapped { mapping, .. } => mapping.out_topic().clone(),
+            _ => topic.as_ref().into(),
+        };
+        let watched = match &resolved {
+            Ok((layout, _)) if mapping::is_read_by_paths(&ctx.mappings, &topic) => {
+                Some((layout.clone(), wire, ctx.latest.clone()))
+            }
+            _ => None,
+        };
+        let starter_mapping = match (&decoder, &resolved) {
+            (Decoder::Other | Decoder::Dynamic(..), Ok((layout, _))) => {
+                mapping::starter_mapping(&topic, type_name, layout)
+            }
+            _ => None,
+        };
         ChannelDecoder {
+            record_topic,
             topic: topic.as_ref().into(),
             type_name: type_name.into(),
             decoder,
@@ -149,6 +257,8 @@ impl ChannelDecoder {
             schema_encoding,
             empty_embedded,
             explained: None,
+            starter_mapping,
+            watched,
         }
     }
 
@@ -166,8 +276,8 @@ impl ChannelDecoder {
             not_cdr(encoding)
         } else {
             format!(
-                "message encoding {encoding:?} is not CDR (its schema encoding is {schema_encoding:?}; \
-                 meshwatch decodes ROS 2 CDR, `cdr`, with ros2msg or ros2idl definitions)"
+                "message encoding {encoding:?} is neither CDR nor ROS 1 (its schema encoding is {schema_encoding:?}; \
+                 meshwatch decodes ROS 2 CDR, `cdr`, with ros2msg or ros2idl definitions, and ROS 1, `ros1`, with ros1msg)"
             )
         };
         let definition = match schema {
@@ -179,14 +289,19 @@ impl ChannelDecoder {
         };
         ChannelDecoder {
             topic: topic.into(),
+            record_topic: topic.into(),
             type_name: type_name.into(),
-            decoder: Decoder::Unusable(format!("message encoding {encoding:?} is not CDR")),
+            decoder: Decoder::Unusable(format!(
+                "message encoding {encoding:?} is neither CDR nor ROS 1"
+            )),
             explained: Some(explained),
             definition,
             definition_error: None,
             message_encoding: encoding.to_owned(),
             schema_encoding,
             empty_embedded: false,
+            starter_mapping: None,
+            watched: None,
         }
     }
 
@@ -200,6 +315,13 @@ impl ChannelDecoder {
             message_encoding: self.message_encoding.clone(),
             schema_encoding: self.schema_encoding.clone(),
             undecodable: self.unusable().map(str::to_owned),
+            mapped: match &self.decoder {
+                Decoder::Mapped { mapping, .. } => {
+                    Some((mapping.index(), mapping.out_topic().to_string()))
+                }
+                _ => None,
+            },
+            starter_mapping: self.starter_mapping.clone(),
         }
     }
 
@@ -214,7 +336,13 @@ impl ChannelDecoder {
     /// Whether decoding reads the payload (a type outside the log schema,
     /// not decoded dynamically, passes as it is).
     pub(crate) fn reads_payload(&self) -> bool {
-        matches!(self.decoder, Decoder::Known(_) | Decoder::Dynamic(_))
+        matches!(
+            self.decoder,
+            Decoder::Known(_)
+                | Decoder::Converted { .. }
+                | Decoder::Dynamic(..)
+                | Decoder::Mapped { .. }
+        )
     }
 
     /// Why the recording's own definition of this channel's type could not
@@ -240,12 +368,40 @@ impl ChannelDecoder {
         data: &[u8],
         record: &mut Record,
     ) -> bool {
+        if let Some((layout, wire, latest)) = &self.watched {
+            // Kept for the mapping that reads it; what this channel itself
+            // gives is decided below, and a payload that does not decode
+            // is counted there.
+            if let Ok(value) = wire.decode(layout, data) {
+                latest.put(&self.topic, log_time_ns, value);
+            }
+        }
         let result = match &self.decoder {
             Decoder::Known(kind) => {
                 record.prepare(*kind);
                 kind.decode_into(data, &mut record.message)
             }
-            Decoder::Dynamic(layout) => decode_value(layout, data).map(|value| {
+            Decoder::Converted { layout, kind } => match decode_ros1_value(layout, data) {
+                Ok(value) => match known_from_value(*kind, &value) {
+                    Ok(message) => {
+                        record.message = message;
+                        Ok(())
+                    }
+                    Err(why) => {
+                        let reason = format!("not a {}: {why}", kind.type_name());
+                        skipped.add(
+                            &self.topic,
+                            &self.type_name,
+                            log_time_ns,
+                            reason.clone(),
+                            reason,
+                        );
+                        return false;
+                    }
+                },
+                Err(e) => Err(e),
+            },
+            Decoder::Dynamic(layout, wire) => wire.decode(layout, data).map(|value| {
                 record.message = Message::Value {
                     type_name: self.type_name.clone(),
                     value,
@@ -257,6 +413,28 @@ impl ChannelDecoder {
                 };
                 Ok(())
             }
+            Decoder::Mapped {
+                layout,
+                wire,
+                mapping,
+                latest,
+            } => match wire.decode(layout, data) {
+                Ok(value) => {
+                    if let Err(why) = record.fill_mapped(&value, mapping, log_time_ns, latest) {
+                        let reason = format!("mapping topics[{}]: {why}", mapping.index());
+                        skipped.add(
+                            &self.topic,
+                            &self.type_name,
+                            log_time_ns,
+                            reason.clone(),
+                            reason,
+                        );
+                        return false;
+                    }
+                    Ok(())
+                }
+                Err(e) => Err(e),
+            },
             Decoder::Unusable(why) => {
                 skipped.add(
                     &self.topic,
@@ -293,8 +471,8 @@ impl ChannelDecoder {
             );
             return false;
         }
-        if !Arc::ptr_eq(&record.topic, &self.topic) {
-            record.topic = self.topic.clone();
+        if !Arc::ptr_eq(&record.topic, &self.record_topic) {
+            record.topic = self.record_topic.clone();
         }
         record.log_time_ns = log_time_ns;
         true

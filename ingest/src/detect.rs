@@ -1,9 +1,10 @@
 //! What a file given to [`crate::open`] is, from its first bytes (never
 //! its name): MCAP (`89 4D 43 41 50 30 0D 0A`), sqlite3 (`SQLite format
 //! 3\0`, a rosbag2 `.db3`), a zstd frame (`28 B5 2F FD`: a file-compressed
-//! `.db3.zstd` or `.mcap.zstd`), or one meshwatch does not read but can
-//! name: a ROS 1 bag (`#ROSBAG V2.0`, `#ROSRECORD V1.2`) or a rosbag2
-//! `metadata.yaml` (its first key `rosbag2_bagfile_information`).
+//! `.db3.zstd` or `.mcap.zstd`), a ROS 1 bag (`#ROSBAG V2.0`), or one
+//! meshwatch does not read but can name: an older ROS 1 bag (`#ROSRECORD
+//! V1.2`) or a rosbag2 `metadata.yaml` (its first key
+//! `rosbag2_bagfile_information`).
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -20,8 +21,10 @@ pub(crate) enum FileKind {
     Mcap,
     Sqlite,
     Zstd,
-    /// A ROS 1 bag, with its format version (`2.0`, `1.2`).
-    Ros1Bag(String),
+    /// A ROS 1 bag of format 2.0, which meshwatch reads.
+    Ros1Bag,
+    /// A ROS 1 bag of another format, with its version (`1.2`).
+    OldRos1Bag(String),
     MetadataYaml,
     Unknown,
 }
@@ -64,7 +67,10 @@ pub(crate) fn kind_of(head: &[u8]) -> FileKind {
                 .take_while(|b| b.is_ascii_digit() || **b == b'.')
                 .map(|&b| b as char)
                 .collect();
-            return FileKind::Ros1Bag(version);
+            if magic == "#ROSBAG V" && version == "2.0" {
+                return FileKind::Ros1Bag;
+            }
+            return FileKind::OldRos1Bag(version);
         }
     }
     let text = String::from_utf8_lossy(head);
@@ -81,7 +87,7 @@ pub(crate) fn kind_of(head: &[u8]) -> FileKind {
 /// The error for a file of a kind meshwatch names but does not read.
 pub(crate) fn refuse(path: &Path, kind: FileKind) -> ReadError {
     match kind {
-        FileKind::Ros1Bag(version) => ReadError::Ros1Bag {
+        FileKind::OldRos1Bag(version) => ReadError::Ros1Bag {
             path: path.to_owned(),
             version,
         },
@@ -137,13 +143,14 @@ mod tests {
         assert_eq!(kind_of(b"\x89MCAP0\r\n\x01"), FileKind::Mcap);
         assert_eq!(kind_of(b"SQLite format 3\0xyz"), FileKind::Sqlite);
         assert_eq!(kind_of(&[0x28, 0xB5, 0x2F, 0xFD, 0]), FileKind::Zstd);
-        assert_eq!(
-            kind_of(b"#ROSBAG V2.0\n\0\0"),
-            FileKind::Ros1Bag("2.0".into())
-        );
+        assert_eq!(kind_of(b"#ROSBAG V2.0\n\0\0"), FileKind::Ros1Bag);
         assert_eq!(
             kind_of(b"#ROSRECORD V1.2\n"),
-            FileKind::Ros1Bag("1.2".into())
+            FileKind::OldRos1Bag("1.2".into())
+        );
+        assert_eq!(
+            kind_of(b"#ROSBAG V3.1\n"),
+            FileKind::OldRos1Bag("3.1".into())
         );
         assert_eq!(
             kind_of(b"# comment\nrosbag2_bagfile_information:\n  version: 5\n"),

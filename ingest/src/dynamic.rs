@@ -138,31 +138,38 @@ pub fn decoded_budget(len: usize) -> usize {
 /// Decodes a whole payload (encapsulation header included) of `layout`.
 pub fn decode_value(layout: &MsgLayout, payload: &[u8]) -> Result<Value, CdrError> {
     let mut r = CdrReader::new(payload)?;
-    let mut budget = Budget {
-        len: payload.len(),
-        limit: decoded_budget(payload.len()),
-        left: decoded_budget(payload.len()),
-    };
+    let mut budget = Budget::for_payload(payload.len());
     let value = read_struct(&mut r, layout, &mut budget)?;
     r.finish()?;
     Ok(value)
 }
 
-/// Heap bytes the tree may still take.
-struct Budget {
+/// Heap bytes a decoded tree may still take: shared by the CDR decoder
+/// and the ROS 1 one ([`crate::ros1`]).
+pub(crate) struct Budget {
     len: usize,
     limit: usize,
     left: usize,
 }
 
 impl Budget {
-    /// Takes `n` elements of `T` from the budget, before they are allocated.
-    fn take<T>(&mut self, r: &CdrReader<'_>, n: usize) -> Result<(), CdrError> {
+    /// The budget of a payload of `len` bytes ([`decoded_budget`]).
+    pub(crate) fn for_payload(len: usize) -> Self {
+        Budget {
+            len,
+            limit: decoded_budget(len),
+            left: decoded_budget(len),
+        }
+    }
+
+    /// Takes `n` elements of `T` from the budget, before they are
+    /// allocated; `offset` is where the reader is, for the error.
+    pub(crate) fn take<T>(&mut self, offset: usize, n: usize) -> Result<(), CdrError> {
         let bytes = n.saturating_mul(std::mem::size_of::<T>());
         if bytes > self.left {
             return Err(CdrError::TooLarge {
                 field: "".into(),
-                offset: r.offset(),
+                offset,
                 len: self.len,
                 limit: self.limit,
             });
@@ -177,7 +184,7 @@ fn read_struct(
     layout: &MsgLayout,
     budget: &mut Budget,
 ) -> Result<Value, CdrError> {
-    budget.take::<(Arc<str>, Value)>(r, layout.fields.len())?;
+    budget.take::<(Arc<str>, Value)>(r.offset(), layout.fields.len())?;
     let mut fields = Vec::with_capacity(layout.fields.len());
     for field in &layout.fields {
         let v = read_field(r, field, budget).map_err(|e| e.within(&field.name))?;
@@ -207,10 +214,10 @@ fn read_field(
         });
     }
     if let FieldKind::Primitive(Primitive::U8 | Primitive::Byte | Primitive::Char) = field.kind {
-        budget.take::<u8>(r, n)?;
+        budget.take::<u8>(r.offset(), n)?;
         return Ok(Value::Bytes(r.bytes(n, "")?.to_vec()));
     }
-    budget.take::<Value>(r, n)?;
+    budget.take::<Value>(r.offset(), n)?;
     let mut items = Vec::with_capacity(n);
     for i in 0..n {
         items.push(read_element(r, &field.kind, budget).map_err(|e| e.within(&format!("[{i}]")))?);
@@ -240,7 +247,7 @@ fn read_element(
         FieldKind::String { .. } => {
             let mut s = String::new();
             r.string_into(&mut s, "")?;
-            budget.take::<u8>(r, s.len())?;
+            budget.take::<u8>(r.offset(), s.len())?;
             Value::String(s)
         }
         FieldKind::WString { .. } => {

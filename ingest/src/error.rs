@@ -67,7 +67,7 @@ pub enum ReadError {
         storage: String,
     },
     /// Not a recording meshwatch knows.
-    #[error("{path}: not a recording meshwatch knows (expected an .mcap or .db3 file, a file-compressed .mcap.zstd or .db3.zstd, or a rosbag2 directory)")]
+    #[error("{path}: not a recording meshwatch knows (expected an .mcap or .db3 file, a file-compressed .mcap.zstd or .db3.zstd, a ROS 1 .bag, or a rosbag2 directory)")]
     UnknownFormat {
         /// The file or directory.
         path: PathBuf,
@@ -81,13 +81,21 @@ pub enum ReadError {
         /// The storage file it belongs to.
         db3: PathBuf,
     },
-    /// A ROS 1 bag: what it is and how to convert it.
-    #[error("{path}: a ROS 1 bag (format {version}); meshwatch reads ROS 2 recordings: convert it first, e.g. `rosbags-convert --src {path} --dst DIR`, and give DIR")]
+    /// A ROS 1 bag of a format other than 2.0: what it is and what to do.
+    #[error("{path}: a ROS 1 bag of format {version}; meshwatch reads ROS 1 bags of format 2.0 (ROS 1's `rosbag` tools read older bags and write 2.0: `rosbag filter {path} OUT.bag True`, then give OUT.bag)")]
     Ros1Bag {
         /// The file.
         path: PathBuf,
-        /// Its format version (`2.0`, `1.2`).
+        /// Its format version (`1.2`).
         version: String,
+    },
+    /// A file that starts as a ROS 1 bag of format 2.0 but is not one.
+    #[error("{path}: not a ROS 1 bag: {why}")]
+    BadRos1Bag {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        why: String,
     },
     /// A bag's `metadata.yaml` given instead of its directory.
     #[error("{path}: the metadata.yaml of a rosbag2 bag; give the bag's directory instead: {dir}")]
@@ -214,6 +222,14 @@ pub enum WriteError {
     Exists {
         /// The destination.
         path: PathBuf,
+    },
+    /// A format meshwatch reads but does not write (ROS 1 bags).
+    #[error("{path}: meshwatch does not write {format} recordings (it writes mcap, rosbag2-sqlite3 and rosbag2-mcap)")]
+    UnsupportedFormat {
+        /// The destination.
+        path: PathBuf,
+        /// The format's name ([`crate::Format::name`]).
+        format: &'static str,
     },
 }
 

@@ -22,7 +22,7 @@ use std::path::PathBuf;
 use meshwatch_analyze::TopicRole;
 use serde::Serialize;
 
-use crate::accounting::{Accounting, Loss, Warning};
+use crate::accounting::{Accounting, Loss, TopicInfo, Warning};
 use crate::error::ReadError;
 use crate::hash::InputFile;
 use crate::options::OpenOptions;
@@ -98,7 +98,7 @@ pub struct FileInfo {
     pub path: PathBuf,
     /// `mcap`, `rosbag2-sqlite3` or `rosbag2-mcap`.
     pub format: &'static str,
-    /// `mcap` or `sqlite3`.
+    /// `mcap`, `sqlite3` or `ros1 bag`.
     pub storage: &'static str,
     /// The ROS distribution that wrote a rosbag2 bag, when it says (`None`
     /// when it says `""`).
@@ -136,6 +136,29 @@ pub struct TopicSummary {
     pub schema_encoding: String,
     /// Why none of its messages can be decoded, when none can.
     pub undecodable: Option<String>,
+    /// What reads it: `schema` (a log-schema topic of its type),
+    /// `topics[i] as /<r>/received` (a mapping of the mission), or empty
+    /// (nothing: outside the log schema).
+    pub read_by: String,
+    /// A `[[topics]]` block that would read it, for a type outside the log
+    /// schema that holds a position and a velocity.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub starter_mapping: Option<String>,
+}
+
+/// What reads a topic: the log schema, a mapping, or nothing.
+fn read_by(t: &TopicInfo) -> String {
+    if let Some((i, topic)) = &t.mapped {
+        return format!("topics[{i}] as {topic}");
+    }
+    let schema = TopicRole::classify(&t.topic).is_some_and(|role| {
+        KnownType::from_type_name(&t.type_name) == Some(KnownType::of_role(&role))
+    });
+    if schema && t.undecodable.is_none() {
+        "schema".into()
+    } else {
+        String::new()
+    }
 }
 
 /// How [`describe_opts`] reads.
@@ -256,6 +279,8 @@ pub fn describe_opts<S: AsLogSource>(
                 definition: t.definition,
                 message_encoding: t.message_encoding.clone(),
                 schema_encoding: t.schema_encoding.clone(),
+                read_by: read_by(t),
+                starter_mapping: t.starter_mapping.clone(),
                 undecodable,
             }
         })
@@ -277,6 +302,8 @@ pub fn describe_opts<S: AsLogSource>(
                 message_encoding: String::new(),
                 schema_encoding: String::new(),
                 undecodable: (!reasons.is_empty()).then(|| reasons.join("; ")),
+                read_by: String::new(),
+                starter_mapping: None,
             });
         }
     }
@@ -285,7 +312,11 @@ pub fn describe_opts<S: AsLogSource>(
     let mut received = false;
     let mut odometry = false;
     for t in &topics {
-        if let Some(role) = TopicRole::classify(&t.name).filter(TopicRole::names_a_robot) {
+        let read_as = t
+            .read_by
+            .split_once(" as ")
+            .map_or(t.name.as_str(), |(_, s)| s);
+        if let Some(role) = TopicRole::classify(read_as).filter(TopicRole::names_a_robot) {
             robots.insert(role.robot().to_owned());
             match role {
                 TopicRole::Received(_) => received = true,
@@ -423,6 +454,7 @@ fn file_info(path: &std::path::Path, reader: &LogReader) -> FileInfo {
         format: format.name(),
         storage: match format {
             crate::Format::Rosbag2Sqlite3 => "sqlite3",
+            crate::Format::Ros1Bag => "ros1 bag",
             _ => "mcap",
         },
         distro: reader
@@ -453,7 +485,8 @@ pub fn render(info: &Info) -> String {
     for f in &info.files {
         let distro = match (&f.distro, f.format) {
             (Some(d), _) => format!(", distro {d}"),
-            (None, "mcap") => String::new(),
+            // A ROS 1 bag, and an MCAP, name no distro of their own.
+            (None, "mcap" | "ros1-bag") => String::new(),
             (None, _) => ", distro unknown".into(),
         };
         let compression = f
@@ -547,22 +580,35 @@ pub fn render(info: &Info) -> String {
         .max()
         .unwrap_or(4)
         .max(4);
+    let read_w = info
+        .topics
+        .iter()
+        .map(|t| t.read_by.len().max(1))
+        .max()
+        .unwrap_or(7)
+        .max(7);
     let _ = writeln!(
         out,
-        "\n{:<name_w$}  {:<type_w$}  {:>9}  definition",
-        "topic", "type", "count"
+        "\n{:<name_w$}  {:<type_w$}  {:>9}  {:<read_w$}  definition",
+        "topic", "type", "count", "read by"
     );
     for t in &info.topics {
         let definition = match (&t.undecodable, info.undecodable.is_some()) {
             (Some(why), false) => format!("{}; not decodable: {why}", t.definition.name()),
             _ => t.definition.name().to_owned(),
         };
+        let read_by = if t.read_by.is_empty() {
+            "-"
+        } else {
+            &t.read_by
+        };
         let _ = writeln!(
             out,
-            "{:<name_w$}  {:<type_w$}  {:>9}  {definition}",
+            "{:<name_w$}  {:<type_w$}  {:>9}  {read_by:<read_w$}  {definition}",
             t.name, t.type_name, t.count,
         );
     }
+    render_starters(&mut out, &info.topics);
     let a = &info.accounting;
     if !info.losses.is_empty() || a.skipped > 0 {
         let _ = writeln!(
@@ -611,6 +657,35 @@ pub fn render(info: &Info) -> String {
         }
     }
     out
+}
+
+/// The starter mappings of the topics nothing reads, one per distinct
+/// block (the topics of every robot share one pattern).
+fn render_starters(out: &mut String, topics: &[TopicSummary]) {
+    let mut blocks: Vec<&str> = Vec::new();
+    for t in topics {
+        if let Some(b) = t.starter_mapping.as_deref() {
+            // Its first line names the topic; the rest is the mapping.
+            let body = b.split_once('\n').map_or(b, |(_, rest)| rest);
+            if !blocks
+                .iter()
+                .any(|seen| seen.split_once('\n').map(|(_, r)| r) == Some(body))
+            {
+                blocks.push(b);
+            }
+        }
+    }
+    if blocks.is_empty() {
+        return;
+    }
+    out.push_str(
+        "\nNothing reads the topics below, but their types hold a robot's state. \
+         To read them, paste into the mission (--mission FILE) and check each path:\n\n",
+    );
+    for b in blocks {
+        out.push_str(b);
+        out.push('\n');
+    }
 }
 
 impl std::fmt::Display for Info {

@@ -1,12 +1,14 @@
 //! meshwatch-ingest: recordings in, decoded log-schema records out; and the
 //! writers the simulator and the tests record logs with.
 //!
-//! It knows the formats (MCAP, rosbag2, CDR, ros2msg/ros2idl) and the log
-//! schema (`meshwatch_analyze::Broadcast` and the other schema types); it
-//! knows nothing of detectors or Rerun. The format cores are sans-io: the CDR
+//! It knows the formats (MCAP, rosbag2, CDR, ros2msg/ros2idl; ROS 1 bags,
+//! their serialization and ros1msg, read only) and the log schema
+//! (`meshwatch_analyze::Broadcast` and the other schema types); it knows
+//! nothing of detectors or Rerun. The format cores are sans-io: the CDR
 //! codec encodes into a `Vec<u8>` and decodes from `&[u8]` ([`RosMessage`]),
 //! the definition parsers take text ([`parse_schema`]), [`decode_value`]
-//! decodes any message from its definition, the MCAP framing parses and
+//! decodes any message from its definition ([`decode_ros1_value`] a ROS 1
+//! one), the MCAP framing parses and
 //! decompresses records; the file readers and writers wrap them.
 //!
 //! Main types:
@@ -14,7 +16,8 @@
 //!   sqlite3 or MCAP storage): messages of any [`RosMessage`], metadata maps.
 //! - [`open`] / [`open_with`] read one (an `.mcap`, a rosbag2 directory with
 //!   or without `metadata.yaml`, a `.db3` alone, a file-compressed
-//!   `.mcap.zstd` / `.db3.zstd`; bags compressed per message too),
+//!   `.mcap.zstd` / `.db3.zstd`; bags compressed per message too; a ROS 1
+//!   `.bag` of format 2.0, uncompressed or with bz2 or lz4 chunks),
 //!   [`open_many`] several merged by log time, each a path or a
 //!   [`LogSource`] (`NAME=PATH`: a robot's own recording, its `/odom`,
 //!   `/received`, `/status` read under `/NAME/`): a [`LogReader`] gives the
@@ -41,13 +44,21 @@
 //!
 //! Module map (private; the API is re-exported here): `bundled` (the
 //! definition texts of the schema types, [`schema_text`]), `definition` (what a
-//! definition parses into; `ros2msg` and `ros2idl`, the two parsers),
+//! definition parses into; `ros2msg` and `ros2idl`, the two parsers, and
+//! `ros1msg`, ros2msg's ROS 1 dialect),
 //! `registry` (resolution of nested types), `cdr` (the wire format),
 //! `message` (the schema types on the wire), `dynamic` (value trees),
-//! `mcap_records` (sans-io MCAP framing) with `mcap_read` and `mcap_write`,
-//! `rosbag2` (bag directories, sqlite3 and MCAP storage, `compression`:
-//! rosbag2's per-message and per-file zstd), `reindex` (bag directories
-//! without `metadata.yaml`); the reading front `read` over `detect` (what a
+//! `mcap_records` (sans-io MCAP framing) with `mcap_read` (the reader's
+//! front, over `summary`, the summary section, and `stream`, the data
+//! section's chunks merged by log time) and `mcap_write`, `rosbag2` (bag
+//! directories, sqlite3 and MCAP storage: `read`, the bag reader, over
+//! `open`, how a bag's storage files are found, `storage`, one storage file,
+//! and `stream`, their records in turn; `compression`: rosbag2's
+//! per-message and per-file zstd), `reindex` (bag directories
+//! without `metadata.yaml`), `ros1` (ROS 1 bags: `records`, the sans-io
+//! framing, `chunk`, chunks decompressed and indexed, `read`, the reader's
+//! front over `stream`, its chunks loaded and merged; `decode`, the ROS 1
+//! serialization into value trees); the reading front `read` over `detect` (what a
 //! file is, from its first bytes), `source` (`NAME=PATH`), `record` (what it
 //! yields), `decoder` (one channel's payloads), `accounting` (the counts of
 //! messages read, and written), `hash` (the inputs' SHA-256, as read),
@@ -93,6 +104,7 @@ mod error;
 mod format;
 mod hash;
 mod info;
+mod mapping;
 mod mcap_read;
 mod mcap_records;
 mod mcap_write;
@@ -103,6 +115,7 @@ mod read;
 mod record;
 mod registry;
 mod reindex;
+mod ros1;
 mod rosbag2;
 mod source;
 mod summary_info;
@@ -132,6 +145,7 @@ pub use options::{
 pub use read::{open, open_many, open_with, LogReader};
 pub use record::{KnownType, Message, Record};
 pub use registry::{DefinitionSource, FieldKind, LayoutField, MsgLayout, MsgRegistry};
+pub use ros1::decode_ros1_value;
 pub use source::{
     is_robot_name, is_unnamespaced_schema_topic, suggested_robot_name, AsLogSource, LogSource,
     SourceError, UNNAMESPACED_SCHEMA_LEAVES,

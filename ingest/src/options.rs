@@ -5,8 +5,11 @@ use std::borrow::Cow;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+use meshwatch_analyze::TopicMapping;
+
 use crate::error::ReadError;
 use crate::hash::InputHash;
+use crate::mapping::Latest;
 use crate::registry::MsgRegistry;
 
 /// How recordings are opened.
@@ -35,6 +38,11 @@ pub struct OpenOptions {
     /// Hash every input file (SHA-256) while it is read, for
     /// [`LogReader::inputs`](crate::LogReader::inputs). On by default.
     pub hash_inputs: bool,
+    /// A team's own types read as the log schema (the mission's
+    /// `[[topics]]`): a channel the first matching mapping reads yields
+    /// records on its schema topic (`/tb3_1/received`), one per element of
+    /// a sliced array.
+    pub mappings: Vec<TopicMapping>,
 }
 
 /// 4 GiB of temporary files for a file-compressed bag: an hour of a
@@ -57,6 +65,7 @@ impl Default for OpenOptions {
             max_held_chunk_bytes: DEFAULT_MAX_HELD_CHUNK_BYTES,
             max_decompressed_file_bytes: DEFAULT_MAX_DECOMPRESSED_FILE_BYTES,
             hash_inputs: true,
+            mappings: Vec::new(),
         }
     }
 }
@@ -70,6 +79,10 @@ pub(crate) struct DecodeContext {
     pub(crate) max_held_chunk_bytes: u64,
     pub(crate) max_decompressed_file_bytes: u64,
     pub(crate) hash_inputs: bool,
+    pub(crate) mappings: Arc<[TopicMapping]>,
+    /// The latest message of each topic a mapping's paths read besides
+    /// the mapped one.
+    pub(crate) latest: Arc<Latest>,
     /// The robot un-namespaced schema topics are exposed under
     /// ([`LogSource`](crate::LogSource)).
     pub(crate) robot: Option<String>,
@@ -81,6 +94,8 @@ impl DecodeContext {
         DecodeContext {
             registry: self.registry.clone(),
             robot: Some(robot.to_owned()),
+            mappings: self.mappings.clone(),
+            latest: self.latest.clone(),
             ..*self
         }
     }
@@ -119,6 +134,8 @@ impl OpenOptions {
             max_held_chunk_bytes: self.max_held_chunk_bytes,
             max_decompressed_file_bytes: self.max_decompressed_file_bytes,
             hash_inputs: self.hash_inputs,
+            mappings: self.mappings.clone().into(),
+            latest: Arc::default(),
             robot: None,
         }))
     }

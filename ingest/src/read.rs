@@ -22,7 +22,8 @@ use crate::hash::InputFile;
 use crate::mcap_read::McapReader;
 use crate::merge::{Merged, Part};
 use crate::options::{DecodeContext, OpenOptions};
-use crate::record::Record;
+use crate::record::{Batch, Record};
+use crate::ros1::Ros1BagReader;
 use crate::rosbag2::compression::{decompress_file, decompressed_name};
 use crate::rosbag2::Rosbag2Reader;
 use crate::source::{AsLogSource, LogSource};
@@ -32,6 +33,7 @@ use crate::summary_info::PartFacts;
 enum Source {
     Mcap(Box<McapReader>),
     Rosbag2(Box<Rosbag2Reader>),
+    Ros1(Box<Ros1BagReader>),
     Merged(Box<Merged<LogReader>>),
 }
 
@@ -40,18 +42,22 @@ enum Source {
 /// allocations). An `Err` item ends the stream.
 pub struct LogReader {
     source: Source,
+    /// Messages handed out (the records of a mapped message count once).
     yielded: u64,
     /// The robot it was opened for ([`LogSource::robot`]).
     robot: Option<String>,
+    /// The records still to come of the last message a mapping read.
+    batch: Batch,
 }
 
 /// Opens a recording: a rosbag2 directory (with `metadata.yaml`, or
 /// without one: its storage files found and ordered as `ros2 bag reindex`
-/// does), an `.mcap` file, a rosbag2 `.db3` given alone, or a
+/// does), an `.mcap` file, a rosbag2 `.db3` given alone, a
 /// file-compressed `.mcap.zstd` / `.db3.zstd` (decompressed to a temporary
-/// file, within [`OpenOptions::max_decompressed_file_bytes`]). The file's
-/// first bytes decide, not its name; a ROS 1 bag or a `metadata.yaml` is
-/// refused with what to do.
+/// file, within [`OpenOptions::max_decompressed_file_bytes`]), or a ROS 1
+/// `.bag` (format 2.0). The file's first bytes decide, not its name; an
+/// older ROS 1 bag (format 1.2) or a `metadata.yaml` is refused with what
+/// to do.
 pub fn open(path: impl AsRef<Path>) -> Result<LogReader, ReadError> {
     open_with(path, &OpenOptions::default())
 }
@@ -82,6 +88,7 @@ pub fn open_many<S: AsLogSource>(
             source: Source::Merged(Box::new(Merged::new(readers))),
             yielded: 0,
             robot: None,
+            batch: Batch::default(),
         }),
     }
 }
@@ -99,6 +106,7 @@ fn open_in(src: &LogSource, ctx: &Arc<DecodeContext>) -> Result<LogReader, ReadE
             FileKind::Mcap => Source::Mcap(Box::new(McapReader::open_input(path, ctx)?)),
             FileKind::Sqlite => Source::Rosbag2(Box::new(Rosbag2Reader::open_db3(path, ctx)?)),
             FileKind::Zstd => open_compressed_file(path, ctx)?,
+            FileKind::Ros1Bag => Source::Ros1(Box::new(Ros1BagReader::open(path, ctx)?)),
             other => return Err(refuse(path, other)),
         }
     };
@@ -106,6 +114,7 @@ fn open_in(src: &LogSource, ctx: &Arc<DecodeContext>) -> Result<LogReader, ReadE
         source,
         yielded: 0,
         robot: src.robot.clone(),
+        batch: Batch::default(),
     })
 }
 
@@ -139,6 +148,7 @@ impl LogReader {
         match &self.source {
             Source::Mcap(r) => r.metadata(),
             Source::Rosbag2(r) => r.metadata(),
+            Source::Ros1(r) => r.metadata(),
             Source::Merged(m) => &m.metadata,
         }
     }
@@ -149,6 +159,7 @@ impl LogReader {
         match &self.source {
             Source::Mcap(r) => r.topics(),
             Source::Rosbag2(r) => r.topics(),
+            Source::Ros1(r) => r.topics(),
             Source::Merged(m) => &m.topics,
         }
     }
@@ -158,6 +169,7 @@ impl LogReader {
         match &self.source {
             Source::Mcap(r) => r.skipped().cloned().collect(),
             Source::Rosbag2(r) => r.skipped(),
+            Source::Ros1(r) => r.skipped().cloned().collect(),
             Source::Merged(m) => {
                 let mut all = SkipCounter::new(Path::new(""));
                 for r in &m.readers {
@@ -173,6 +185,7 @@ impl LogReader {
         match &self.source {
             Source::Mcap(r) => r.warnings(),
             Source::Rosbag2(r) => r.warnings(),
+            Source::Ros1(r) => r.warnings(),
             Source::Merged(m) => m.readers.iter().flat_map(LogReader::warnings).collect(),
         }
     }
@@ -182,6 +195,7 @@ impl LogReader {
         match &self.source {
             Source::Mcap(r) => r.losses().to_vec(),
             Source::Rosbag2(r) => r.losses(),
+            Source::Ros1(r) => r.losses().to_vec(),
             Source::Merged(m) => m.readers.iter().flat_map(LogReader::losses).collect(),
         }
     }
@@ -206,6 +220,7 @@ impl LogReader {
         let declared = match &self.source {
             Source::Mcap(r) => r.declared_message_count(),
             Source::Rosbag2(r) => r.declared_message_count(),
+            Source::Ros1(r) => r.declared_message_count(),
             Source::Merged(_) => unreachable!("handled above"),
         };
         let losses = self.losses();
@@ -218,13 +233,14 @@ impl LogReader {
         }
     }
 
-    /// Whether records come in log-time order (false for an MCAP read
-    /// linearly because it has no usable index: then chunks come in file
-    /// order, each chunk's messages in log-time order).
+    /// Whether records come in log-time order (false for an MCAP or a ROS
+    /// 1 bag read linearly because it has no usable index: then chunks come
+    /// in file order, each chunk's messages in log-time order).
     pub fn is_time_ordered(&self) -> bool {
         match &self.source {
             Source::Mcap(r) => r.is_indexed(),
             Source::Rosbag2(_) => true,
+            Source::Ros1(r) => r.is_time_ordered(),
             Source::Merged(m) => m.readers.iter().all(LogReader::is_time_ordered),
         }
     }
@@ -235,6 +251,7 @@ impl LogReader {
             Source::Mcap(_) => Format::Mcap,
             Source::Rosbag2(r) if r.storage_identifier() == "mcap" => Format::Rosbag2Mcap,
             Source::Rosbag2(_) => Format::Rosbag2Sqlite3,
+            Source::Ros1(_) => Format::Ros1Bag,
             Source::Merged(m) => m.readers[0].format(),
         }
     }
@@ -247,17 +264,20 @@ impl LogReader {
         match &self.source {
             Source::Mcap(r) => r.distro(),
             Source::Rosbag2(r) => r.distro(),
+            Source::Ros1(_) => None,
             Source::Merged(m) => m.readers.iter().find_map(LogReader::distro),
         }
     }
 
     /// How the recording is compressed beyond its MCAP chunks, when it is:
     /// `zstd per message` or `zstd per file` (rosbag2's compression
-    /// modes), with `, not declared` when only the payloads said so.
+    /// modes), with `, not declared` when only the payloads said so; a ROS
+    /// 1 bag's `bz2 chunks` or `lz4 chunks`.
     pub fn compression(&self) -> Option<String> {
         match &self.source {
             Source::Mcap(r) => r.compression(),
             Source::Rosbag2(r) => r.compression(),
+            Source::Ros1(r) => r.compression(),
             Source::Merged(m) => m.readers.iter().find_map(LogReader::compression),
         }
     }
@@ -273,6 +293,7 @@ impl LogReader {
         match &self.source {
             Source::Mcap(r) => r.seen_time_bounds(),
             Source::Rosbag2(r) => r.seen_time_bounds(),
+            Source::Ros1(r) => r.seen_time_bounds(),
             Source::Merged(m) => m
                 .readers
                 .iter()
@@ -289,6 +310,7 @@ impl LogReader {
         match &self.source {
             Source::Mcap(r) => r.inputs(),
             Source::Rosbag2(r) => r.inputs(),
+            Source::Ros1(r) => r.inputs(),
             Source::Merged(m) => m.readers.iter().flat_map(LogReader::inputs).collect(),
         }
     }
@@ -298,6 +320,7 @@ impl LogReader {
         match &self.source {
             Source::Mcap(r) => vec![r.facts()],
             Source::Rosbag2(r) => vec![r.facts()],
+            Source::Ros1(r) => vec![r.facts()],
             Source::Merged(m) => m.readers.iter().flat_map(LogReader::facts).collect(),
         }
     }
@@ -314,16 +337,29 @@ impl LogReader {
     /// Reads the next record into `record`, reusing its strings and vectors
     /// when it holds a message of the same type: the allocation-light way
     /// through a long log. `None` at the end.
+    ///
+    /// A message a mapping reads as several records (one per element of a
+    /// sliced array) gives them one call each, with its topic and log time;
+    /// one that gives none (an empty array) is counted as read and passed.
     pub fn next_into(&mut self, record: &mut Record) -> Option<Result<(), ReadError>> {
-        let item = match &mut self.source {
-            Source::Mcap(r) => r.next_into(record),
-            Source::Rosbag2(r) => r.next_into(record),
-            Source::Merged(m) => m.next_into(record),
-        };
-        if let Some(Ok(())) = item {
-            self.yielded += 1;
+        if self.batch.next_into(record) {
+            return Some(Ok(()));
         }
-        item
+        loop {
+            let item = match &mut self.source {
+                Source::Mcap(r) => r.next_into(record),
+                Source::Rosbag2(r) => r.next_into(record),
+                Source::Ros1(r) => r.next_into(record),
+                Source::Merged(m) => m.next_into(record),
+            };
+            if let Some(Ok(())) = item {
+                self.yielded += 1;
+                if !self.batch.take_from(record) {
+                    continue;
+                }
+            }
+            return item;
+        }
     }
 }
 

@@ -8,6 +8,7 @@ use meshwatch_analyze::{Broadcast, Odometry, PoseStamped, Status, TfMessage, Top
 use crate::bundled::normalize_type_name;
 use crate::cdr::CdrError;
 use crate::dynamic::Value;
+use crate::mapping::{ChannelMapping, Latest};
 use crate::message::RosMessage;
 
 /// One decoded message of the log schema.
@@ -157,6 +158,9 @@ pub struct Record {
     pub message: Message,
     /// The messages of the other log-schema types this record held before.
     spares: Spares,
+    /// The records after this one that the same message gave (a mapping's
+    /// sliced array), last first; `None` when it gave none at all.
+    rest: Option<Vec<Message>>,
 }
 
 /// Messages kept for their buffers, at most one per [`KnownType`]: a log
@@ -184,6 +188,29 @@ fn known_type(m: &Message) -> Option<KnownType> {
 }
 
 impl Record {
+    /// Fills the record with what `mapping` reads from `value`: the first
+    /// record, the others kept for [`Batch::take_from`].
+    pub(crate) fn fill_mapped(
+        &mut self,
+        value: &Value,
+        mapping: &ChannelMapping,
+        log_time_ns: u64,
+        latest: &Latest,
+    ) -> Result<(), String> {
+        let mut out = self.rest.take().unwrap_or_default();
+        out.clear();
+        let result = mapping.apply(value, log_time_ns, latest, &mut out);
+        if result.is_err() || out.is_empty() {
+            out.clear();
+            self.rest = result.is_err().then_some(out);
+            return result;
+        }
+        out.reverse();
+        self.message = out.pop().expect("not empty");
+        self.rest = Some(out);
+        Ok(())
+    }
+
     /// Makes `message` a `kind`, with a spare's buffers when there is one.
     pub(crate) fn prepare(&mut self, kind: KnownType) {
         if known_type(&self.message) == Some(kind) {
@@ -205,6 +232,49 @@ impl Record {
     }
 }
 
+/// The records still to come of one mapped message ([`Record::fill_mapped`]),
+/// kept by the reader between calls.
+#[derive(Debug, Default)]
+pub(crate) struct Batch {
+    /// Last first.
+    rest: Vec<Message>,
+    topic: Option<Arc<str>>,
+    log_time_ns: u64,
+}
+
+impl Batch {
+    /// Moves the records after the first out of a record just read;
+    /// `false` when its message gave no record at all.
+    pub(crate) fn take_from(&mut self, record: &mut Record) -> bool {
+        match &mut record.rest {
+            None => {
+                record.rest = Some(std::mem::take(&mut self.rest));
+                false
+            }
+            Some(rest) if rest.is_empty() => true,
+            Some(rest) => {
+                std::mem::swap(rest, &mut self.rest);
+                self.topic = Some(record.topic.clone());
+                self.log_time_ns = record.log_time_ns;
+                true
+            }
+        }
+    }
+
+    /// Fills `record` with the next record of the batch, when one is left.
+    pub(crate) fn next_into(&mut self, record: &mut Record) -> bool {
+        let Some(m) = self.rest.pop() else {
+            return false;
+        };
+        record.message = m;
+        if let Some(t) = &self.topic {
+            record.topic = t.clone();
+        }
+        record.log_time_ns = self.log_time_ns;
+        true
+    }
+}
+
 impl Default for Record {
     /// An empty record to read into; allocation-free (one shared `""`).
     fn default() -> Self {
@@ -217,6 +287,7 @@ impl Default for Record {
                 type_name: empty.clone(),
             },
             spares: Spares::default(),
+            rest: Some(Vec::new()),
         }
     }
 }

@@ -9,6 +9,11 @@
 //!
 //! Resolution refuses a definition that refers to itself and one nested
 //! deeper than [`MAX_DEPTH`], so that no definition can overflow the stack.
+//!
+//! A ROS 1 channel's definition (`ros1msg`) is resolved over ROS 1's own
+//! `std_msgs/Header` (with `seq`), `time` and `duration`
+//! ([`ros1_builtins`]), never over the ROS 2 ones bundled here, and an empty
+//! ROS 1 message takes no byte (ROS 2 pads one).
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -16,8 +21,8 @@ use std::sync::{Arc, OnceLock};
 
 use crate::bundled::BUNDLED;
 use crate::definition::{
-    full_type_name, parse_msg, parse_schema, ArrayKind, BaseType, DefError, Field, FieldType,
-    MsgSpec, Primitive, MAX_DEPTH,
+    full_type_name, parse_msg, parse_schema, ros1_builtins, ArrayKind, BaseType, DefError, Field,
+    FieldType, MsgSpec, Primitive, MAX_DEPTH,
 };
 
 /// Where a definition came from.
@@ -233,28 +238,37 @@ impl MsgRegistry {
     pub fn resolve(&self, name: &str) -> Result<Arc<MsgLayout>, DefError> {
         let full =
             full_type_name(name).ok_or_else(|| DefError::BadTypeName { name: name.into() })?;
-        self.resolve_over(&full, &HashMap::new())
+        self.resolve_over(&full, &HashMap::new(), true)
     }
 
-    /// Resolves the type `full` from `overlay` first, then this registry.
+    /// Resolves the type `full` from `overlay` first, then this registry;
+    /// `pad_empty` gives an empty message the byte ROS 2 pads it with.
     fn resolve_over(
         &self,
         full: &str,
         overlay: &HashMap<String, Arc<MsgSpec>>,
+        pad_empty: bool,
     ) -> Result<Arc<MsgLayout>, DefError> {
         Resolver {
             overlay,
             base: self,
             memo: HashMap::new(),
             stack: Vec::new(),
+            pad_empty,
         }
         .resolve(full, "the channel")
     }
 
-    /// Resolves `name` from a schema a recording embeds (`encoding` ros2msg
-    /// or ros2idl), falling back to this registry for types it leaves out.
-    /// An empty schema means none: the registry alone decides. Returns the
-    /// layout and where the top-level definition came from.
+    /// Resolves `name` from a schema a recording embeds (`encoding`
+    /// ros2msg, ros2idl or ros1msg), falling back to this registry for
+    /// types it leaves out. An empty schema means none: the registry alone
+    /// decides. Returns the layout and where the top-level definition came
+    /// from.
+    ///
+    /// A ros1msg layout is for the ROS 1 decoder: `Header`, `time`
+    /// and `duration` are ROS 1's, whatever the text embeds or leaves out
+    /// (the embedded text still wins when it defines them), and an empty
+    /// message takes no byte.
     pub fn resolve_schema(
         &self,
         name: &str,
@@ -264,11 +278,21 @@ impl MsgRegistry {
         let full =
             full_type_name(name).ok_or_else(|| DefError::BadTypeName { name: name.into() })?;
         let text = String::from_utf8_lossy(schema);
+        let ros1 = encoding == "ros1msg";
         let mut overlay = HashMap::new();
         if !text.trim().is_empty() {
             for spec in parse_schema(&full, encoding, &text)? {
                 overlay.entry(spec.name.clone()).or_insert(Arc::new(spec));
             }
+        } else if ros1 && !self.specs.contains_key(&full) {
+            // ROS 1 records a definition for every connection: an empty
+            // one is an empty message (`std_msgs/Empty`), of no bytes.
+            let empty = MsgSpec {
+                name: full.clone(),
+                fields: Vec::new(),
+                constants: Vec::new(),
+            };
+            overlay.insert(full.clone(), Arc::new(empty));
         }
         let source = if overlay.contains_key(&full) {
             DefinitionSource::Embedded
@@ -278,7 +302,12 @@ impl MsgRegistry {
                 None => DefinitionSource::Missing,
             }
         };
-        Ok((self.resolve_over(&full, &overlay)?, source))
+        if ros1 {
+            for spec in ros1_builtins() {
+                overlay.entry(spec.name.clone()).or_insert(Arc::new(spec));
+            }
+        }
+        Ok((self.resolve_over(&full, &overlay, !ros1)?, source))
     }
 
     /// Resolves `name` as an empty message: what a recording that embeds
@@ -298,7 +327,7 @@ impl MsgRegistry {
             }),
         )]);
         Ok((
-            self.resolve_over(&full, &overlay)?,
+            self.resolve_over(&full, &overlay, true)?,
             DefinitionSource::Embedded,
         ))
     }
@@ -309,6 +338,8 @@ struct Resolver<'a> {
     base: &'a MsgRegistry,
     memo: HashMap<String, Arc<MsgLayout>>,
     stack: Vec<String>,
+    /// ROS 2 (rosidl) gives an empty message one byte; ROS 1 none.
+    pad_empty: bool,
 }
 
 impl Resolver<'_> {
@@ -344,7 +375,7 @@ impl Resolver<'_> {
         let dummy;
         // An empty message still takes one byte on the wire (rosidl adds
         // `uint8 structure_needs_at_least_one_member`).
-        let fields: &[Field] = if spec.fields.is_empty() {
+        let fields: &[Field] = if spec.fields.is_empty() && self.pad_empty {
             dummy = [Field {
                 name: "structure_needs_at_least_one_member".into(),
                 ty: FieldType {

@@ -40,7 +40,8 @@ pub struct LogWriter {
 impl LogWriter {
     /// Creates `path`: a file for [`Format::Mcap`] (replaced if it exists), a
     /// new directory for the rosbag2 formats (which must not exist yet, as
-    /// `ros2 bag record` insists).
+    /// `ros2 bag record` insists). [`Format::Ros1Bag`] is refused
+    /// ([`WriteError::UnsupportedFormat`]): ROS 1 bags are only read.
     pub fn create(path: impl AsRef<Path>, format: Format) -> Result<Self, WriteError> {
         let path = path.as_ref().to_owned();
         let backend = match format {
@@ -50,6 +51,12 @@ impl LogWriter {
             }
             Format::Rosbag2Sqlite3 | Format::Rosbag2Mcap => {
                 Backend::Rosbag2(Box::new(Rosbag2Writer::create(&path, format)?))
+            }
+            Format::Ros1Bag => {
+                return Err(WriteError::UnsupportedFormat {
+                    path,
+                    format: format.name(),
+                })
             }
         };
         Ok(LogWriter { backend, path })

@@ -83,7 +83,14 @@ def grid_specs(grid: Union[Mapping[str, Any], Iterable[str]]) -> List[str]:
     return [str(s) for s in grid]
 
 
-def info(paths: Paths, msg_paths: Sequence[PathLike] = (), *, scan: bool = False) -> Dict[str, Any]:
+def info(
+    paths: Paths,
+    msg_paths: Sequence[PathLike] = (),
+    *,
+    scan: bool = False,
+    mission: Optional[PathLike] = None,
+    sets: Sequence[str] = (),
+) -> Dict[str, Any]:
     """What recordings hold, as ``meshwatch info --json [--scan]`` prints it.
 
     ``paths``: one recording or several (merged by log time): ``.mcap``
@@ -92,10 +99,18 @@ def info(paths: Paths, msg_paths: Sequence[PathLike] = (), *, scan: bool = False
     ``/status``) as robot NAME's, as the CLI's LOG arguments do.
     ``msg_paths``: directories of ``.msg`` files for types a recording
     carries no definition of. ``scan``: read every message rather than the
-    summaries.
+    summaries. ``mission``: a mission file whose ``[[topics]]`` map a team's
+    own message types onto the log schema (each topic's ``read_by`` says
+    what reads it); ``sets``: mission overrides, ``KEY=VALUE``.
     """
     return json.loads(
-        _native.info(_paths(paths), _paths(msg_paths) if msg_paths else [], scan)
+        _native.info(
+            _paths(paths),
+            _paths(msg_paths) if msg_paths else [],
+            scan,
+            None if mission is None else os.fspath(mission),
+            [str(s) for s in sets],
+        )
     )
 
 

@@ -34,7 +34,13 @@ class Analysis:
     object_estimates: Table
     rrd: Optional[Tuple[str, Optional[int], int]]
 
-def info(paths: Sequence[str], msg_paths: Sequence[str] = ..., scan: bool = False) -> str: ...
+def info(
+    paths: Sequence[str],
+    msg_paths: Sequence[str] = ...,
+    scan: bool = False,
+    mission: Optional[str] = None,
+    sets: Sequence[str] = ...,
+) -> str: ...
 def simulate(
     scenario: str,
     out: str,

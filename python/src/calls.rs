@@ -56,9 +56,18 @@ pub(crate) enum MissionArg {
 }
 
 /// `meshwatch info --json [--scan]`: the JSON text.
-pub(crate) fn info(paths: &[String], msg_paths: &[PathBuf], scan: bool) -> Result<String> {
+pub(crate) fn info(
+    paths: &[String],
+    msg_paths: &[PathBuf],
+    scan: bool,
+    mission: &MissionOptions,
+) -> Result<String> {
     anyhow::ensure!(!paths.is_empty(), "no log given");
-    let info = meshwatch::describe(&log_arguments(paths)?, msg_paths, scan)?;
+    let decoding = meshwatch::Decoding {
+        msg_paths: msg_paths.to_vec(),
+        mappings: mission.mappings()?,
+    };
+    let info = meshwatch::describe(&log_arguments(paths)?, &decoding, scan)?;
     Ok(serde_json::to_string(&info).expect("info serialises"))
 }
 
@@ -201,7 +210,7 @@ pub(crate) fn tune(req: TuneRequest) -> Result<Vec<Row>> {
     let paths = log_arguments(&req.logs)?;
     let grids = parse_grids(&req.grids)?;
     let all = settings(&grids);
-    let logs = decode(&paths)?;
+    let logs = decode(&paths, &req.mission)?;
     check_settings(&logs[0], &req.mission, &all)?;
     let plots = req.rrd.is_some() || req.png.is_some();
     let options = SweepOptions {

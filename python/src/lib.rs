@@ -163,16 +163,20 @@ fn import_table(obj: &Bound<'_, PyAny>) -> PyResult<Vec<RecordBatch>> {
         .map_err(|e| MeshwatchError::new_err(e.to_string()))
 }
 
-/// `meshwatch info --json` of the recordings (the JSON text).
+/// `meshwatch info --json` of the recordings (the JSON text); `mission`: a
+/// mission file whose `[[topics]]` map a team's own types.
 #[pyfunction]
-#[pyo3(signature = (paths, msg_paths=Vec::new(), scan=false))]
+#[pyo3(signature = (paths, msg_paths=Vec::new(), scan=false, mission=None, sets=Vec::new()))]
 fn info(
     py: Python<'_>,
     paths: Vec<String>,
     msg_paths: Vec<PathBuf>,
     scan: bool,
+    mission: Option<PathBuf>,
+    sets: Vec<String>,
 ) -> PyResult<String> {
-    run(py, move || calls::info(&paths, &msg_paths, scan))
+    let mission = calls::mission_options(mission.map(calls::MissionArg::Path), sets, None);
+    run(py, move || calls::info(&paths, &msg_paths, scan, &mission))
 }
 
 /// Simulates a scenario into a log; what was written, as a dict.

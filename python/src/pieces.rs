@@ -71,16 +71,17 @@ pub(crate) fn pieces(log: &str, settings: &[Setting], mission: &MissionOptions) 
         setting: setting.clone(),
         outcome,
     };
-    let loaded = match crate::calls::log_arguments(&[log.to_string()]).and_then(|p| decode(&p)) {
-        Ok(mut l) => l.remove(0),
-        Err(e) => {
-            let message = format!("{e:#}");
-            return settings
-                .iter()
-                .map(|s| piece(s, Err(message.clone())))
-                .collect();
-        }
-    };
+    let loaded =
+        match crate::calls::log_arguments(&[log.to_string()]).and_then(|p| decode(&p, mission)) {
+            Ok(mut l) => l.remove(0),
+            Err(e) => {
+                let message = format!("{e:#}");
+                return settings
+                    .iter()
+                    .map(|s| piece(s, Err(message.clone())))
+                    .collect();
+            }
+        };
     settings
         .iter()
         .map(|s| {

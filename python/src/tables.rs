@@ -451,6 +451,7 @@ pub(crate) fn pieces_schema(keys: &[String]) -> SchemaRef {
         Field::new("messages_read", DataType::UInt64, true),
         Field::new("robots", DataType::Int64, true),
         Field::new("profile", DataType::Utf8, true),
+        Field::new("score_truth", DataType::Utf8, true),
     ]);
     Arc::new(Schema::new(fields))
 }
@@ -597,6 +598,11 @@ pub(crate) fn pieces(pieces: &[Piece], keys: &[String]) -> Result<RecordBatch> {
         pr.append_option(o.map(|p| p.profile));
     }
     cols.push(Arc::new(pr.finish()));
+    let mut truth = StringBuilder::new();
+    for s in &sc {
+        truth.append_option(s.map(|s| s.truth));
+    }
+    cols.push(Arc::new(truth.finish()));
     // Builders make their own field names for lists and maps; take the schema's.
     let cols: Vec<ArrayRef> = cols
         .into_iter()
@@ -728,6 +734,18 @@ pub(crate) fn pieces_from(
         let outside = map("honest_time_outside_bounds")?;
         let signature = map("signature_delay_s")?;
         let err_m = fl("object_estimate_error_m")?;
+        // Pieces written before `score_truth` was a column were scored
+        // against the truth their logs embed.
+        let truth: Vec<&'static str> = match b.column_by_name("score_truth") {
+            None => vec!["embedded"; b.num_rows()],
+            Some(_) => st("score_truth")?
+                .iter()
+                .map(|t| match t.as_deref() {
+                    Some("witnessed") => "witnessed",
+                    _ => "embedded",
+                })
+                .collect(),
+        };
         let max_err_m = fl("object_estimate_max_error_m")?;
         let duration = fl("duration_s")?;
         let read = u("messages_read")?;
@@ -746,6 +764,7 @@ pub(crate) fn pieces_from(
                     isolated_by: from_json(&isolated_by[i], "isolated_by_json")?,
                     score: has[i].unwrap_or(false).then(|| Score {
                         definitions: definitions.clone(),
+                        truth: truth[i],
                         attacked: attacked[i].clone(),
                         detected: detected[i].clone(),
                         missed: missed[i].clone(),

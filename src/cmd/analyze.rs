@@ -27,6 +27,9 @@ pub(crate) struct AnalyzeArgs {
     /// Write the JSON report here.
     #[arg(long)]
     pub report: Option<PathBuf>,
+    /// Write the summary as Markdown tables here (e.g. "$GITHUB_STEP_SUMMARY").
+    #[arg(long = "summary-md", value_name = "FILE")]
+    pub summary_md: Option<PathBuf>,
     /// A directory of .msg files for types the recording carries no
     /// definition of (repeatable).
     #[arg(long = "msg-path", value_name = "DIR")]
@@ -96,6 +99,11 @@ pub(crate) fn run(args: AnalyzeArgs) -> Result<ExitCode> {
     if let Some(out) = &args.report {
         let json = serde_json::to_vec_pretty(&outcome.report).expect("a report serialises");
         write_atomically(out, &json)?;
+    }
+    if let Some(out) = &args.summary_md {
+        let title = meshwatch::recording_name(&options.logs);
+        let markdown = meshwatch::summary_markdown(&outcome.report, &title);
+        write_atomically(out, markdown.as_bytes())?;
     }
     let drawn = match drawing {
         Some(drawing) => finish_drawing(&outcome, drawing)?,

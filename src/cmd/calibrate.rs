@@ -33,8 +33,12 @@ pub(crate) struct CalibrateArgs {
 
 /// Replays the segment and prints (and writes) the calibration.
 pub(crate) fn run(args: &CalibrateArgs) -> Result<std::process::ExitCode> {
-    let log = load(&args.log)?;
     let mission = args.mission.options();
+    let decoding = meshwatch::Decoding {
+        mappings: mission.mappings()?,
+        ..Default::default()
+    };
+    let log = load(&args.log, &decoding)?;
     let mut setup = mission.setup(&log.info, &[])?;
     let profile = mission.profile(&log.info)?;
     let opening = opening_in_memory(&log, &setup, profile);

@@ -27,11 +27,27 @@ pub(crate) struct InfoArgs {
     /// A directory of .msg files (repeatable).
     #[arg(long = "msg-path", value_name = "DIR")]
     pub(crate) msg_paths: Vec<PathBuf>,
+    /// A mission file whose [[topics]] map a team's own types onto the
+    /// log schema; `info` shows what each topic is read as.
+    #[arg(long)]
+    pub(crate) mission: Option<PathBuf>,
+    /// Override a mission key (repeatable), as for `analyze`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub(crate) sets: Vec<String>,
 }
 
 /// Prints the description; exit 2 when something was lost or undecodable.
 pub(crate) fn run(args: &InfoArgs) -> Result<ExitCode> {
-    let info = meshwatch::describe(&args.logs, &args.msg_paths, args.scan)?;
+    let mission = meshwatch::MissionOptions {
+        file: args.mission.clone().map(meshwatch::MissionFile::Path),
+        sets: args.sets.clone(),
+        profile: None,
+    };
+    let decoding = meshwatch::Decoding {
+        msg_paths: args.msg_paths.clone(),
+        mappings: mission.mappings()?,
+    };
+    let info = meshwatch::describe(&args.logs, &decoding, args.scan)?;
     if args.json {
         sayln!(
             "{}",

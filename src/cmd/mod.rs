@@ -2,6 +2,8 @@
 
 pub(crate) mod analyze;
 pub(crate) mod calibrate;
+pub(crate) mod check;
+pub(crate) mod diff;
 pub(crate) mod info;
 pub(crate) mod simulate;
 pub(crate) mod tune;

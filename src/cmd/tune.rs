@@ -61,9 +61,9 @@ pub(crate) fn run(args: &TuneArgs) -> Result<Vec<Row>> {
     let grids = parse_grids(&args.grids)?;
     let all = settings(&grids);
     let started = Instant::now();
-    let logs = decode(&args.logs)?;
-    let decoded = started.elapsed();
     let mission = args.mission.options();
+    let logs = decode(&args.logs, &mission)?;
+    let decoded = started.elapsed();
     // Check every setting against the first log's mission before the sweep,
     // so that a bad grid value fails at once, naming its key.
     check_settings(&logs[0], &mission, &all)?;

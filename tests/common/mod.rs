@@ -45,6 +45,21 @@ pub(crate) fn scratch_path(name: &str) -> PathBuf {
     path
 }
 
+/// The file's SHA-256 as coreutils' `sha256sum` computes it: a hasher that
+/// shares nothing with the product's.
+pub(crate) fn sha256sum(path: &Path) -> String {
+    let out = std::process::Command::new("sha256sum")
+        .arg(path)
+        .output()
+        .expect("sha256sum runs");
+    assert!(out.status.success());
+    String::from_utf8_lossy(&out.stdout)
+        .split_whitespace()
+        .next()
+        .expect("a hash")
+        .to_string()
+}
+
 /// The `meshwatch` binary under test (the root package's tests only).
 pub(crate) fn meshwatch() -> Command {
     // Cargo sets it for the root package's tests only; ingest's never call this.

@@ -8,10 +8,13 @@
 mod common;
 mod cut;
 mod edges;
+mod evidence;
 mod fleet_conventions;
 mod mcap;
 
 mod analyze;
+mod check;
+mod diff;
 mod foxglove;
 mod hostile;
 mod independent;
@@ -20,6 +23,7 @@ mod realdata;
 mod rrd;
 mod simulate;
 mod stamps;
+mod team_logs;
 mod truncated;
 mod tune;
 mod verify;

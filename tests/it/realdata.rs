@@ -30,7 +30,7 @@ use crate::common::{meshwatch, repo_root, scratch};
 
 /// `../shared/realdata` from the project root, or `MESHWATCH_REALDATA`;
 /// `None` (and a note) when it is absent.
-fn realdata() -> Option<PathBuf> {
+pub(crate) fn realdata() -> Option<PathBuf> {
     let dir = std::env::var_os("MESHWATCH_REALDATA")
         .map(PathBuf::from)
         .unwrap_or_else(|| repo_root().join("../shared/realdata"));

@@ -8,7 +8,7 @@ use std::process::Output;
 
 use serde_json::Value;
 
-use crate::common::{meshwatch, run_ok, scratch};
+use crate::common::{meshwatch, run_ok, scratch, sha256sum};
 
 fn verify(report: &Path) -> Output {
     meshwatch()
@@ -126,19 +126,4 @@ fn a_file_that_is_no_report_is_an_error_naming_it() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains(&path.display().to_string()), "{err}");
     assert!(err.contains("provenance"), "{err}");
-}
-
-/// The file's SHA-256 as coreutils' `sha256sum` computes it: a hasher that
-/// shares nothing with the product's.
-fn sha256sum(path: &Path) -> String {
-    let out = std::process::Command::new("sha256sum")
-        .arg(path)
-        .output()
-        .expect("sha256sum runs");
-    assert!(out.status.success());
-    String::from_utf8_lossy(&out.stdout)
-        .split_whitespace()
-        .next()
-        .expect("a hash")
-        .to_string()
 }

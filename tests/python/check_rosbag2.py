@@ -1,15 +1,17 @@
 #!/usr/bin/env python3
 """Read a rosbag2 bag with rosbags and decode every message.
 
-Usage: check_rosbag2.py [--all] BAG_DIR
+Usage: check_rosbag2.py [--all | --raw] BAG_DIR
 
 Types come only from the definitions the bag embeds (an empty typestore), so
-this also checks those. Prints one JSON object on stdout:
+this also checks those; with --raw the messages are counted, not decoded (a
+bag that embeds no definitions: Galactic's and older). Prints one JSON object
+on stdout:
   storage       the rosbags storage plugin that read it (Sqlite3Reader, McapReader)
   ros_distro, message_count
   topics        {topic: {type, count}}
   custom_data   metadata.yaml's custom_data
-  first         {topic: first decoded message as nested JSON}
+  first         {topic: first decoded message as nested JSON} (empty with --raw)
   messages      with --all: {topic: [every decoded message]}
 Exits 1 (with the reason on stderr) when the bag cannot be read or a message
 cannot be decoded.
@@ -45,7 +47,7 @@ def fail(why):
     sys.exit(1)
 
 
-def main(path, dump_all):
+def main(path, dump_all, raw_only):
     bag = Path(path)
     try:
         with Reader(bag) as plain:
@@ -53,17 +55,22 @@ def main(path, dump_all):
             custom = plain.storage.metadata.custom
             distro = plain.ros_distro
             declared = {c.topic: (c.msgtype, c.msgcount) for c in plain.connections}
-        topics = {t: {"type": ty, "count": 0} for t, (ty, _n) in declared.items()}
-        first, messages, total = {}, {}, 0
-        with AnyReader([bag], default_typestore=get_typestore(Stores.EMPTY)) as reader:
-            for conn, _timestamp, raw in reader.messages():
-                msg = reader.deserialize(raw, conn.msgtype)
-                topics[conn.topic]["count"] += 1
-                total += 1
-                decoded = to_json(msg)
-                first.setdefault(conn.topic, decoded)
-                if dump_all:
-                    messages.setdefault(conn.topic, []).append(decoded)
+            topics = {t: {"type": ty, "count": 0} for t, (ty, _n) in declared.items()}
+            first, messages, total = {}, {}, 0
+            if raw_only:
+                for conn, _timestamp, _raw in plain.messages():
+                    topics[conn.topic]["count"] += 1
+                    total += 1
+        if not raw_only:
+            with AnyReader([bag], default_typestore=get_typestore(Stores.EMPTY)) as reader:
+                for conn, _timestamp, raw in reader.messages():
+                    msg = reader.deserialize(raw, conn.msgtype)
+                    topics[conn.topic]["count"] += 1
+                    total += 1
+                    decoded = to_json(msg)
+                    first.setdefault(conn.topic, decoded)
+                    if dump_all:
+                        messages.setdefault(conn.topic, []).append(decoded)
     except Exception as e:  # noqa: BLE001 - any failure is the finding
         fail(f"{type(e).__name__}: {e}")
     for topic, (_ty, count) in declared.items():
@@ -86,7 +93,8 @@ def main(path, dump_all):
 if __name__ == "__main__":
     args = sys.argv[1:]
     dump_all = "--all" in args
-    args = [a for a in args if a != "--all"]
-    if len(args) != 1:
-        fail("usage: check_rosbag2.py [--all] BAG_DIR")
-    main(args[0], dump_all)
+    raw_only = "--raw" in args
+    args = [a for a in args if a not in ("--all", "--raw")]
+    if len(args) != 1 or (dump_all and raw_only):
+        fail("usage: check_rosbag2.py [--all | --raw] BAG_DIR")
+    main(args[0], dump_all, raw_only)

@@ -45,6 +45,7 @@ use crate::observer::{Evidence, Observer, Packet, RobotId, Transition};
 use crate::schema::{Broadcast, Odometry, Status, Time};
 use crate::setup::DetectorSetup;
 use crate::unused::Unused;
+use crate::witness::Witness;
 use collector::Collector;
 use guard::ClockGuard;
 
@@ -108,6 +109,8 @@ pub struct Replay {
     messages: MessageUse,
     status_compared: u64,
     disagreements: Vec<Disagreement>,
+    /// The broadcasts compared with the true poses (motion capture).
+    witness: Witness,
 }
 
 impl Replay {
@@ -160,6 +163,7 @@ impl Replay {
             messages: MessageUse::default(),
             status_compared: 0,
             disagreements: Vec::new(),
+            witness: Witness::default(),
         };
         for name in robots.names() {
             r.robot(name);
@@ -247,6 +251,7 @@ impl Replay {
                     }
                 };
                 self.end_s = self.end_s.max(t);
+                self.witness.truth(id, t, p);
                 if self.options.trails {
                     self.tracks[id as usize]
                         .truth
@@ -313,6 +318,8 @@ impl Replay {
             let id = self.robot(n);
             packet.neighbors.push(id);
         }
+        self.witness
+            .broadcast(sender, t, [msg.position[0], msg.position[1]]);
         if self.options.trails && t > self.last_track_stamp[sender as usize] {
             self.last_track_stamp[sender as usize] = t;
             let tr = &mut self.tracks[sender as usize];
@@ -423,6 +430,7 @@ impl Replay {
         let model = &self.setup.mission.model;
         let dt = self.setup.dynamics.dt;
         let me = Vec2::new(state[0], state[1]);
+        self.witness.broadcast(j, t, [state[0], state[1]]);
         let sigma_v = self.setup.kalman.residual_std()[2];
         self.fits[j as usize].observe(t, &state, sigma_v, 1.5 * dt);
         let window = self.setup.timing.window(t, dt);
@@ -619,6 +627,10 @@ impl Replay {
 
     /// Ends the replay.
     pub fn finish(mut self) -> Analysis {
+        let witnessed = std::mem::take(&mut self.witness);
+        let witnessed = witnessed
+            .has_truth()
+            .then(|| witnessed.finish(|id| self.robots.name(id).to_string()));
         let mut final_verdicts = BTreeMap::new();
         for &(i, j) in self.collector.pairs.keys() {
             final_verdicts.insert((i, j), self.observers[i as usize].verdict(j));
@@ -688,6 +700,7 @@ impl Replay {
                 .then(|| self.frames.world_frame())
                 .flatten(),
             placements: self.placements,
+            witnessed,
         }
     }
 }

@@ -262,6 +262,9 @@ pub struct Analysis {
     pub world_frame: Option<String>,
     /// How each robot's odometry was placed in the world frame, by id.
     pub placements: Vec<Option<Placement>>,
+    /// What the true poses witnessed of the broadcasts, when the log has
+    /// true poses (motion capture).
+    pub witnessed: Option<crate::witness::Witnessed>,
 }
 
 /// How a robot's odometry was placed in the world frame.

@@ -61,8 +61,14 @@ pub struct Report {
     /// not simply taken as logged (docs/model.md, *Frames*).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub frames: Option<FramesReport>,
+    /// What the true poses (motion capture) witnessed of the broadcasts,
+    /// when the log has true poses: the attacks they show, scored against
+    /// when the log embeds no ground truth.
     #[serde(skip_serializing_if = "Option::is_none")]
-    /// The score against ground truth, when the log has it.
+    pub witnessed: Option<crate::witness::Witnessed>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    /// The score against ground truth: the log's, or else the attacks the
+    /// true poses witnessed (`score.truth` says which).
     pub score: Option<Score>,
     /// What the caller found the user could do to get more out of the logs
     /// (for example the `NAME=PATH` form for a robot's own recording).
@@ -363,6 +369,9 @@ pub struct DisagreementReport {
 pub struct Score {
     /// What the counts below count.
     pub definitions: ScoreDefinitions,
+    /// The ground truth scored against: `embedded` (the log's), or
+    /// `witnessed` (the attacks the true poses show, [`Report::witnessed`]).
+    pub truth: &'static str,
     /// The robots the ground truth says were attacked.
     pub attacked: Vec<String>,
     /// Attacked robots detected ([`ScoreDefinitions::detection`]).
@@ -583,9 +592,16 @@ impl Report {
                 })
                 .collect(),
         };
-        let score = input
-            .truth
-            .map(|g| score::score(a, setup, g, &object_estimates));
+        let witnessed_truth = a
+            .witnessed
+            .as_ref()
+            .filter(|w| w.note.is_none())
+            .map(|w| w.ground_truth(a.robots.names().to_vec()));
+        let score = match (input.truth, &witnessed_truth) {
+            (Some(g), _) => Some(score::score(a, setup, g, &object_estimates, "embedded")),
+            (None, Some(g)) => Some(score::score(a, setup, g, &object_estimates, "witnessed")),
+            (None, None) => None,
+        };
         Report {
             meshwatch: env!("CARGO_PKG_VERSION"),
             logs: input.logs,
@@ -604,6 +620,7 @@ impl Report {
             clocks: a.clocks.clone(),
             noise: input.noise_fit.cloned(),
             frames: frames_report(a),
+            witnessed: a.witnessed.clone(),
             score,
             hints: Vec::new(),
             provenance: None,

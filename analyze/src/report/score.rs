@@ -24,6 +24,7 @@ pub(super) fn score(
     setup: &DetectorSetup,
     g: &GroundTruth,
     objects: &[ObjectReport],
+    truth: &'static str,
 ) -> Score {
     let attacked: BTreeSet<String> = g.attacks.iter().map(|w| w.robot.clone()).collect();
     let is_attacked = |id: RobotId| attacked.contains(a.robots.name(id));
@@ -126,6 +127,7 @@ pub(super) fn score(
     }
     Score {
         definitions: DEFINITIONS,
+        truth,
         signature_delay_s,
         attacked: attacked.into_iter().collect(),
         detected,

@@ -150,12 +150,35 @@ impl Report {
                 "\nscore: attacked {:?}, detected {:?}, missed {:?}, false isolations {} ({:.3} per pair-hour)",
                 s.attacked, s.detected, s.missed, s.false_isolations, s.false_isolations_per_pair_hour
             );
+            if s.truth == "witnessed" {
+                let _ = writeln!(
+                    o,
+                    "  against the attacks motion capture witnessed (the log embeds no ground truth): a broadcast off its sender's true pose by more than {:.3} m",
+                    self.witnessed.as_ref().and_then(|w| w.threshold_m).unwrap_or(f64::NAN)
+                );
+                for a in self.witnessed.iter().flat_map(|w| &w.attacks) {
+                    let _ = writeln!(
+                        o,
+                        "  {} off its true pose from {:.1} s{}",
+                        a.robot,
+                        a.start_s,
+                        a.end_s
+                            .map_or_else(String::new, |e| format!(" to {e:.1} s"))
+                    );
+                }
+            }
             for (robot, d) in &s.first_detection_delay_s {
                 let _ = writeln!(
                     o,
                     "  {robot} first isolated {d:.1} s after its attack began"
                 );
             }
+        } else if let Some(note) = self.witnessed.as_ref().and_then(|w| w.note.as_deref()) {
+            let _ = writeln!(
+                o,
+                "
+no score: {note}"
+            );
         }
         if self.fidelity.compared > 0 {
             let _ = writeln!(

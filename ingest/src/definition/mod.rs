@@ -1,14 +1,18 @@
 //! Message definitions, parsed: ros2msg text ([`ros2msg`]) and ros2idl
-//! ([`ros2idl`]) as rosbag2 and MCAP embed them, into [`MsgSpec`]s (one per
-//! message type, fields in wire order). This module holds what both parsers
-//! produce and share.
+//! ([`ros2idl`]) as rosbag2 and MCAP embed them, and ros1msg ([`ros1msg`],
+//! a ROS 1 bag's `message_definition`, read by the ros2msg parser in its ROS
+//! 1 dialect), into [`MsgSpec`]s (one per message type, fields in wire
+//! order). This module holds what the parsers produce and share.
 //!
 //! Sans-io: the parsers take `&str` and return specs or a [`DefError`] naming
 //! the line. They do not resolve the types a field refers to; that is
 //! [`crate::registry`]'s job.
 
+mod ros1msg;
 mod ros2idl;
 mod ros2msg;
+
+pub(crate) use ros1msg::ros1_builtins;
 
 pub use ros2idl::parse_idl;
 pub(crate) use ros2msg::service_event_schema;
@@ -230,8 +234,8 @@ pub enum DefError {
         /// The bound on nesting.
         max: usize,
     },
-    /// A schema encoding other than ros2msg and ros2idl.
-    #[error("message definition encoding {encoding:?} is not supported (ros2msg and ros2idl are)")]
+    /// A schema encoding other than ros2msg, ros2idl and ros1msg.
+    #[error("message definition encoding {encoding:?} is not supported (ros2msg, ros2idl and ros1msg are)")]
     UnsupportedEncoding {
         /// The encoding the recording names.
         encoding: String,
@@ -285,12 +289,14 @@ fn parse_bound(text: &str) -> Result<usize, &'static str> {
     Ok(n)
 }
 
-/// Parses a schema in `encoding` (`ros2msg` or `ros2idl`); `name` is the
-/// top-level type (a ros2msg text does not name it).
+/// Parses a schema in `encoding` (`ros2msg`, `ros2idl`, or `ros1msg`, a
+/// ROS 1 bag's `message_definition`); `name` is the top-level type (a
+/// ros2msg or ros1msg text does not name it).
 pub fn parse_schema(name: &str, encoding: &str, text: &str) -> Result<Vec<MsgSpec>, DefError> {
     match encoding {
         "ros2msg" | "" => parse_msg_schema(name, text),
         "ros2idl" => parse_idl(text),
+        "ros1msg" => ros1msg::parse_ros1msg_schema(name, text),
         other => Err(DefError::UnsupportedEncoding {
             encoding: other.to_owned(),
         }),

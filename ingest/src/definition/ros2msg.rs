@@ -10,9 +10,27 @@ use super::{
     Field, FieldType, MsgSpec, Primitive,
 };
 
+/// Which `.msg` language a text is in: where ROS 1 and ROS 2 differ.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Dialect {
+    Ros2,
+    /// `byte` is `int8` and `char` is `uint8`; a `string` constant's value
+    /// is the rest of its line, `#` included.
+    Ros1,
+}
+
 /// Parses a ros2msg schema: `name`'s own text, then `MSG: pkg/Type`
 /// sections. Returns every type it defines, `name` first.
 pub fn parse_msg_schema(name: &str, text: &str) -> Result<Vec<MsgSpec>, DefError> {
+    parse_sections(name, text, Dialect::Ros2)
+}
+
+/// A schema of either dialect: the top-level type's lines, then sections.
+pub(super) fn parse_sections(
+    name: &str,
+    text: &str,
+    dialect: Dialect,
+) -> Result<Vec<MsgSpec>, DefError> {
     let top = full_type_name(name).ok_or_else(|| DefError::BadTypeName { name: name.into() })?;
     let mut specs = Vec::new();
     let mut current = top;
@@ -21,7 +39,7 @@ pub fn parse_msg_schema(name: &str, text: &str) -> Result<Vec<MsgSpec>, DefError
     for (i, line) in text.lines().enumerate() {
         let lineno = i + 1;
         if is_separator(line) {
-            specs.push(parse_msg_lines(&current, &body)?);
+            specs.push(parse_msg_lines(&current, &body, dialect)?);
             body.clear();
             expect_header = true;
             continue;
@@ -48,7 +66,7 @@ pub fn parse_msg_schema(name: &str, text: &str) -> Result<Vec<MsgSpec>, DefError
         body.push((lineno, line));
     }
     if !expect_header {
-        specs.push(parse_msg_lines(&current, &body)?);
+        specs.push(parse_msg_lines(&current, &body, dialect)?);
     }
     Ok(specs)
 }
@@ -119,7 +137,7 @@ pub(crate) fn service_event_schema(name: &str, text: &str) -> Option<String> {
 pub fn parse_msg(name: &str, text: &str) -> Result<MsgSpec, DefError> {
     let full = full_type_name(name).ok_or_else(|| DefError::BadTypeName { name: name.into() })?;
     let lines: Vec<(usize, &str)> = text.lines().enumerate().map(|(i, l)| (i + 1, l)).collect();
-    parse_msg_lines(&full, &lines)
+    parse_msg_lines(&full, &lines, Dialect::Ros2)
 }
 
 /// The byte index of the `#` that starts a comment, outside quotes.
@@ -136,7 +154,11 @@ fn comment_start(line: &str) -> Option<usize> {
     None
 }
 
-fn parse_msg_lines(name: &str, lines: &[(usize, &str)]) -> Result<MsgSpec, DefError> {
+fn parse_msg_lines(
+    name: &str,
+    lines: &[(usize, &str)],
+    dialect: Dialect,
+) -> Result<MsgSpec, DefError> {
     let pkg = package_of(name).to_owned();
     let mut spec = MsgSpec {
         name: name.to_owned(),
@@ -150,6 +172,12 @@ fn parse_msg_lines(name: &str, lines: &[(usize, &str)]) -> Result<MsgSpec, DefEr
             text: raw.to_owned(),
             why,
         };
+        if dialect == Dialect::Ros1 {
+            if let Some(c) = ros1_string_constant(raw) {
+                spec.constants.push(c);
+                continue;
+            }
+        }
         let code = match comment_start(raw) {
             Some(i) => &raw[..i],
             None => raw,
@@ -162,7 +190,7 @@ fn parse_msg_lines(name: &str, lines: &[(usize, &str)]) -> Result<MsgSpec, DefEr
             .split_once(|c: char| c.is_whitespace())
             .ok_or_else(|| bad("expected `type name`"))?;
         let rest = rest.trim();
-        let ty = parse_msg_type(ty_text, &pkg).map_err(bad)?;
+        let ty = parse_msg_type(ty_text, &pkg, dialect).map_err(bad)?;
         // A constant: `TYPE NAME=value` (a `#` inside quotes was kept above).
         if let Some((cname, value)) = rest.split_once('=') {
             let cname = cname.trim();
@@ -198,6 +226,22 @@ fn parse_msg_lines(name: &str, lines: &[(usize, &str)]) -> Result<MsgSpec, DefEr
     Ok(spec)
 }
 
+/// A ROS 1 `string NAME=value` line: its value is everything after the
+/// `=`, trimmed, comment marks and quotes included (as genmsg reads it).
+fn ros1_string_constant(raw: &str) -> Option<Constant> {
+    let rest = raw.trim_start().strip_prefix("string")?;
+    if !rest.starts_with(|c: char| c.is_whitespace()) {
+        return None;
+    }
+    let (name, value) = rest.split_once('=')?;
+    let name = name.trim();
+    is_identifier(name).then(|| Constant {
+        name: name.to_owned(),
+        ty: BaseType::String { bound: None },
+        value: value.trim().to_owned(),
+    })
+}
+
 fn is_identifier(s: &str) -> bool {
     let mut chars = s.chars();
     matches!(chars.next(), Some(c) if c.is_ascii_alphabetic())
@@ -205,7 +249,7 @@ fn is_identifier(s: &str) -> bool {
 }
 
 /// `float64[<=3]`, `string<=10[]`, `geometry_msgs/Point[2]`, `Header`, ...
-fn parse_msg_type(text: &str, pkg: &str) -> Result<FieldType, &'static str> {
+fn parse_msg_type(text: &str, pkg: &str, dialect: Dialect) -> Result<FieldType, &'static str> {
     let (base_text, array) = match text.split_once('[') {
         None => (text, ArrayKind::Single),
         Some((base, rest)) => {
@@ -225,7 +269,11 @@ fn parse_msg_type(text: &str, pkg: &str) -> Result<FieldType, &'static str> {
         }
     };
     let base = if let Some(p) = Primitive::from_msg_name(base_text) {
-        BaseType::Primitive(p)
+        BaseType::Primitive(match (dialect, p) {
+            (Dialect::Ros1, Primitive::Byte) => Primitive::I8,
+            (Dialect::Ros1, Primitive::Char) => Primitive::U8,
+            _ => p,
+        })
     } else if base_text == "string" {
         BaseType::String { bound: None }
     } else if base_text == "wstring" {

@@ -50,6 +50,12 @@ impl Rosbag2Writer {
                 path: dir.to_owned(),
             });
         }
+        if format == Format::Ros1Bag {
+            return Err(WriteError::UnsupportedFormat {
+                path: dir.to_owned(),
+                format: format.name(),
+            });
+        }
         std::fs::create_dir_all(dir).map_err(|e| WriteError::io(dir, e))?;
         let stem = dir
             .file_name()
@@ -60,6 +66,7 @@ impl Rosbag2Writer {
                 let w = SqliteWriter::create(&dir.join(&name), DISTRO)?;
                 ("sqlite3", name, Storage::Sqlite(w))
             }
+            Format::Ros1Bag => unreachable!("refused before the directory is made"),
             Format::Rosbag2Mcap | Format::Mcap => {
                 let name = format!("{stem}_0.mcap");
                 let path = dir.join(&name);

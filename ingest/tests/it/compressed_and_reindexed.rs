@@ -449,15 +449,20 @@ fn error_chains_say_each_thing_once() {
     };
     let t = assert_no_repeat(&e);
     assert_eq!(t.matches("malformed").count(), 1, "{t}");
-    // A ROS 1 bag: what it is and what to do.
+    // An old ROS 1 bag: what it is and what to do; a ROS 1 bag (2.0)
+    // that is not one: what is wrong.
     let ros1 = scratch_path("errs.bag");
-    std::fs::write(&ros1, b"#ROSBAG V2.0\n\0\0\0\0").unwrap();
+    std::fs::write(&ros1, b"#ROSRECORD V1.2\n\0\0\0\0").unwrap();
     let e = open(&ros1).err().unwrap();
     let t = assert_no_repeat(&e);
     assert!(
-        t.contains("a ROS 1 bag (format 2.0)") && t.contains("rosbags-convert"),
+        t.contains("a ROS 1 bag of format 1.2") && t.contains("rosbag filter"),
         "{t}"
     );
+    std::fs::write(&ros1, b"#ROSBAG V2.0\n\0\0\0\0").unwrap();
+    let e = open(&ros1).err().unwrap();
+    let t = assert_no_repeat(&e);
+    assert!(t.contains("not a ROS 1 bag"), "{t}");
 }
 
 fn sha256_hex(data: &[u8]) -> String {

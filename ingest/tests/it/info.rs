@@ -62,6 +62,7 @@ fn each_form_of_a_log_describes_the_same_robots_and_counts() {
             "message_encoding": "cdr",
             "schema_encoding": "ros2msg",
             "undecodable": null,
+            "read_by": "schema",
         })
     );
     let text = render(&infos[1]);

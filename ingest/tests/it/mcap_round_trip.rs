@@ -170,7 +170,7 @@ fn undecodable_messages_are_counted_with_topic_time_and_reason() {
             ),
             (
                 "/robot2/received".to_owned(),
-                "message encoding \"json\" is not CDR".to_owned(),
+                "message encoding \"json\" is neither CDR nor ROS 1".to_owned(),
                 60,
                 1
             ),

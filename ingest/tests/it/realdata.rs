@@ -414,14 +414,17 @@ fn where_nothing_decodes_the_span_comes_from_log_times_and_the_reason_is_given()
                 .undecodable
                 .as_deref()
                 .unwrap_or_else(|| panic!("{rel}: no reason"));
-            assert!(why.contains("\"wrong_format\" is not CDR"), "{why}");
+            assert!(
+                why.contains("\"wrong_format\" is neither CDR nor ROS 1"),
+                "{why}"
+            );
             for t in info.topics.iter().filter(|t| t.count > 0) {
                 assert_eq!(t.message_encoding, "wrong_format");
                 assert!(t
                     .undecodable
                     .as_deref()
                     .unwrap()
-                    .contains("meshwatch decodes ROS 2 CDR"));
+                    .contains("meshwatch decodes `cdr` and `ros1`"));
             }
             // No "definition unusable" warnings for channels not decoded.
             assert!(
