@@ -210,7 +210,7 @@ no score: {note}"
             ),
             (
                 "neighbor_record_missing",
-                "a teammate broadcast the control used is not in the log (a record the recorder lost)",
+                "a teammate broadcast the control used is not among the observer's records (the recorder lost it, or the observer never received it: a gap in what it heard of that teammate)",
             ),
         ] {
             if let Some(n) = self.messages.no_residual.get(key).filter(|n| **n > 0) {
