@@ -46,7 +46,9 @@ pub struct TopicMapping {
     /// (`tb3_{id}`). Needed when a sender or neighbour is an integer.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub robot_ids: Option<String>,
-    /// Schema field -> message path (see [`MappedRole::fields`]).
+    /// Schema field -> message path (see [`MappedRole::fields`]). None at
+    /// all: the topic carries the role's own schema type under another
+    /// name (`/{robot}/odometry/filtered`, `nav_msgs/msg/Odometry`).
     #[serde(default)]
     pub fields: BTreeMap<String, String>,
 }
@@ -287,6 +289,9 @@ impl TopicMapping {
             if let Err(e) = MessagePath::parse(path) {
                 return Err(bad(format!("fields.{name}"), e));
             }
+        }
+        if self.fields.is_empty() {
+            return Ok(()); // the role's own schema type, renamed
         }
         for f in known.iter().filter(|f| f.required) {
             if !self.fields.contains_key(f.name) {

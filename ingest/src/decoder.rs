@@ -42,6 +42,9 @@ pub(crate) struct ChannelDecoder {
     /// A mapping's path reads this topic's latest message: its layout and
     /// wire form, and where it is kept.
     watched: Option<(Arc<MsgLayout>, Wire, Arc<Latest>)>,
+    /// The mapping that reads this channel (`topics[i]`) and the schema
+    /// topic its records carry.
+    mapped_by: Option<(usize, Arc<str>)>,
 }
 
 #[derive(Clone, Debug)]
@@ -193,8 +196,33 @@ impl ChannelDecoder {
             }),
             _ => None,
         };
+        let known_for = |kind: KnownType| match (wire, &resolved) {
+            (Wire::Cdr, _) => known_decoder(kind, &resolved),
+            (Wire::Ros1, Ok((layout, _))) => Decoder::Converted {
+                layout: layout.clone(),
+                kind,
+            },
+            (Wire::Ros1, Err(e)) => Decoder::Unusable(format!("no usable definition: {e}")),
+        };
         let mapped = mapping::find(&ctx.mappings, &topic, type_name);
-        let decoder = if let Some((index, m, robot)) = mapped {
+        // A mapping that gives no fields reads a topic of the role's own
+        // schema type under another name (`/{robot}/odometry/filtered`).
+        let retopic: Option<(usize, Arc<str>)> = mapped
+            .filter(|(_, m, _)| m.fields.is_empty())
+            .map(|(i, m, robot)| (i, m.role.schema_topic(robot).into()));
+        let decoder = if let Some((index, m, _)) = mapped.filter(|(_, m, _)| m.fields.is_empty()) {
+            let want = mapping::schema_type_of(m.role);
+            if known == Some(want) {
+                known_for(want)
+            } else {
+                Decoder::Unusable(format!(
+                    "mapping topics[{index}] ({}) of {topic} ({type_name}): it gives no fields, and {type_name} is not {}: give the fields of a `{}` mapping",
+                    m.topic,
+                    want.type_name(),
+                    m.role
+                ))
+            }
+        } else if let Some((index, m, robot)) = mapped {
             match &resolved {
                 Ok((layout, _)) => {
                     match ChannelMapping::compile(index, m, &topic, robot, type_name, layout) {
@@ -213,14 +241,7 @@ impl ChannelDecoder {
                 )),
             }
         } else if let Some(kind) = known {
-            match (wire, &resolved) {
-                (Wire::Cdr, _) => known_decoder(kind, &resolved),
-                (Wire::Ros1, Ok((layout, _))) => Decoder::Converted {
-                    layout: layout.clone(),
-                    kind,
-                },
-                (Wire::Ros1, Err(e)) => Decoder::Unusable(format!("no usable definition: {e}")),
-            }
+            known_for(kind)
         } else {
             match &resolved {
                 Ok((layout, _)) if ctx.decode_other => Decoder::Dynamic(layout.clone(), wire),
@@ -230,9 +251,17 @@ impl ChannelDecoder {
                 _ => Decoder::Other,
             }
         };
-        let record_topic: Arc<str> = match &decoder {
-            Decoder::Mapped { mapping, .. } => mapping.out_topic().clone(),
-            _ => topic.as_ref().into(),
+        let mapped_by = match (&decoder, &retopic) {
+            (Decoder::Mapped { mapping, .. }, _) => {
+                Some((mapping.index(), mapping.out_topic().clone()))
+            }
+            (Decoder::Unusable(_), _) => None,
+            (_, Some(r)) => Some(r.clone()),
+            _ => None,
+        };
+        let record_topic: Arc<str> = match &mapped_by {
+            Some((_, t)) => t.clone(),
+            None => topic.as_ref().into(),
         };
         let watched = match &resolved {
             Ok((layout, _)) if mapping::is_read_by_paths(&ctx.mappings, &topic) => {
@@ -259,6 +288,7 @@ impl ChannelDecoder {
             explained: None,
             starter_mapping,
             watched,
+            mapped_by,
         }
     }
 
@@ -302,6 +332,7 @@ impl ChannelDecoder {
             empty_embedded: false,
             starter_mapping: None,
             watched: None,
+            mapped_by: None,
         }
     }
 
@@ -315,12 +346,7 @@ impl ChannelDecoder {
             message_encoding: self.message_encoding.clone(),
             schema_encoding: self.schema_encoding.clone(),
             undecodable: self.unusable().map(str::to_owned),
-            mapped: match &self.decoder {
-                Decoder::Mapped { mapping, .. } => {
-                    Some((mapping.index(), mapping.out_topic().to_string()))
-                }
-                _ => None,
-            },
+            mapped: self.mapped_by.as_ref().map(|(i, t)| (*i, t.to_string())),
             starter_mapping: self.starter_mapping.clone(),
         }
     }

@@ -57,6 +57,17 @@ impl Latest {
     }
 }
 
+/// The log-schema type a topic of `role` carries.
+pub(crate) fn schema_type_of(role: MappedRole) -> crate::record::KnownType {
+    use crate::record::KnownType;
+    match role {
+        MappedRole::Received => KnownType::Broadcast,
+        MappedRole::Odometry => KnownType::Odometry,
+        MappedRole::Status => KnownType::Status,
+        MappedRole::GroundTruth => KnownType::Pose,
+    }
+}
+
 /// Whether a mapping of `mappings` reads `topic` as another topic of its
 /// paths (`/{robot}/velocity`).
 pub(crate) fn is_read_by_paths(mappings: &[TopicMapping], topic: &str) -> bool {

@@ -13,6 +13,7 @@ mod fixtures;
 mod cdr_peer;
 mod compressed_and_reindexed;
 mod info;
+mod mappings;
 mod mcap_losses;
 mod mcap_round_trip;
 mod python_peer;
