@@ -9,7 +9,7 @@ use std::sync::Arc;
 use anyhow::{Context, Result};
 use meshwatch_analyze::{
     Analysis, DetectorSetup, GroundTruth, InputDigest, MessageUse, PairSeries, Profile, Provenance,
-    Replay, ReplayOptions, Report, ReportInput, RobotId, RobotTable, TopicRole,
+    Replay, ReplayOptions, Report, ReportInput, RobotId, RobotTable, RobotTracks, TopicRole, Track,
 };
 use meshwatch_ingest::{is_unnamespaced_schema_topic, suggested_robot_name, LogReader, LogSource};
 use meshwatch_viz::{DrawInput, DrawStats, Drawing};
@@ -31,8 +31,9 @@ pub struct AnalyzeOptions {
     pub msg_paths: Vec<PathBuf>,
     /// The mission and profile.
     pub mission: MissionOptions,
-    /// Keep every pair's whole detector series ([`Outcome::take_series`]),
-    /// also the pieces a drawing was sent.
+    /// Keep every pair's whole detector series ([`Outcome::take_series`])
+    /// and every robot's tracks ([`Outcome::take_tracks`]), also the
+    /// pieces a drawing was sent.
     pub keep_series: bool,
 }
 
@@ -69,6 +70,9 @@ pub struct Outcome {
     /// With [`AnalyzeOptions::keep_series`]: the pieces of series sent to
     /// the drawing (the rest is in the analysis).
     drawn: Vec<PairSeries>,
+    /// With [`AnalyzeOptions::keep_series`]: the tracks sent to the
+    /// drawing, by robot id (the rest is in the analysis).
+    drawn_tracks: Vec<RobotTracks>,
 }
 
 impl Outcome {
@@ -92,6 +96,39 @@ impl Outcome {
         }
         whole.into_values().collect()
     }
+
+    /// With [`AnalyzeOptions::keep_series`]: every robot's whole tracks, by
+    /// robot id (the pieces a drawing got, then what the analysis kept).
+    /// Take them after [`finish_drawing`], which draws what the analysis
+    /// kept.
+    pub fn take_tracks(&mut self) -> Vec<RobotTracks> {
+        let mut whole = std::mem::take(&mut self.drawn_tracks);
+        for (id, rest) in std::mem::take(&mut self.analysis.tracks)
+            .into_iter()
+            .enumerate()
+        {
+            match whole.get_mut(id) {
+                Some(w) => append_tracks(w, rest),
+                None => whole.push(rest),
+            }
+        }
+        whole
+    }
+}
+
+/// `piece`, the next piece of one robot's tracks, appended to `whole`.
+fn append_tracks(whole: &mut RobotTracks, piece: RobotTracks) {
+    fn track(whole: &mut Track, piece: Track) {
+        whole.t_s.extend(piece.t_s);
+        whole.x.extend(piece.x);
+        whole.y.extend(piece.y);
+        whole.vx.extend(piece.vx);
+        whole.vy.extend(piece.vy);
+    }
+    track(&mut whole.broadcast, piece.broadcast);
+    track(&mut whole.estimate, piece.estimate);
+    track(&mut whole.truth, piece.truth);
+    whole.neighbors.extend(piece.neighbors);
 }
 
 /// `piece`, the next piece of `whole`'s pair, appended to it.
@@ -132,7 +169,7 @@ pub fn analyze(
     let logs = &options.logs;
     let replay_options = ReplayOptions {
         series: drawing.is_some() || options.keep_series,
-        trails: drawing.is_some(),
+        trails: drawing.is_some() || options.keep_series,
         ..Default::default()
     };
     let decoding = Decoding {
@@ -179,6 +216,7 @@ pub fn analyze(
         mut unread,
         reader,
         drawn,
+        drawn_tracks,
         log_span_s,
     } = run;
     reader_losses(&reader, &mut unread);
@@ -209,6 +247,7 @@ pub fn analyze(
         truth: info.truth,
         incomplete,
         drawn,
+        drawn_tracks,
     })
 }
 
@@ -340,6 +379,7 @@ struct Replayed {
     unread: MessageUse,
     reader: LogReader,
     drawn: Vec<PairSeries>,
+    drawn_tracks: Vec<RobotTracks>,
     /// From the first log time to the last, s.
     log_span_s: f64,
 }
@@ -410,6 +450,7 @@ fn replay(
     let mut read = 0u64;
     let mut roles = Roles::default();
     let mut drawn = Vec::new();
+    let mut drawn_tracks: Vec<RobotTracks> = Vec::new();
     let mut log_times: Option<(u64, u64)> = None;
     let reader = for_each_record(reader, |record| {
         read += 1;
@@ -464,6 +505,14 @@ fn replay(
                         cut,
                     )
                     .with_context(|| format!("drawing to {}", d.describe()))?;
+                    if keep {
+                        for (id, piece) in tracks.into_iter().enumerate() {
+                            match drawn_tracks.get_mut(id) {
+                                Some(w) => append_tracks(w, piece),
+                                None => drawn_tracks.push(piece),
+                            }
+                        }
+                    }
                 }
             }
         }
@@ -476,6 +525,7 @@ fn replay(
         unread,
         reader,
         drawn,
+        drawn_tracks,
         log_span_s: log_times.map_or(0.0, |(first, last)| last.saturating_sub(first) as f64 / 1e9),
     })
 }

@@ -30,6 +30,11 @@ pub(crate) struct AnalyzeArgs {
     /// Write the summary as Markdown tables here (e.g. "$GITHUB_STEP_SUMMARY").
     #[arg(long = "summary-md", value_name = "FILE")]
     pub summary_md: Option<PathBuf>,
+    /// Write one self-contained HTML page here (summary, verdict timeline,
+    /// map, alarm and switch rates, model fit, clocks, messages; inline
+    /// SVG, nothing fetched), e.g. as a CI artifact.
+    #[arg(long, value_name = "FILE")]
+    pub html: Option<PathBuf>,
     /// A directory of .msg files for types the recording carries no
     /// definition of (repeatable).
     #[arg(long = "msg-path", value_name = "DIR")]
@@ -89,13 +94,13 @@ pub(crate) fn run(args: AnalyzeArgs) -> Result<ExitCode> {
         logs,
         msg_paths: args.msg_paths.clone(),
         mission: args.mission.options(),
-        keep_series: false,
+        keep_series: args.html.is_some(),
     };
     let mut progress = Bar {
         quiet: args.quiet,
         bar: None,
     };
-    let outcome = meshwatch::analyze(&options, drawing.as_mut(), &mut progress)?;
+    let mut outcome = meshwatch::analyze(&options, drawing.as_mut(), &mut progress)?;
     if let Some(out) = &args.report {
         let json = serde_json::to_vec_pretty(&outcome.report).expect("a report serialises");
         write_atomically(out, &json)?;
@@ -108,6 +113,10 @@ pub(crate) fn run(args: AnalyzeArgs) -> Result<ExitCode> {
     let drawn = match drawing {
         Some(drawing) => finish_drawing(&outcome, drawing)?,
         None => Vec::new(),
+    };
+    let html = match &args.html {
+        Some(out) => Some((out, write_html(&mut outcome, &options, out)?)),
+        None => None,
     };
     if !args.quiet {
         say!("{}", outcome.report.summary())?;
@@ -123,8 +132,39 @@ pub(crate) fn run(args: AnalyzeArgs) -> Result<ExitCode> {
             let size = d.bytes.map_or(String::new(), |b| format!(", {b} bytes"));
             sayln!("drawing: {}, {view}{size}", d.sink)?;
         }
+        if let Some((out, h)) = &html {
+            sayln!(
+                "html: {}, {} pictures, {} bytes",
+                out.display(),
+                h.pictures,
+                h.bytes
+            )?;
+        }
     }
     Ok(ExitCode::from(code(&outcome)))
+}
+
+/// Writes the page of `--html` from the series and tracks the replay kept
+/// (after any drawing, which draws the rest of them first).
+fn write_html(
+    outcome: &mut Outcome,
+    options: &AnalyzeOptions,
+    out: &Path,
+) -> Result<meshwatch_viz::HtmlStats> {
+    let series = outcome.take_series();
+    let tracks = outcome.take_tracks();
+    let name = meshwatch::recording_name(&options.logs);
+    let input = meshwatch_viz::HtmlInput {
+        report: &outcome.report,
+        setup: &outcome.setup,
+        robots: &outcome.analysis.robots,
+        truth: outcome.truth.as_ref(),
+        series: &series,
+        tracks: &tracks,
+        name: &name,
+    };
+    meshwatch_viz::write_html(&input, out)
+        .map_err(|e| anyhow::anyhow!("writing {}: {e}", out.display()))
 }
 
 /// The replay's progress bar on a terminal (none with `--quiet`).

@@ -17,6 +17,7 @@ mod check;
 mod diff;
 mod foxglove;
 mod hostile;
+mod html;
 mod independent;
 mod odometry_profile;
 mod realdata;

@@ -10,6 +10,10 @@
 //! the robots' tracks to exist; without them the map and the events are still
 //! drawn).
 //!
+//! [`write_html`] draws the same report and series as one self-contained
+//! HTML page instead (inline SVG, no script; module `html`, which uses
+//! nothing of the Rerun SDK): [`HtmlInput`], [`HtmlStats`].
+//!
 //! Main types: [`DrawInput`] (what to draw), [`Sink`] (where: an `.rrd` file,
 //! a spawned viewer, a running viewer), [`DrawOptions`] (which observer the
 //! first view shows), [`DrawStats`] (what was sent) and [`VizError`].
@@ -85,6 +89,7 @@ mod blueprint;
 mod clock;
 mod detectors;
 mod events;
+mod html;
 mod legend;
 mod map;
 mod palette;
@@ -105,6 +110,7 @@ use meshwatch_analyze::Transition;
 use meshwatch_analyze::Verdict;
 use meshwatch_analyze::{Analysis, PairSeries, RobotTable, RobotTracks};
 
+pub use html::{html_page, write_html, HtmlInput, HtmlStats, MAX_POINTS};
 pub use sink::Sink;
 pub use sweep_plots::{alarm_rates_size, sweep_pngs, TRADEOFF_SIZE};
 pub use sweep_plots::{draw_sweep, Sweep, SweepStats};

@@ -60,6 +60,21 @@ pub(super) fn decimate(t_s: &[f64], v: &[f64], max: usize) -> Vec<(f64, f64)> {
     out
 }
 
+/// `points` with a break (a NaN) wherever consecutive points are more than
+/// `gap_s` apart: where a pair's broadcasts stopped, the line stops.
+pub(super) fn break_gaps(points: Vec<(f64, f64)>, gap_s: f64) -> Vec<(f64, f64)> {
+    let mut out = Vec::with_capacity(points.len());
+    for p in points {
+        if let Some(&(t, _)) = out.last() {
+            if p.0 - t > gap_s {
+                out.push((t, f64::NAN));
+            }
+        }
+        out.push(p);
+    }
+    out
+}
+
 /// Every `k`-th point of a path (and its last), at most about `max`.
 pub(super) fn thin(x: &[f64], y: &[f64], max: usize) -> Vec<(f64, f64)> {
     let n = x.len().min(y.len());
@@ -68,7 +83,7 @@ pub(super) fn thin(x: &[f64], y: &[f64], max: usize) -> Vec<(f64, f64)> {
     }
     let per = n.div_ceil(max.max(1)).max(1);
     let mut out: Vec<(f64, f64)> = (0..n).step_by(per).map(|k| (x[k], y[k])).collect();
-    if (n - 1) % per != 0 {
+    if !(n - 1).is_multiple_of(per) {
         out.push((x[n - 1], y[n - 1]));
     }
     out
@@ -76,7 +91,7 @@ pub(super) fn thin(x: &[f64], y: &[f64], max: usize) -> Vec<(f64, f64)> {
 
 /// Round tick values covering `[lo, hi]`, about `n` of them.
 pub(super) fn ticks(lo: f64, hi: f64, n: usize) -> Vec<f64> {
-    if !(hi > lo) || !lo.is_finite() || !hi.is_finite() {
+    if !lo.is_finite() || !hi.is_finite() || hi <= lo {
         return vec![lo];
     }
     let raw = (hi - lo) / n.max(1) as f64;
@@ -255,7 +270,6 @@ impl Plot {
 
     /// A rectangle from `(x0, y0)` to `(x1, y1)` (data coordinates), with a
     /// hover title.
-    #[allow(clippy::too_many_arguments)]
     pub(super) fn rect(&mut self, x0: f64, y0: f64, x1: f64, y1: f64, color: &str, title: &str) {
         let (a, b) = (self.px(x0), self.px(x1));
         let (c, d) = (self.py(y1), self.py(y0));
@@ -369,6 +383,9 @@ mod tests {
 
     #[test]
     fn ticks_are_round_and_cover_the_range() {
-        assert_eq!(ticks(0.0, 120.0, 6), vec![0.0, 20.0, 40.0, 60.0, 80.0, 100.0, 120.0]);
+        assert_eq!(
+            ticks(0.0, 120.0, 6),
+            vec![0.0, 20.0, 40.0, 60.0, 80.0, 100.0, 120.0]
+        );
     }
 }
