@@ -207,9 +207,6 @@ impl ChannelDecoder {
         let mapped = mapping::find(&ctx.mappings, &topic, type_name);
         // A mapping that gives no fields reads a topic of the role's own
         // schema type under another name (`/{robot}/odometry/filtered`).
-        let retopic: Option<(usize, Arc<str>)> = mapped
-            .filter(|(_, m, _)| m.fields.is_empty())
-            .map(|(i, m, robot)| (i, m.role.schema_topic(robot).into()));
         let decoder = if let Some((index, m, _)) = mapped.filter(|(_, m, _)| m.fields.is_empty()) {
             let want = mapping::schema_type_of(m.role);
             if known == Some(want) {
@@ -251,13 +248,14 @@ impl ChannelDecoder {
                 _ => Decoder::Other,
             }
         };
-        let mapped_by = match (&decoder, &retopic) {
+        // What the mapping reads it as: its compiled out topic, or, for one
+        // that gives no fields, the role's schema topic.
+        let mapped_by = match (&decoder, mapped) {
             (Decoder::Mapped { mapping, .. }, _) => {
                 Some((mapping.index(), mapping.out_topic().clone()))
             }
-            (Decoder::Unusable(_), _) => None,
-            (_, Some(r)) => Some(r.clone()),
-            _ => None,
+            (Decoder::Unusable(_), _) | (_, None) => None,
+            (_, Some((i, m, robot))) => Some((i, m.role.schema_topic(robot).into())),
         };
         let record_topic: Arc<str> = match &mapped_by {
             Some((_, t)) => t.clone(),
