@@ -65,7 +65,9 @@ pub use load::{
     Decoding, Loaded, LogInfo, Opening,
 };
 pub use mission::{MissionFile, MissionOptions};
-pub use pipeline::{analyze, finish_drawing, recording_name, AnalyzeOptions, Outcome, Progress};
+pub use pipeline::{
+    analyze, analyze_with_page, finish_drawing, recording_name, AnalyzeOptions, Outcome, Progress,
+};
 pub use simulate::Simulation;
 pub use sweep::{
     check_settings, decode, parse_grids, replay_one, rows_file, sweep, sweep_plots, write_rows,

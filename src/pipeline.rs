@@ -1,6 +1,7 @@
 //! The streaming analysis: open the recordings, read their opening (clocks
 //! and timing rule), replay every record through the detectors as it is
-//! read, hand the detector series to a drawing piece by piece, and report.
+//! read, hand the detector series to a drawing and to an HTML page piece by
+//! piece, and report.
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -12,7 +13,7 @@ use meshwatch_analyze::{
     Replay, ReplayOptions, Report, ReportInput, RobotId, RobotTable, RobotTracks, TopicRole, Track,
 };
 use meshwatch_ingest::{is_unnamespaced_schema_topic, suggested_robot_name, LogReader, LogSource};
-use meshwatch_viz::{DrawInput, DrawStats, Drawing};
+use meshwatch_viz::{DrawInput, DrawStats, Drawing, PageSeries};
 
 use crate::load::{
     classify, open_log, opening_of_files, reader_losses, time_origin, Classified, Decoding,
@@ -150,12 +151,18 @@ fn append(whole: &mut PairSeries, piece: PairSeries) {
 /// (the tests draw a short log in many pieces).
 const DRAW_PIECE: usize = 1 << 17;
 
-fn draw_piece() -> usize {
+/// The same for an HTML page without a drawing: the page decimates each
+/// piece as it comes, so a smaller one only holds less (33 MB at the peak
+/// for the 15-minute benchmark log, against 67 MB with [`DRAW_PIECE`], in
+/// the same time).
+const PAGE_PIECE: usize = 1 << 14;
+
+fn draw_piece(default: usize) -> usize {
     std::env::var("MESHWATCH_DRAW_PIECE")
         .ok()
         .and_then(|v| v.parse().ok())
         .filter(|&n| n > 0)
-        .unwrap_or(DRAW_PIECE)
+        .unwrap_or(default)
 }
 
 /// Reads, replays and reports; with a `drawing`, the detector series are
@@ -166,10 +173,35 @@ pub fn analyze(
     drawing: Option<&mut Drawing>,
     progress: &mut dyn Progress,
 ) -> Result<Outcome> {
+    analyze_inner(options, drawing, None, progress)
+}
+
+/// [`analyze`], keeping what an HTML page and its PNG files draw in `page`
+/// as the replay streams it (each line decimated as it comes in, so that
+/// memory does not grow with the log's length): every piece of series and
+/// tracks a drawing gets, or that is taken from the replay for the page
+/// alone, and at the end what the analysis kept.
+pub fn analyze_with_page(
+    options: &AnalyzeOptions,
+    drawing: Option<&mut Drawing>,
+    page: &mut PageSeries,
+    progress: &mut dyn Progress,
+) -> Result<Outcome> {
+    analyze_inner(options, drawing, Some(page), progress)
+}
+
+fn analyze_inner(
+    options: &AnalyzeOptions,
+    drawing: Option<&mut Drawing>,
+    mut page: Option<&mut PageSeries>,
+    progress: &mut dyn Progress,
+) -> Result<Outcome> {
     let logs = &options.logs;
+    let streamed = drawing.is_some() || page.is_some();
     let replay_options = ReplayOptions {
-        series: drawing.is_some() || options.keep_series,
-        trails: drawing.is_some() || options.keep_series,
+        series: streamed || options.keep_series,
+        trails: streamed || options.keep_series,
+        forensic: true,
         ..Default::default()
     };
     let decoding = Decoding {
@@ -207,7 +239,10 @@ pub fn analyze(
             start_ns: opening_start,
         },
         progress,
-        drawing,
+        Takers {
+            drawing,
+            page: page.as_deref_mut(),
+        },
     )?;
     progress.finish();
     let Replayed {
@@ -220,6 +255,10 @@ pub fn analyze(
         log_span_s,
     } = run;
     reader_losses(&reader, &mut unread);
+    if let Some(page) = page {
+        page.add_series(&setup, &analysis.series);
+        page.add_tracks(&analysis.tracks);
+    }
     let mut report = Report::build(
         &analysis,
         &setup,
@@ -423,12 +462,22 @@ fn for_each_record(
     Ok(reader)
 }
 
+/// Who takes the series and tracks from the replay as it goes.
+struct Takers<'a> {
+    drawing: Option<&'a mut Drawing>,
+    page: Option<&'a mut PageSeries>,
+}
+
 fn replay(
     reader: LogReader,
     stream: Stream,
     progress: &mut dyn Progress,
-    mut drawing: Option<&mut Drawing>,
+    takers: Takers<'_>,
 ) -> Result<Replayed> {
+    let Takers {
+        mut drawing,
+        mut page,
+    } = takers;
     let Stream {
         setup,
         profile,
@@ -437,7 +486,11 @@ fn replay(
         keep,
         start_ns,
     } = stream;
-    let piece = draw_piece();
+    let piece = draw_piece(if drawing.is_some() {
+        DRAW_PIECE
+    } else {
+        PAGE_PIECE
+    });
     // A map piece is drawn at least every this many seconds of log, even
     // when few detector samples come in (the tracks are held until then).
     const MAP_PIECE_S: f64 = 300.0;
@@ -481,12 +534,17 @@ fn replay(
             }
         };
         replay.push_at(event, record.log_time_ns);
-        if let Some(d) = drawing.as_deref_mut() {
+        if drawing.is_some() || page.is_some() {
             let map_due = options.trails && replay.latest_s() - margin - map_cut >= MAP_PIECE_S;
             if replay.buffered_samples() >= piece || map_due {
                 let pieces = replay.take_series();
-                d.series(&setup, replay.robots(), replay.start_ns(), &pieces)
-                    .with_context(|| format!("drawing to {}", d.describe()))?;
+                if let Some(d) = drawing.as_deref_mut() {
+                    d.series(&setup, replay.robots(), replay.start_ns(), &pieces)
+                        .with_context(|| format!("drawing to {}", d.describe()))?;
+                }
+                if let Some(p) = page.as_deref_mut() {
+                    p.add_series(&setup, &pieces);
+                }
                 if keep {
                     drawn.extend(pieces);
                 }
@@ -496,15 +554,20 @@ fn replay(
                 if options.trails && cut > map_cut {
                     map_cut = cut;
                     let tracks = replay.take_tracks(cut);
-                    d.map(
-                        &setup,
-                        replay.robots(),
-                        replay.start_ns(),
-                        replay.transitions(),
-                        &tracks,
-                        cut,
-                    )
-                    .with_context(|| format!("drawing to {}", d.describe()))?;
+                    if let Some(d) = drawing.as_deref_mut() {
+                        d.map(
+                            &setup,
+                            replay.robots(),
+                            replay.start_ns(),
+                            replay.transitions(),
+                            &tracks,
+                            cut,
+                        )
+                        .with_context(|| format!("drawing to {}", d.describe()))?;
+                    }
+                    if let Some(p) = page.as_deref_mut() {
+                        p.add_tracks(&tracks);
+                    }
                     if keep {
                         for (id, piece) in tracks.into_iter().enumerate() {
                             match drawn_tracks.get_mut(id) {

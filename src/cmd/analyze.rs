@@ -7,6 +7,7 @@ use std::process::ExitCode;
 use anyhow::Result;
 use meshwatch::{finish_drawing, AnalyzeOptions, Outcome, Progress};
 use meshwatch_ingest::{write_atomically, LogSource};
+use meshwatch_viz::PageSeries;
 
 use crate::exit;
 use crate::mission_args::MissionArgs;
@@ -35,6 +36,11 @@ pub(crate) struct AnalyzeArgs {
     /// SVG, nothing fetched), e.g. as a CI artifact.
     #[arg(long, value_name = "FILE")]
     pub html: Option<PathBuf>,
+    /// Write the page's pictures alone as PNG files into this directory
+    /// (made if missing): map.png, timeline.png, alarm_OBSERVER_SUBJECT.png
+    /// per accusation, switch_OBSERVER_SUBJECT.png per recognised signature.
+    #[arg(long, value_name = "DIR")]
+    pub png: Option<PathBuf>,
     /// A directory of .msg files for types the recording carries no
     /// definition of (repeatable).
     #[arg(long = "msg-path", value_name = "DIR")]
@@ -94,13 +100,20 @@ pub(crate) fn run(args: AnalyzeArgs) -> Result<ExitCode> {
         logs,
         msg_paths: args.msg_paths.clone(),
         mission: args.mission.options(),
-        keep_series: args.html.is_some(),
+        keep_series: false,
     };
     let mut progress = Bar {
         quiet: args.quiet,
         bar: None,
     };
-    let mut outcome = meshwatch::analyze(&options, drawing.as_mut(), &mut progress)?;
+    // What the page and its pictures draw, kept as the replay streams it.
+    let mut page = (args.html.is_some() || args.png.is_some()).then(PageSeries::default);
+    let outcome = match page.as_mut() {
+        Some(page) => {
+            meshwatch::analyze_with_page(&options, drawing.as_mut(), page, &mut progress)?
+        }
+        None => meshwatch::analyze(&options, drawing.as_mut(), &mut progress)?,
+    };
     if let Some(out) = &args.report {
         let json = serde_json::to_vec_pretty(&outcome.report).expect("a report serialises");
         write_atomically(out, &json)?;
@@ -114,10 +127,17 @@ pub(crate) fn run(args: AnalyzeArgs) -> Result<ExitCode> {
         Some(drawing) => finish_drawing(&outcome, drawing)?,
         None => Vec::new(),
     };
-    let html = match &args.html {
-        Some(out) => Some((out, write_html(&mut outcome, &options, out)?)),
-        None => None,
-    };
+    let name = meshwatch::recording_name(&options.logs);
+    let page_input = page.as_ref().map(|kept| meshwatch_viz::HtmlInput {
+        report: &outcome.report,
+        setup: &outcome.setup,
+        robots: &outcome.analysis.robots,
+        truth: outcome.truth.as_ref(),
+        kept,
+        name: &name,
+    });
+    let html = page_output(args.html.as_deref(), &page_input, meshwatch_viz::write_html)?;
+    let pngs = page_output(args.png.as_deref(), &page_input, meshwatch_viz::write_pngs)?;
     if !args.quiet {
         say!("{}", outcome.report.summary())?;
         if let Some(p) = &args.report {
@@ -140,31 +160,25 @@ pub(crate) fn run(args: AnalyzeArgs) -> Result<ExitCode> {
                 h.bytes
             )?;
         }
+        if let Some((dir, files)) = &pngs {
+            sayln!("png: {}, {} pictures", dir.display(), files.len())?;
+        }
     }
     Ok(ExitCode::from(code(&outcome)))
 }
 
-/// Writes the page of `--html` from the series and tracks the replay kept
-/// (after any drawing, which draws the rest of them first).
-fn write_html(
-    outcome: &mut Outcome,
-    options: &AnalyzeOptions,
-    out: &Path,
-) -> Result<meshwatch_viz::HtmlStats> {
-    let series = outcome.take_series();
-    let tracks = outcome.take_tracks();
-    let name = meshwatch::recording_name(&options.logs);
-    let input = meshwatch_viz::HtmlInput {
-        report: &outcome.report,
-        setup: &outcome.setup,
-        robots: &outcome.analysis.robots,
-        truth: outcome.truth.as_ref(),
-        series: &series,
-        tracks: &tracks,
-        name: &name,
+/// Writes one output of the page (`--html`, `--png`) to `to` when it was
+/// asked for, with what `write` says of it; an error names `to`.
+fn page_output<'p, T>(
+    to: Option<&'p Path>,
+    input: &Option<meshwatch_viz::HtmlInput<'_>>,
+    write: impl Fn(&meshwatch_viz::HtmlInput<'_>, &Path) -> Result<T, meshwatch_viz::VizError>,
+) -> Result<Option<(&'p Path, T)>> {
+    let (Some(to), Some(input)) = (to, input) else {
+        return Ok(None);
     };
-    meshwatch_viz::write_html(&input, out)
-        .map_err(|e| anyhow::anyhow!("writing {}: {e}", out.display()))
+    let done = write(input, to).map_err(|e| anyhow::anyhow!("writing {}: {e}", to.display()))?;
+    Ok(Some((to, done)))
 }
 
 /// The replay's progress bar on a terminal (none with `--quiet`).

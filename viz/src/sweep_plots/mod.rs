@@ -20,6 +20,8 @@ use meshwatch_analyze::{RateDistribution, Row, RATE_BINS};
 
 pub use png::{alarm_rates_size, sweep_pngs, TRADEOFF_SIZE};
 pub use rrd::{draw_sweep, SweepStats};
+// Text set in the embedded font, for the HTML page's pictures as PNG too.
+pub(crate) use png::typeset::{measure, Typeset};
 
 /// What a sweep drawing shows: plain data from `meshwatch_analyze::sweep`.
 #[derive(Clone, Copy, Debug)]

@@ -24,7 +24,7 @@ use super::{
 };
 use crate::VizError;
 
-mod typeset;
+pub(super) mod typeset;
 use typeset::Typeset;
 
 /// Size of `tradeoff.png`, px.

@@ -19,18 +19,18 @@ use plotters_backend::{
 static DEJAVU_SANS: &[u8] = include_bytes!("../../../assets/DejaVuSans.ttf");
 
 /// The embedded font, parsed.
-pub(super) fn font() -> FontRef<'static> {
+pub(crate) fn font() -> FontRef<'static> {
     FontRef::try_from_slice(DEJAVU_SANS).expect("the embedded DejaVuSans.ttf parses")
 }
 
 /// A bitmap backend whose text is set by [`Typeset::draw_text`].
-pub(super) struct Typeset<'a> {
+pub(crate) struct Typeset<'a> {
     inner: BitMapBackend<'a>,
     font: FontRef<'static>,
 }
 
 impl<'a> Typeset<'a> {
-    pub(super) fn new(inner: BitMapBackend<'a>) -> Self {
+    pub(crate) fn new(inner: BitMapBackend<'a>) -> Self {
         Typeset {
             inner,
             font: font(),
@@ -69,6 +69,14 @@ fn layout(font: &FontRef<'static>, size: f64, text: &str) -> Line {
         ascent: scaled.ascent(),
         descent: scaled.descent(),
     }
+}
+
+/// How wide `text` is set at `size` (as `plotters` sizes text), px, and
+/// how far its baseline is below its top: for a layout made before there is
+/// a backend to ask (the HTML page's pictures as PNG).
+pub(crate) fn measure(size: f64, text: &str) -> (f64, f64) {
+    let l = layout(&font(), size, text);
+    (f64::from(l.width), f64::from(l.ascent))
 }
 
 impl DrawingBackend for Typeset<'_> {
