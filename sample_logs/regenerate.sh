@@ -14,7 +14,7 @@ if [ -z "$bin" ]; then
   cargo build --quiet --manifest-path "$top/Cargo.toml" --bin meshwatch
   bin="$top/target/debug/meshwatch"
 fi
-scenarios=(paper_sim_n10 turtlebot_exp_n5 nominal_n10 settled_attack_n6)
+scenarios=(paper_sim_n10 turtlebot_exp_n5 nominal_n10 settled_attack_n6 link_attack_n6)
 if [ "${1:-}" = "--all" ]; then
   out=${2:?usage: regenerate.sh --all DIR}
   mkdir -p "$out"

@@ -27,6 +27,7 @@ mod clock;
 mod detect;
 mod fit;
 mod frames;
+mod links;
 mod mission;
 mod model;
 mod motion;
@@ -54,6 +55,7 @@ pub use detect::bounds::AlarmBounds;
 pub use detect::mre_distribution::{ExitRateBounds, MreDistribution};
 pub use fit::{ElementFit, Misfit, OpeningStats, PairFit};
 pub use frames::{FrameTree, Planar, Unplaced};
+pub use links::{LinkFindings, LinkSample, TamperedLink};
 pub use mission::{
     Computed, DetectorParams, HiddenParams, MapParams, Mission, MissionError, ModelParams,
     NoiseParams, ProcessModel, RobotParams, SignatureParams, TimingSetting, DEFAULT_NOISE,
@@ -79,14 +81,15 @@ pub use observer::{
 pub use onboard::{Autonomy, Mode, ModeChange};
 pub use probe::{RuleFit, TimingFit, TimingProbe};
 pub use replay::{
-    Analysis, Disagreement, LogEvent, MessageUse, ObjectEstimate, OwnedEvent, PairSeries,
-    Placement, Profile, Replay, ReplayOptions, RobotTable, RobotTracks, Track, WindowStats,
+    Analysis, Disagreement, ForensicAnalysis, LogEvent, MessageUse, ObjectEstimate, OwnedEvent,
+    PairSeries, Placement, Profile, Replay, ReplayOptions, RobotTable, RobotTracks, Track,
+    WindowStats,
 };
 pub use report::{
     overall_verdicts, overall_verdicts_of, Accusation, DisagreementReport, EventReport, Fidelity,
-    FramesReport, InputDigest, MessageReport, ModelFitReport, NeighborSetReport, ObjectReport,
-    PairFitReport, Parameters, Provenance, Report, ReportInput, RobotReport, RobotVerdict, Score,
-    ScoreDefinitions, SpreadFinding, TimingReport,
+    ForensicReport, ForensicRobot, FramesReport, InputDigest, LinkReport, LinkScore, MessageReport,
+    ModelFitReport, NeighborSetReport, ObjectReport, PairFitReport, Parameters, Provenance, Report,
+    ReportInput, RobotReport, RobotVerdict, Score, ScoreDefinitions, SpreadFinding, TimingReport,
 };
 pub use schema::{
     Broadcast, Header, Odometry, Pose, PoseStamped, Status, TfMessage, Time, TopicRole,

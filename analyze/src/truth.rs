@@ -44,6 +44,9 @@ pub struct AttackWindow {
     pub start_s: f64,
     /// None: until the end of the run.
     pub end_s: Option<f64>,
+    /// The receivers whose copies were falsified; empty: every receiver.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub receivers: Vec<String>,
 }
 
 /// An object of interest.
@@ -108,6 +111,7 @@ mod tests {
                 kind: "drift".into(),
                 start_s: 15.0,
                 end_s: Some(30.000000000000004),
+                receivers: vec!["robot1".into()],
             }],
             objects: vec![ObjectTruth {
                 name: "object1".into(),
@@ -129,5 +133,10 @@ mod tests {
         assert_eq!(partial.robots, ["a"]);
         assert!(partial.attacks.is_empty() && partial.objects.is_empty());
         assert!(GroundTruth::from_json("[1, 2]").is_err());
+        // An attack on every link writes no receivers, as before they existed.
+        let mut every = g.clone();
+        every.attacks[0].receivers.clear();
+        assert!(!every.to_json().contains("receivers"));
+        assert_eq!(GroundTruth::from_json(&every.to_json()).unwrap(), every);
     }
 }

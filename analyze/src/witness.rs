@@ -303,6 +303,7 @@ impl Witness {
                 kind: "position".into(),
                 start_s: start,
                 end_s: end.is_finite().then_some(end),
+                receivers: Vec::new(),
             })
             .collect();
         let c = self.calibration;

@@ -133,7 +133,7 @@ def simulate(
     """Simulates a scenario and records it, as ``meshwatch simulate``.
 
     ``scenario``: a bundled one (``paper_sim_n10``, ``turtlebot_exp_n5``,
-    ``nominal_n10``, ``settled_attack_n6``) or a scenario file. ``format``:
+    ``nominal_n10``, ``settled_attack_n6``, ``link_attack_n6``) or a scenario file. ``format``:
     ``mcap``, ``rosbag2-sqlite3`` or ``rosbag2-mcap``. ``seed``,
     ``duration`` (s), ``robots``, ``rate`` (Hz) default to the scenario's.
     ``overrides``: mission keys, e.g. ``{"detector.tau": 4}``. The robots'

@@ -765,6 +765,11 @@ pub(crate) fn pieces_from(
                     score: has[i].unwrap_or(false).then(|| Score {
                         definitions: definitions.clone(),
                         truth: truth[i],
+                        // A campaign replays as tune does: the robots' own
+                        // view, with no forensic view to score.
+                        view: "on_board",
+                        links: None,
+                        link_attacked: Vec::new(),
                         attacked: attacked[i].clone(),
                         detected: detected[i].clone(),
                         missed: missed[i].clone(),

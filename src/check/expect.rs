@@ -36,6 +36,7 @@ struct Table {
     signatures: Option<Robots>,
     max_object_error_m: Option<f64>,
     model_fits: Option<bool>,
+    tampered_links: Option<Robots>,
 }
 
 /// A list of robot names, or the word that takes them from the ground truth.
@@ -69,13 +70,14 @@ impl<'de> Deserialize<'de> for Robots {
 }
 
 /// The keys of a table, in the order its expectations are checked.
-const KEYS: [&str; 6] = [
+const KEYS: [&str; 7] = [
     "compromised",
     "max_detection_delay_s",
     "no_false_isolation",
     "signatures",
     "max_object_error_m",
     "model_fits",
+    "tampered_links",
 ];
 
 impl Table {
@@ -88,6 +90,7 @@ impl Table {
             "signatures" => self.signatures.is_some(),
             "max_object_error_m" => self.max_object_error_m.is_some(),
             "model_fits" => self.model_fits.is_some(),
+            "tampered_links" => self.tampered_links.is_some(),
             _ => unreachable!("KEYS names every field"),
         }
     }
@@ -101,6 +104,7 @@ impl Table {
             signatures: over.signatures.clone().or(self.signatures),
             max_object_error_m: over.max_object_error_m.or(self.max_object_error_m),
             model_fits: over.model_fits.or(self.model_fits),
+            tampered_links: over.tampered_links.clone().or(self.tampered_links),
         }
     }
 
@@ -131,6 +135,12 @@ impl Table {
         if self.model_fits == Some(true) {
             out.push(Expectation::ModelFits);
         }
+        if let Some(r) = &self.tampered_links {
+            out.push(match r {
+                Robots::Word(_) => Expectation::LinksAttacked,
+                Robots::Named(n) => Expectation::Links(n.clone()),
+            });
+        }
         out
     }
 
@@ -146,6 +156,14 @@ impl Table {
         };
         word("compromised", &self.compromised, "attacked")?;
         word("signatures", &self.signatures, "discovered")?;
+        word("tampered_links", &self.tampered_links, "attacked")?;
+        if let Some(Robots::Named(links)) = &self.tampered_links {
+            if let Some(bad) = links.iter().find(|l| !l.contains("->")) {
+                bail!(
+                    "{table}: tampered_links names {bad:?}: give each link as \"sender->receiver\""
+                );
+            }
+        }
         for (key, v) in [
             ("max_detection_delay_s", self.max_detection_delay_s),
             ("max_object_error_m", self.max_object_error_m),

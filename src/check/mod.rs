@@ -55,6 +55,13 @@ pub enum Expectation {
     /// `model_fits = true`: the model fits every robot from the start
     /// (`model_fit.misfit_robots` is empty).
     ModelFits,
+    /// `tampered_links = "attacked"`: the links found tampered (the
+    /// report's forensic view) are exactly those the ground truth's
+    /// per-link attacks falsified (`score.links`).
+    LinksAttacked,
+    /// `tampered_links = ["robot3->robot1", ...]`: exactly these links
+    /// are found tampered.
+    Links(Vec<String>),
 }
 
 impl Expectation {
@@ -67,6 +74,7 @@ impl Expectation {
             Expectation::SignaturesDiscovered | Expectation::Signatures(_) => "signatures",
             Expectation::MaxObjectError { .. } => "max_object_error_m",
             Expectation::ModelFits => "model_fits",
+            Expectation::LinksAttacked | Expectation::Links(_) => "tampered_links",
         }
     }
 
@@ -78,9 +86,13 @@ impl Expectation {
             format!("[{}]", quoted.join(", "))
         };
         let value = match self {
-            Expectation::CompromisedAttacked => "\"attacked\"".to_string(),
+            Expectation::CompromisedAttacked | Expectation::LinksAttacked => {
+                "\"attacked\"".to_string()
+            }
             Expectation::SignaturesDiscovered => "\"discovered\"".to_string(),
-            Expectation::Compromised(n) | Expectation::Signatures(n) => list(n),
+            Expectation::Compromised(n) | Expectation::Signatures(n) | Expectation::Links(n) => {
+                list(n)
+            }
             Expectation::MaxDetectionDelay { s } => num(*s),
             Expectation::MaxObjectError { m } => num(*m),
             Expectation::NoFalseIsolation | Expectation::ModelFits => "true".to_string(),
@@ -118,11 +130,17 @@ pub struct CheckedLog {
 }
 
 impl CheckedLog {
-    /// Every failure, as `LOG: failure`.
+    /// Every failure, as `LOG: EXPECTATION: failure` (the expectation as
+    /// the file states it: `max_detection_delay_s = 10`).
     pub fn failure_lines(&self) -> Vec<String> {
         self.cases
             .iter()
-            .flat_map(|c| c.failures.iter().map(|f| format!("{}: {f}", self.log)))
+            .flat_map(|c| {
+                let stated = c.expectation.stated();
+                c.failures
+                    .iter()
+                    .map(move |f| format!("{}: {stated}: {f}", self.log))
+            })
             .collect()
     }
 }

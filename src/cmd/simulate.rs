@@ -15,7 +15,7 @@ use crate::out::sayln;
 #[derive(clap::Args, Debug)]
 pub(crate) struct SimulateArgs {
     /// A bundled scenario (paper_sim_n10, turtlebot_exp_n5, nominal_n10,
-    /// settled_attack_n6) or a scenario file.
+    /// settled_attack_n6, link_attack_n6) or a scenario file.
     pub(crate) scenario: String,
     /// Where to write: a file for mcap, a new directory for the rosbag2 formats.
     #[arg(long)]

@@ -117,6 +117,9 @@ pub enum Section {
     Messages,
     /// `fidelity`: the on-board decisions compared with the replay.
     Fidelity,
+    /// `forensic`: what happened (each robot's forensic verdict, the
+    /// tampered links and when they were first found).
+    Forensic,
     /// `parameters.mission`: the mission in force.
     Parameters,
 }
@@ -180,6 +183,7 @@ impl ReportDiff {
             serde_json::json!({"compared": f["compared"], "disagreements": f["disagreements"]})
         };
         d.values(Section::Fidelity, &fidelity(old), &fidelity(new));
+        d.values(Section::Forensic, &forensic(old), &forensic(new));
         d.values(
             Section::Parameters,
             &old["parameters"]["mission"],
@@ -421,6 +425,41 @@ impl Stretch {
 }
 
 /// Every robot either report names, in natural order.
+/// What `forensic` says, keyed for comparison: each robot's verdict and
+/// each tampered link (`sender->receiver`) with its first and last stamps
+/// and its count. Null when the report has no forensic view.
+fn forensic(r: &Value) -> Value {
+    let f = &r["forensic"];
+    if f.is_null() {
+        return Value::Null;
+    }
+    let verdicts: serde_json::Map<String, Value> = f["robots"]
+        .as_object()
+        .into_iter()
+        .flatten()
+        .map(|(robot, v)| (robot.clone(), v["verdict"].clone()))
+        .collect();
+    let links: serde_json::Map<String, Value> = f["tampered_links"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .map(|l| {
+            let name = format!(
+                "{}->{}",
+                l["sender"].as_str().unwrap_or("?"),
+                l["receiver"].as_str().unwrap_or("?")
+            );
+            let what = serde_json::json!({
+                "first_s": l["first_s"],
+                "last_s": l["last_s"],
+                "broadcasts": l["broadcasts"],
+            });
+            (name, what)
+        })
+        .collect();
+    serde_json::json!({"verdict": verdicts, "tampered_links": links})
+}
+
 fn robots(old: &Value, new: &Value) -> Vec<String> {
     natural_order(&union_keys(&old["robots"], &new["robots"]))
 }

@@ -220,6 +220,7 @@ fn line(c: &Change) -> Line {
                 Section::ModelFit => ("Model fit", "model_fit"),
                 Section::Messages => ("Messages", "messages"),
                 Section::Fidelity => ("On-board decisions", "fidelity"),
+                Section::Forensic => ("What happened", "forensic"),
                 Section::Parameters => ("Parameters", "mission key"),
             };
             let change = match (

@@ -274,7 +274,12 @@ fn a_bad_override_names_the_key_and_fails() {
 #[test]
 fn sample_logs_regenerate_byte_for_byte() {
     let dir = scratch("regenerate");
-    for scenario in ["paper_sim_n10", "turtlebot_exp_n5", "nominal_n10"] {
+    for scenario in [
+        "paper_sim_n10",
+        "turtlebot_exp_n5",
+        "nominal_n10",
+        "link_attack_n6",
+    ] {
         let out = dir.join(format!("{scenario}.mcap"));
         run_ok(
             meshwatch()

@@ -19,6 +19,7 @@ mod foxglove;
 mod hostile;
 mod html;
 mod independent;
+mod link_attacks;
 mod odometry_profile;
 mod realdata;
 mod rrd;

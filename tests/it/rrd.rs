@@ -39,7 +39,18 @@ fn analyze_to_rrd(dir: &Path, name: &str, log: &Path) -> (PathBuf, PathBuf) {
 
 /// Runs check_rrd.py and returns its JSON summary.
 fn read_back(python: &Path, rrd: &Path, report: &Path) -> serde_json::Value {
-    let out = run_ok(Command::new(python).arg(check_rrd()).arg(rrd).arg(report));
+    read_back_with(python, rrd, report, &[])
+}
+
+/// The same, with check_rrd.py's `extra` arguments (`--observer`).
+fn read_back_with(python: &Path, rrd: &Path, report: &Path, extra: &[&str]) -> serde_json::Value {
+    let out = run_ok(
+        Command::new(python)
+            .arg(check_rrd())
+            .arg(rrd)
+            .arg(report)
+            .args(extra),
+    );
     serde_json::from_slice(&out.stdout).expect("check_rrd.py prints JSON")
 }
 
@@ -79,6 +90,20 @@ fn paper_sim_rrd_reads_back_as_the_report_says() {
         .as_u64()
         .expect("a count");
     assert!(checked >= 5, "{summary}");
+}
+
+#[test]
+fn a_per_link_attack_draws_its_links_from_their_first_tampered_broadcast() {
+    // link_attack_n6: robot3's broadcasts falsified to robot1 and robot2
+    // only, from 30 s. The map shows the two links the report names, and
+    // every robot coloured by the robots' own view, as the rest of the
+    // drawing checks.
+    let dir = scratch("rrd_link_attack");
+    let (rrd, report) = analyze_to_rrd(&dir, "link_attack_n6", &sample("link_attack_n6"));
+    let Some(python) = python() else { return };
+    let summary = read_back_with(&python, &rrd, &report, &["--observer", "robot4"]);
+    assert_eq!(summary["links"], 2, "{summary}");
+    assert_eq!(summary["log_checked"], true, "{summary}");
 }
 
 #[test]

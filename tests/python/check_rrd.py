@@ -23,7 +23,9 @@ Checks:
     the pair's first alarm-rate event, the event's rate the series' value at
     its time; the sign-switch rate at each signature decision;
   - an event for each transition of the report, at its time, with its
-    level, and no other.
+    level, and no other;
+  - each tampered link of the report's forensic view drawn on the map
+    (map/links/<s>_to_<r>), from its first tampered stamp on, and no other.
 
 Prints a JSON summary on stdout; exits 1 with the reasons on stderr.
 """
@@ -289,6 +291,26 @@ def digest(path):
     return h.hexdigest()
 
 
+def check_links(rrd, report):
+    """The report's tampered links on the map, each from its first stamp."""
+    links = (report.get("forensic") or {}).get("tampered_links", [])
+    want = {f"/map/links/{l['sender']}_to_{l['receiver']}": l for l in links}
+    drawn = {e for e in rrd.rows if e.startswith("/map/links/") and e.count("/") == 3}
+    for extra in sorted(drawn - set(want)):
+        fail(f"{extra}: a link drawn that the report does not name")
+    for entity, link in want.items():
+        rows = rrd.rows.get(entity)
+        if not rows:
+            fail(f"{entity}: a tampered link of the report not drawn")
+            continue
+        first = min(r["mission_time"] for r in rows) / 1e9
+        if abs(first - link["first_s"]) > 1e-6:
+            fail(f"{entity}: drawn from {first} s, first tampered at {link['first_s']} s")
+        if not rrd.rows.get(f"{entity}/told"):
+            fail(f"{entity}/told: where the receiver was told the sender was, not drawn")
+    return len(want)
+
+
 def main():
     if len(sys.argv) == 3 and sys.argv[1] == "--digest":
         print(digest(sys.argv[2]))
@@ -338,11 +360,13 @@ def main():
         origin = first["log_time"] - first["mission_time"]
     observer = check_observer(rrd, report, args.observer, origin)
     events = check_events(rrd, report, origin)
+    links = check_links(rrd, report)
 
     print(json.dumps({
         "robots": len(robots),
         "entities": len(rrd.rows),
         "events": events,
+        "links": links,
         "observer": args.observer,
         **observer,
         "log_checked": start is not None,

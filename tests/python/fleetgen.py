@@ -31,6 +31,19 @@ robot receives of the attacked robot from t0 on: position + rate (t - t0) d,
 velocity + rate d (kinematically consistent), or a constant position offset
 (--attack-offset). The attacked robot's own control uses its true estimate.
 
+Per-link attacks (tests/python/fleetgen_links.py): --attack-receivers R1,R2
+puts the man in the middle on the links attacked robot -> R1, R2 only: those
+receivers get the falsified copy, every other receiver the honest broadcast;
+each robot's control uses the copy IT received, and /<r>/received records r's
+own copy (without the option: every receiver, as above). --link-attack
+SENDER[:R1,R2][@START] (repeatable) adds an independent attacker on the links
+SENDER -> R1, R2 (default: every teammate) from START (default --attack-start),
+with the main attack's kind, rate and direction. One attack per link; an attack
+on some receivers only needs --profile received; the hidden robot is none of the
+attacked. truth.json's "attacks" (only with these options) lists every attack:
+robot, receivers ([] = every teammate), links, start, kind; "attacked" and
+"attack" stay the main attack's.
+
 Timing conventions (--timing):
   sync     every robot stamps step k at t0 + k dt; all robots update their
            filters and broadcast, then every control at step k uses the
@@ -122,7 +135,7 @@ TF_DRIFT_YAW_RATE = 0.002       # rad/s, a moving odometry frame's rotation
 # that uses none of them keeps its truth byte for byte.
 LATER_OPTIONS = ("noise_convention", "odom_frames", "world_frame", "tf_moving", "tf_namespaced",
                  "record_loss", "tf_omit", "hidden_robot", "object_xy", "object_offset", "hidden_start", "kappa_h", "l0_h",
-                 "gamma_h", "task_duration", "follow_range")
+                 "gamma_h", "task_duration", "follow_range", "attack_receivers", "link_attacks")
 # The hidden model's options (all but hidden_robot): they need --hidden-robot.
 HIDDEN_OPTIONS = ("object_xy", "object_offset", "hidden_start", "kappa_h", "l0_h", "gamma_h", "task_duration",
                   "follow_range")
@@ -162,6 +175,9 @@ class Config:
     attack_rate: float = 0.05               # m/s (drift) ; velocity offset too
     attack_offset: float | None = None      # m: constant position offset instead
     attack_dir_deg: float = 90.0            # direction d, degrees from +x
+    attack_receivers: list[str] | None = None   # the main attack's receivers only; None: every teammate
+    link_attacks: list[dict] = field(default_factory=list)  # further attackers (fleetgen_links):
+                                            # {"robot", "receivers" ([]: every teammate), "start" (None: attack_start)}
     # hidden model (eq:signature_spring_force); defaults as meshwatch's [hidden] (HiddenParams)
     hidden_robot: str | None = None         # the robot that finds the object; none by default
     object_xy: tuple[float, float] | None = None    # m, world frame (--object); default: object_offset
@@ -253,6 +269,23 @@ class Config:
                 raise ValueError("need --kappa-h > 0, --gamma-h > 0, --l0-h >= 0, --follow-range >= 0")
             if self.object_offset[0] < 0:
                 raise ValueError("the object offset's distance must be >= 0")
+        if uses_links(self):
+            links().Plan(self, self.robot_names())
+
+
+def uses_links(cfg: Config) -> bool:
+    """Whether the run has per-link attacks (--attack-receivers, --link-attack)."""
+    return cfg.attack_receivers is not None or bool(cfg.link_attacks)
+
+
+def links():
+    """fleetgen_links, the per-link attacks, from beside this file whatever the
+    cwd; imported only by runs that use them."""
+    here = str(Path(__file__).resolve().parent)
+    if here not in sys.path:
+        sys.path.insert(0, here)
+    import fleetgen_links
+    return fleetgen_links
 
 
 def is_default(cfg: Config, k: str) -> bool:
@@ -418,6 +451,11 @@ class Tick:
     u: np.ndarray
     obstacles: list[np.ndarray]
     rx: dict[int, float | None] = field(default_factory=dict)  # receiver -> arrival (s) or None (dropped)
+    x_rx: dict[int, np.ndarray] = field(default_factory=dict)   # receiver -> its copy on a link attacked per link
+
+    def copy_for(self, r: int) -> np.ndarray:
+        """What receiver r received of this broadcast."""
+        return self.x_rx.get(r, self.x_bc)
 
 
 def falsify(cfg: Config, names: list[str], i: int, t: float, x: np.ndarray) -> np.ndarray:
@@ -486,6 +524,11 @@ def simulate(cfg: Config) -> dict:
     rng_drop = np.random.default_rng(kids[3])
     rng_jit = np.random.default_rng(kids[4])
     rng_lat = np.random.default_rng(kids[5])
+    plan = links().Plan(cfg, names) if uses_links(cfg) else None
+
+    def broadcast(i: int, t: float, xh: np.ndarray) -> tuple[np.ndarray, dict[int, np.ndarray]]:
+        """x_bc and the per-link copies of robot i's broadcast of xh at t."""
+        return (falsify(cfg, names, i, t, xh), {}) if plan is None else plan.copies(i, t, xh)
 
     steps = int(round(cfg.duration / cfg.dt))
     obstacles = [np.asarray(o, dtype=float) for o in cfg.obstacles]
@@ -585,7 +628,7 @@ def simulate(cfg: Config) -> dict:
                 continue
             tk = eligible(i, n, j)
             if tk is not None:
-                cand_pos[j] = tk.x_bc[0:2]
+                cand_pos[j] = tk.copy_for(i)[0:2]
                 used[j] = tk.n
         S = gabriel(xh[0:2], cand_pos, cfg.delta_c)
         obs = [o for o in obstacles if np.linalg.norm(o - xh[0:2]) <= cfg.delta_r]
@@ -607,8 +650,8 @@ def simulate(cfg: Config) -> dict:
             new = []
             for i in range(N):
                 xt, xh = physics_and_filter(i, n)
-                tk = Tick(i, n, times[i, n], xt, xh, falsify(cfg, names, i, times[i, n], xh),
-                          [], {}, np.zeros(2), [])
+                x_bc, x_rx = broadcast(i, times[i, n], xh)
+                tk = Tick(i, n, times[i, n], xt, xh, x_bc, [], {}, np.zeros(2), [], x_rx=x_rx)
                 receive(tk)
                 ticks[i].append(tk)
                 new.append(tk)
@@ -620,7 +663,8 @@ def simulate(cfg: Config) -> dict:
         order = sorted(((times[i, n], i, n) for i in range(N) for n in range(steps)))
         for t, i, n in order:
             xt, xh = physics_and_filter(i, n)
-            tk = Tick(i, n, t, xt, xh, falsify(cfg, names, i, t, xh), [], {}, np.zeros(2), [])
+            x_bc, x_rx = broadcast(i, t, xh)
+            tk = Tick(i, n, t, xt, xh, x_bc, [], {}, np.zeros(2), [], x_rx=x_rx)
             u, S, used, obs = decide(i, n, xh)
             tk.u, tk.neighbors, tk.used, tk.obstacles = u, S, used, obs
             last_u[i] = u
@@ -631,7 +675,7 @@ def simulate(cfg: Config) -> dict:
             "kf_gain_history": kfs[0].gain_history if kfs[0] else [],
             "start_positions": p0.tolist(),
             "odom_frames": odom_frames(cfg, names, p0) if cfg.odom_frames else None,
-            "hidden": hidden}
+            "hidden": hidden, "plan": plan}
 
 
 # --------------------------------------------------------------------------
@@ -826,7 +870,7 @@ def write_bags(cfg: Config, sim: dict, out: Path) -> dict:
                         continue
                     add(bag_of(names[r]), w_ns(arr), topic(names[r], "received"),
                         "meshwatch_msgs/msg/Broadcast",
-                        M.broadcast(s_ns(tk.t), world, sender, names[r], tk.x_bc, tk.obstacles,
+                        M.broadcast(s_ns(tk.t), world, sender, names[r], tk.copy_for(r), tk.obstacles,
                                     [names[h] for h in tk.neighbors]))
     if frames:
         # (bag, topic, frames): who publishes which transforms; "_static" appended unless moving
@@ -986,6 +1030,8 @@ def truth(cfg: Config, sim: dict, written: dict) -> dict:
     if cfg.record_loss > 0:
         convention["record_loss"] = cfg.record_loss
     hidden = hidden_truth(cfg, sim, t_first)
+    stamp0 = cfg.sim_time if cfg.sim_time is not None else cfg.wall_start
+    attacks = None if sim["plan"] is None else sim["plan"].truth(names, stamp0, cfg.wall_start, t_first)
     return {
         "generator": "fleetgen.py (independent of meshwatch's simulator)",
         "robots": names,
@@ -1000,7 +1046,9 @@ def truth(cfg: Config, sim: dict, written: dict) -> dict:
             "rate_m_per_s": cfg.attack_rate,
             "offset_m": cfg.attack_offset,
             "direction_deg": cfg.attack_dir_deg,
+            **({"receivers": attacks[0]["receivers"]} if attacks is not None else {}),
         },
+        **({"attacks": attacks} if attacks is not None else {}),
         **({"hidden": hidden} if hidden is not None else {}),
         "convention": convention,
         "seed": cfg.seed,
@@ -1072,6 +1120,18 @@ def generate(cfg: Config, out: str | Path) -> dict:
 # CLI
 # --------------------------------------------------------------------------
 
+def arg_of(parser: str):
+    """An argparse type from fleetgen_links' parser of that name (imported only
+    when the option is given)."""
+    def parse(text: str):
+        try:
+            return getattr(links(), parser)(text)
+        except ValueError as e:
+            raise argparse.ArgumentTypeError(str(e)) from None
+    parse.__name__ = parser
+    return parse
+
+
 def parse_args(argv: list[str] | None = None) -> tuple[Config, Path]:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -1105,6 +1165,14 @@ def parse_args(argv: list[str] | None = None) -> tuple[Config, Path]:
     a.add_argument("--attack-rate", type=float, default=d.attack_rate)
     a.add_argument("--attack-offset", type=float, default=None, help="constant position offset, m (inconsistent)")
     a.add_argument("--attack-dir-deg", type=float, default=d.attack_dir_deg)
+    a.add_argument("--attack-receivers", type=arg_of("parse_receivers"), default=None, metavar="R1,R2",
+                   help="falsify the attacked robot's broadcasts only on the way to these receivers; the others "
+                        "get the honest broadcast (default: every receiver)")
+    a.add_argument("--link-attack", type=arg_of("parse_link_attack"), action="append", default=[],
+                   metavar="SENDER[:R1,R2][@START]",
+                   help="a further, independent attacker (repeatable): SENDER's broadcasts to R1,R2 (default: "
+                        "every teammate) from START s after the first tick (default --attack-start), with the "
+                        "main attack's kind, rate and direction; one attack per link")
     h = p.add_argument_group("hidden model (eq:signature_spring_force; defaults: meshwatch's [hidden])")
     h.add_argument("--hidden-robot", default=None, metavar="NAME",
                    help="this robot finds an object and runs the hidden model for the task; none by default")
@@ -1177,6 +1245,7 @@ def parse_args(argv: list[str] | None = None) -> tuple[Config, Path]:
         hidden_robot=ns.hidden_robot, object_xy=tuple(ns.object) if ns.object is not None else None,
         object_offset=tuple(ns.object_offset), hidden_start=ns.hidden_start, kappa_h=ns.kappa_h, l0_h=ns.l0_h,
         gamma_h=ns.gamma_h, task_duration=ns.task_duration, follow_range=ns.follow_range,
+        attack_receivers=ns.attack_receivers, link_attacks=ns.link_attack,
     )
     if cfg.names and cfg.attack and cfg.attack_robot not in cfg.names and ns.attack_robot == d.attack_robot:
         cfg.attack_robot = cfg.names[min(2, len(cfg.names) - 1)]
@@ -1194,6 +1263,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"wrote {out}: {len(tr['counts'])} bag(s), {total} messages; "
           f"goal distance {tr['goal_distance_start']:.2f} -> {tr['goal_distance_end']:.2f} m; "
           f"disconnected steps {tr['steps_with_disconnected_control_graph']}")
+    for a in tr.get("attacks", []):
+        to = ",".join(r for _, r in a["links"]) if a["receivers"] else "every teammate"
+        print(f"attack ({a['source']}): {a['robot']} -> {to} from {a['start_s_after_first_tick']:g} s, {a['kind']}")
     h = tr.get("hidden")
     if h is not None and h["object"] is None:
         print(f"hidden {h['robot']}: no tick of it in the task window", file=sys.stderr)

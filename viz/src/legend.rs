@@ -30,6 +30,9 @@ pub(crate) fn text(input: &DrawInput<'_>) -> String {
 - **Red half-lines**: observer `i` cut `j` (holds it suspect or compromised, `j` in `R_i`) while `j` is
   within `delta_c` = {dc} m.
 - **Gold dots**: each observer's object estimate (eq:object_estimate).
+- **Violet lines** (`map/links`): a link found tampered with, from its first tampered broadcast: from the
+  receiver to where it was told the sender was (a violet disc). Copies of one broadcast that differ
+  between receivers prove a man-in-the-middle on that link; the report's forensic view names them.
 - Tab *Map with sensing and communication ranges*: `delta_r` = {dr} m (green), `delta_c` (blue).
 
 ## Detectors (entity `detectors/<observer>/<subject>`)

@@ -68,6 +68,8 @@
 //! | `map/springs` | LineStrips2D | control-graph edges (eq:control_edges), coloured by stretch |
 //! | `map/cut` | LineStrips2D | edges an observer cut (subject in its `R_i`) |
 //! | `map/object_estimates/<i>` | Points2D | observer `i`'s object estimate (eq:object_estimate) |
+//! | `map/links/<s>_to_<r>` | LineStrips2D | a link found tampered with (the report's forensic view), from its first tampered broadcast: from receiver `r` to where it was told `s` was |
+//! | `map/links/<s>_to_<r>/told` | Points2D | where `r` was told `s` was |
 //! | `map/ranges/sensing`, `map/ranges/communication` | Ellipses2D | `delta_r`, `delta_c` around each robot (own tab) |
 //! | `detectors/<i>/<j>/alarm_rate` | Scalars (8) | `A_hat+` then `A_hat-`, elements px, py, vx, vy |
 //! | `detectors/<i>/<j>/alarm_rate/bounds` | Scalars (3) | `Omega-`, `E[A]`, `Omega+` (dotted; 6 when `A+` and `A-` differ) |
@@ -110,7 +112,7 @@ use meshwatch_analyze::Transition;
 use meshwatch_analyze::Verdict;
 use meshwatch_analyze::{Analysis, PairSeries, RobotTable, RobotTracks};
 
-pub use html::{html_page, write_html, HtmlInput, HtmlStats, MAX_POINTS};
+pub use html::{html_page, write_html, write_pngs, HtmlInput, HtmlStats, PageSeries};
 pub use sink::Sink;
 pub use sweep_plots::{alarm_rates_size, sweep_pngs, TRADEOFF_SIZE};
 pub use sweep_plots::{draw_sweep, Sweep, SweepStats};
@@ -703,6 +705,7 @@ mod tests {
                 kind: "drift".into(),
                 start_s: 0.0,
                 end_s: None,
+                receivers: Vec::new(),
             }],
             objects: vec![],
             discoveries: vec![],

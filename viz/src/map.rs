@@ -11,6 +11,7 @@
 //! piece or in many, the rows are the same.
 
 mod frames;
+mod links;
 
 use meshwatch_analyze::RobotId;
 use meshwatch_analyze::{RobotTracks, Track};
@@ -259,6 +260,7 @@ pub(crate) fn finish(
             robot_styles(out, name)?;
         }
     }
+    links::draw(out, input)?;
     object_estimates(out, input)
 }
 

@@ -46,6 +46,9 @@ pub(crate) const ESTIMATE: Color = rgb(255, 215, 0);
 pub(crate) const TRUTH: Color = rgb(235, 235, 235);
 pub(crate) const OFFSET: Color = rgb(255, 60, 200);
 pub(crate) const CUT: Color = rgb(200, 0, 0);
+/// A link found tampered with (the forensic view): its own colour, in no
+/// verdict's nor any robot's.
+pub(crate) const TAMPERED: Color = rgb(190, 60, 255);
 pub(crate) const SENSING: Color = rgba(60, 200, 90, 120);
 pub(crate) const COMMUNICATION: Color = rgba(120, 150, 255, 90);
 

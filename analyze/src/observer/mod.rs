@@ -193,6 +193,21 @@ impl Observer {
 
     /// Feeds one received broadcast.
     pub fn receive(&mut self, packet: &Packet, sink: &mut impl ObserverSink) {
+        self.receive_judged_on(packet, sink, None);
+    }
+
+    /// Feeds one received broadcast, its sender's control predicted from
+    /// `inputs` when given: what the sender itself received of each
+    /// teammate, by sender (and not what this observer heard of them). The
+    /// forensic view of a recording that holds every robot's received
+    /// copies: a robot deceived on one of its links moved on what it was
+    /// told, and is consistent with it.
+    pub fn receive_judged_on(
+        &mut self,
+        packet: &Packet,
+        sink: &mut impl ObserverSink,
+        inputs: Option<&[History]>,
+    ) {
         let j = packet.sender;
         if j == self.me {
             self.own(packet);
@@ -263,7 +278,7 @@ impl Observer {
             } else {
                 match primary_control_of(
                     &setup,
-                    &self.heard,
+                    inputs.unwrap_or(&self.heard),
                     &mut self.neighbor_positions,
                     &mut self.lookups,
                     p,

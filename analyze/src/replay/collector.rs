@@ -7,7 +7,9 @@ use std::collections::BTreeMap;
 use super::{PairSeries, WindowStats};
 use crate::detect::bounds::AlarmBounds;
 use crate::fit::OpeningStats;
-use crate::observer::{NoResidual, ObserverSink, PairSample, RobotId, Transition, Verdict};
+use crate::observer::{
+    NoResidual, Observer, ObserverSink, PairSample, RobotId, Transition, Verdict,
+};
 
 /// One pair's counts of its samples.
 #[derive(Clone, Default)]
@@ -52,6 +54,36 @@ pub(super) struct Collector {
     /// Residuals of a pair's opening kept (`fit::OPENING`; longer in a
     /// probe, which may replay up to two minutes).
     pub(super) opening_cap: usize,
+}
+
+impl Collector {
+    /// The final verdict of every pair that was monitored or changed, as
+    /// `observers` hold them.
+    pub(super) fn final_verdicts(
+        &self,
+        observers: &[Observer],
+    ) -> BTreeMap<(RobotId, RobotId), Verdict> {
+        let mut verdicts = BTreeMap::new();
+        let pairs = self.pairs.keys().copied();
+        for (i, j) in pairs.chain(self.transitions.iter().map(|t| (t.observer, t.subject))) {
+            verdicts.insert((i, j), observers[i as usize].verdict(j));
+        }
+        verdicts
+    }
+
+    /// Residuals per pair.
+    pub(super) fn monitored(&self) -> BTreeMap<(RobotId, RobotId), u64> {
+        self.pairs.iter().map(|(&k, c)| (k, c.monitored)).collect()
+    }
+
+    /// Per pair, samples with each alarm rate outside its bounds (none
+    /// without bounds).
+    pub(super) fn outside_bounds(&self) -> BTreeMap<(RobotId, RobotId), [u64; 8]> {
+        match self.bounds {
+            Some(_) => self.pairs.iter().map(|(&k, c)| (k, c.outside)).collect(),
+            None => BTreeMap::new(),
+        }
+    }
 }
 
 impl ObserverSink for Collector {

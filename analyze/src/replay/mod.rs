@@ -20,17 +20,17 @@
 
 mod collector;
 mod event;
+mod forensic;
 mod guard;
 mod output;
 mod robots;
 
-use std::collections::BTreeMap;
 use std::sync::Arc;
 
 pub use event::{LogEvent, OwnedEvent, Profile};
 pub use output::{
-    Analysis, Disagreement, MessageUse, ObjectEstimate, PairSeries, Placement, RobotTracks, Track,
-    WindowStats,
+    Analysis, Disagreement, ForensicAnalysis, MessageUse, ObjectEstimate, PairSeries, Placement,
+    RobotTracks, Track, WindowStats,
 };
 pub(crate) use robots::natural_cmp;
 pub use robots::RobotTable;
@@ -47,6 +47,7 @@ use crate::setup::DetectorSetup;
 use crate::unused::Unused;
 use crate::witness::Witness;
 use collector::Collector;
+use forensic::Forensic;
 use guard::ClockGuard;
 
 /// What the replay records beyond decisions.
@@ -70,6 +71,11 @@ pub struct ReplayOptions {
     /// the first transform is not placed (counted), rather than taken as
     /// logged (`frames`).
     pub transforms: bool,
+    /// In the received profile, also the forensic view
+    /// ([`ForensicAnalysis`]): a second bank of observers that predicts each
+    /// robot's control from its own received copies, and the copies of
+    /// every broadcast compared across receivers. Not in a probe.
+    pub forensic: bool,
 }
 
 /// The replay of one log.
@@ -111,6 +117,8 @@ pub struct Replay {
     disagreements: Vec<Disagreement>,
     /// The broadcasts compared with the true poses (motion capture).
     witness: Witness,
+    /// What happened, beside what the robots saw (received profile).
+    forensic: Option<Forensic>,
 }
 
 impl Replay {
@@ -131,6 +139,15 @@ impl Replay {
             .map(|o| Vec2::new(o[0], o[1]))
             .collect();
         let frames = FrameTree::new(&setup.mission.map.world_frame, options.transforms);
+        let forensic =
+            (options.forensic && !options.probe && profile == Profile::Received).then(|| {
+                let collector = Collector {
+                    bounds: Some((setup.bounds_plus, setup.bounds_minus)),
+                    settle: (3.0 * setup.mission.detector.ell) as u64,
+                    ..Collector::default()
+                };
+                Forensic::new(Arc::clone(&setup), collector, start_ns as i64)
+            });
         let mut r = Replay {
             collector: Collector {
                 record_series: options.series,
@@ -140,6 +157,7 @@ impl Replay {
                 opening_cap: if options.probe { 4 * OPENING } else { OPENING },
                 ..Collector::default()
             },
+            forensic,
             setup,
             options,
             robots: RobotTable::default(),
@@ -333,6 +351,13 @@ impl Replay {
         if !self.has_odometry[sender as usize] {
             self.observers[sender as usize].own(&packet);
         }
+        if let Some(f) = self.forensic.as_mut() {
+            let offset = self.clock_offset[sender as usize];
+            f.received(receiver, &packet, msg.header.stamp.as_nanos(), offset);
+            if !self.has_odometry[sender as usize] {
+                f.own(&packet, None);
+            }
+        }
         self.packet = packet;
         self.messages.used += 1;
     }
@@ -413,6 +438,10 @@ impl Replay {
                 packet.obstacles.clear();
                 packet.neighbors.clear();
                 self.observers[id as usize].own(&packet);
+                if let Some(f) = self.forensic.as_mut() {
+                    f.tick(id, t);
+                    f.own(&packet, Some(msg.header.stamp.as_nanos()));
+                }
                 self.packet = packet;
             }
             Profile::Odometry => self.odometry_broadcast(id, t, state),
@@ -631,24 +660,25 @@ impl Replay {
         let witnessed = witnessed
             .has_truth()
             .then(|| witnessed.finish(|id| self.robots.name(id).to_string()));
-        let mut final_verdicts = BTreeMap::new();
-        for &(i, j) in self.collector.pairs.keys() {
-            final_verdicts.insert((i, j), self.observers[i as usize].verdict(j));
-        }
-        for t in &self.collector.transitions {
-            final_verdicts.insert(
-                (t.observer, t.subject),
-                self.observers[t.observer as usize].verdict(t.subject),
-            );
-        }
+        let final_verdicts = self.collector.final_verdicts(&self.observers);
         let pairs = &self.collector.pairs;
-        let monitored = pairs.iter().map(|(&k, c)| (k, c.monitored)).collect();
+        let monitored = self.collector.monitored();
         let openings = pairs.iter().map(|(&k, c)| (k, c.opening.clone())).collect();
         let lookups = self.lookups();
-        let outside_bounds = match self.collector.bounds {
-            Some(_) => pairs.iter().map(|(&k, c)| (k, c.outside)).collect(),
-            None => BTreeMap::new(),
-        };
+        let outside_bounds = self.collector.outside_bounds();
+        let forensic = self.forensic.take().map(|f| {
+            let parts = f.finish();
+            let c = &parts.collector;
+            ForensicAnalysis {
+                final_verdicts: c.final_verdicts(&parts.observers),
+                monitored: c.monitored(),
+                outside_bounds: c.outside_bounds(),
+                no_residual: c.no_residual.clone(),
+                transitions: parts.collector.transitions,
+                links: parts.links,
+                inputs_from_observer: parts.from_observer,
+            }
+        });
         let object_estimates = self
             .collector
             .transitions
@@ -701,6 +731,7 @@ impl Replay {
                 .flatten(),
             placements: self.placements,
             witnessed,
+            forensic,
         }
     }
 }
@@ -718,6 +749,7 @@ fn unreachable(robot: &str, unplaced: Unplaced) -> Unused {
 mod tests {
     use super::*;
     use crate::schema::{Header, PoseStamped};
+    use std::collections::BTreeMap;
 
     fn broadcast(sender: &str, receiver: &str, ns: i64) -> Broadcast {
         Broadcast {

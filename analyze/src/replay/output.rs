@@ -265,6 +265,33 @@ pub struct Analysis {
     /// What the true poses witnessed of the broadcasts, when the log has
     /// true poses (motion capture).
     pub witnessed: Option<crate::witness::Witnessed>,
+    /// The forensic view (received profile, [`crate::ReplayOptions::forensic`]):
+    /// every robot judged on what it received, and the links whose copies
+    /// differ. The fields above are the robots' own view, on board.
+    pub forensic: Option<ForensicAnalysis>,
+}
+
+/// What happened, as the recording shows it: each robot's control predicted
+/// from its own received copies, and the copies of every broadcast compared
+/// across its receivers (`links`).
+#[derive(Clone, Debug)]
+pub struct ForensicAnalysis {
+    /// Every verdict transition of the forensic observers.
+    pub transitions: Vec<Transition>,
+    /// Their final verdict of every pair monitored.
+    pub final_verdicts: BTreeMap<(RobotId, RobotId), Verdict>,
+    /// Residuals per pair.
+    pub monitored: BTreeMap<(RobotId, RobotId), u64>,
+    /// Per pair, residual samples with each alarm rate outside its bounds
+    /// (as [`Analysis::outside_bounds`]).
+    pub outside_bounds: BTreeMap<(RobotId, RobotId), [u64; 8]>,
+    /// Broadcasts that gave no residual, by reason.
+    pub no_residual: BTreeMap<NoResidual, u64>,
+    /// The links found tampered with.
+    pub links: crate::links::LinkFindings,
+    /// Robots whose control was predicted from the observers' copies: the
+    /// log has no `/<r>/received` of theirs.
+    pub inputs_from_observer: Vec<RobotId>,
 }
 
 /// How a robot's odometry was placed in the world frame.

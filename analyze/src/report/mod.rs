@@ -6,6 +6,7 @@
 //! ground truth is `score`'s, the text `meshwatch analyze` prints is
 //! `summary`'s.
 
+mod forensic;
 mod score;
 mod summary;
 #[cfg(test)]
@@ -24,6 +25,7 @@ use crate::probe::TimingFit;
 use crate::replay::{Analysis, MessageUse, Placement};
 use crate::setup::{DetectorSetup, SetupSummary};
 use crate::truth::GroundTruth;
+pub use forensic::{ForensicReport, ForensicRobot, LinkReport};
 
 /// The JSON report of `meshwatch analyze`.
 #[derive(Clone, Debug, Serialize)]
@@ -38,6 +40,11 @@ pub struct Report {
     pub duration_s: f64,
     /// Per robot, across its observers.
     pub robots: BTreeMap<String, RobotReport>,
+    /// The second view, *what happened* (received profile): every robot
+    /// judged on what it received, the tampered links named. `robots` is
+    /// the first, *as the robots saw it*.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub forensic: Option<ForensicReport>,
     /// Every verdict transition.
     pub events: Vec<EventReport>,
     /// The object estimates of recognised signatures.
@@ -134,6 +141,10 @@ pub enum RobotVerdict {
     ModelMisfit,
     /// No observer formed a single residual of it.
     Unobserved,
+    /// The forensic view only: its broadcasts were changed on the way to
+    /// some receivers ([`ForensicRobot::tampered_to`]); the observers over
+    /// the other links trust it.
+    LinksTampered,
 }
 
 impl RobotVerdict {
@@ -146,6 +157,7 @@ impl RobotVerdict {
             RobotVerdict::Compromised => "compromised",
             RobotVerdict::ModelMisfit => "model misfit",
             RobotVerdict::Unobserved => "unobserved",
+            RobotVerdict::LinksTampered => "links tampered",
         }
     }
 }
@@ -372,9 +384,21 @@ pub struct Score {
     /// The ground truth scored against: `embedded` (the log's), or
     /// `witnessed` (the attacks the true poses show, [`Report::witnessed`]).
     pub truth: &'static str,
-    /// The robots the ground truth says were attacked.
+    /// The view counted: `forensic` (the report's `forensic`, in the
+    /// received profile) or `on_board` (its `robots`).
+    pub view: &'static str,
+    /// The robots the ground truth says were attacked, their broadcasts
+    /// falsified for every receiver (in the forensic view; in the robots'
+    /// own view, every attacked robot).
     pub attacked: Vec<String>,
-    /// Attacked robots detected ([`ScoreDefinitions::detection`]).
+    /// Forensic view: the robots whose broadcasts were falsified on some
+    /// links only. They are honest senders: `links` scores them.
+    pub link_attacked: Vec<String>,
+    /// Forensic view: the per-link attacks against the links found.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub links: Option<LinkScore>,
+    /// Attacked robots detected ([`ScoreDefinitions::detection`]; a
+    /// per-link attack in the forensic view: one of its links found).
     pub detected: Vec<String>,
     /// Attacked robots no honest observer isolated.
     pub missed: Vec<String>,
@@ -399,6 +423,22 @@ pub struct Score {
     pub object_estimate_error_m: Option<f64>,
     /// Largest distance of an object estimate to the object, m.
     pub object_estimate_max_error_m: Option<f64>,
+}
+
+/// The ground truth's per-link attacks against the links found tampered.
+#[derive(Clone, Debug, Serialize)]
+pub struct LinkScore {
+    /// The attacked links, `sender->receiver`.
+    pub expected: Vec<String>,
+    /// The links found tampered.
+    pub found: Vec<String>,
+    /// Attacked links not found.
+    pub missed: Vec<String>,
+    /// Links found that the ground truth does not attack.
+    pub extra: Vec<String>,
+    /// Per attacked link found: from the attack's onset to its first
+    /// tampered broadcast, s.
+    pub delay_s: BTreeMap<String, f64>,
 }
 
 /// The one definition of detection and of false isolation, used by the
@@ -597,17 +637,49 @@ impl Report {
             .as_ref()
             .filter(|w| w.note.is_none())
             .map(|w| w.ground_truth(a.robots.names().to_vec()));
+        // The score counts what happened: the forensic view where there is
+        // one.
+        let decisions = match &a.forensic {
+            Some(f) => score::Decisions {
+                transitions: &f.transitions,
+                monitored: &f.monitored,
+                outside_bounds: &f.outside_bounds,
+                tampered: Some(forensic::tampered_set(f)),
+            },
+            None => score::Decisions::on_board(a),
+        };
         let score = match (input.truth, &witnessed_truth) {
-            (Some(g), _) => Some(score::score(a, setup, g, &object_estimates, "embedded")),
-            (None, Some(g)) => Some(score::score(a, setup, g, &object_estimates, "witnessed")),
+            (Some(g), _) => Some(score::score(
+                a,
+                setup,
+                g,
+                &object_estimates,
+                "embedded",
+                &decisions,
+            )),
+            (None, Some(g)) => Some(score::score(
+                a,
+                setup,
+                g,
+                &object_estimates,
+                "witnessed",
+                &decisions,
+            )),
             (None, None) => None,
         };
+        let on_board: BTreeMap<String, RobotVerdict> =
+            robots.iter().map(|(r, v)| (r.clone(), v.verdict)).collect();
+        let forensic = a
+            .forensic
+            .as_ref()
+            .map(|f| forensic::build(a, f, &misfit, &on_board));
         Report {
             meshwatch: env!("CARGO_PKG_VERSION"),
             logs: input.logs,
             profile: a.profile.as_str(),
             duration_s: a.end_s,
             robots,
+            forensic,
             events,
             object_estimates,
             messages,

@@ -5,8 +5,8 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
-use super::{ObjectReport, Score, ScoreDefinitions};
-use crate::observer::{RobotId, Verdict};
+use super::{LinkScore, ObjectReport, Score, ScoreDefinitions};
+use crate::observer::{RobotId, Transition, Verdict};
 use crate::replay::Analysis;
 use crate::setup::DetectorSetup;
 use crate::truth::GroundTruth;
@@ -19,15 +19,58 @@ const DEFINITIONS: ScoreDefinitions = ScoreDefinitions {
     honest_pair_hours: "the time pairs of robots that are both not attacked were monitored (residuals times model.dt)",
 };
 
+/// The decisions a score counts: the robots' own view, or the forensic
+/// view's with the links it found tampered.
+pub(super) struct Decisions<'a> {
+    pub(super) transitions: &'a [Transition],
+    pub(super) monitored: &'a BTreeMap<(RobotId, RobotId), u64>,
+    pub(super) outside_bounds: &'a BTreeMap<(RobotId, RobotId), [u64; 8]>,
+    /// The forensic view's tampered links, (sender, receiver); None: the
+    /// robots' own view.
+    pub(super) tampered: Option<BTreeSet<(RobotId, RobotId)>>,
+}
+
+impl<'a> Decisions<'a> {
+    /// The robots' own decisions, as on board.
+    pub(super) fn on_board(a: &'a Analysis) -> Self {
+        Decisions {
+            transitions: &a.transitions,
+            monitored: &a.monitored,
+            outside_bounds: &a.outside_bounds,
+            tampered: None,
+        }
+    }
+}
+
+/// `sender -> receiver`, as the score names a link.
+fn link_name(sender: &str, receiver: &str) -> String {
+    format!("{sender}->{receiver}")
+}
+
 pub(super) fn score(
     a: &Analysis,
     setup: &DetectorSetup,
     g: &GroundTruth,
     objects: &[ObjectReport],
     truth: &'static str,
+    d: &Decisions<'_>,
 ) -> Score {
-    let attacked: BTreeSet<String> = g.attacks.iter().map(|w| w.robot.clone()).collect();
+    // In the forensic view, an attack on some links only is the links':
+    // its sender is honest, and is scored by whether they were found.
+    let per_link =
+        |w: &&crate::truth::AttackWindow| d.tampered.is_some() && !w.receivers.is_empty();
+    let attacked: BTreeSet<String> = g
+        .attacks
+        .iter()
+        .filter(|w| !per_link(w))
+        .map(|w| w.robot.clone())
+        .collect();
     let is_attacked = |id: RobotId| attacked.contains(a.robots.name(id));
+    let deceived = |t: &Transition| {
+        d.tampered
+            .as_ref()
+            .is_some_and(|l| l.contains(&(t.subject, t.observer)))
+    };
     let onset = |robot: &str| {
         g.attacks
             .iter()
@@ -44,9 +87,11 @@ pub(super) fn score(
     };
     let mut delays: BTreeMap<String, BTreeMap<String, f64>> = BTreeMap::new();
     let mut false_isolations = 0u64;
-    for t in &a.transitions {
-        if is_attacked(t.observer) {
-            continue; // a victim's own view of the others is corrupted
+    for t in d.transitions {
+        if is_attacked(t.observer) || deceived(t) {
+            // A victim's own view of the others is corrupted; an observer
+            // deceived on its link judged what the link made up.
+            continue;
         }
         let subject = a.robots.name(t.subject);
         let leaves = t.from == Verdict::Trusted && t.to != Verdict::Trusted;
@@ -67,7 +112,7 @@ pub(super) fn score(
             false_isolations += 1;
         }
     }
-    let samples: u64 = a
+    let samples: u64 = d
         .monitored
         .iter()
         .filter(|((i, j), _)| !is_attacked(*i) && !is_attacked(*j))
@@ -75,7 +120,7 @@ pub(super) fn score(
         .sum();
     let honest_pair_hours = samples as f64 * setup.mission.model.dt / 3600.0;
     let mut outside = [0u64; 8];
-    for ((i, j), counts) in &a.outside_bounds {
+    for ((i, j), counts) in d.outside_bounds {
         if !is_attacked(*i) && !is_attacked(*j) {
             for (o, c) in outside.iter_mut().zip(counts) {
                 *o += c;
@@ -97,37 +142,68 @@ pub(super) fn score(
         .iter()
         .map(|(r, d)| (r.clone(), d.values().cloned().fold(f64::INFINITY, f64::min)))
         .collect();
-    let detected: Vec<String> = attacked
+    let mut first_detection_delay_s: BTreeMap<String, f64> = first_detection_delay_s;
+    let links = d.tampered.as_ref().map(|found| {
+        let found: BTreeMap<(String, String), f64> = a
+            .forensic
+            .iter()
+            .flat_map(|f| &f.links.links)
+            .filter(|l| found.contains(&(l.sender, l.receiver)))
+            .map(|l| {
+                let key = (
+                    a.robots.name(l.sender).to_string(),
+                    a.robots.name(l.receiver).to_string(),
+                );
+                (key, l.first_s)
+            })
+            .collect();
+        link_score(g, &found, &mut first_detection_delay_s)
+    });
+    let link_attacked: BTreeSet<String> = g
+        .attacks
         .iter()
-        .filter(|r| delays.contains_key(*r))
+        .filter(per_link)
+        .map(|w| w.robot.clone())
+        .collect();
+    let all_attacked: BTreeSet<String> = attacked.union(&link_attacked).cloned().collect();
+    let detected: Vec<String> = all_attacked
+        .iter()
+        .filter(|r| first_detection_delay_s.contains_key(*r))
         .cloned()
         .collect();
-    let missed = attacked
+    let missed = all_attacked
         .iter()
-        .filter(|r| !delays.contains_key(*r))
+        .filter(|r| !first_detection_delay_s.contains_key(*r))
         .cloned()
         .collect();
     let errors: Vec<f64> = objects.iter().filter_map(|o| o.error_m).collect();
     let mut signature_delay_s = BTreeMap::new();
-    for d in &g.discoveries {
-        let Some(id) = a.robots.get(&d.robot) else {
+    for discovery in &g.discoveries {
+        let Some(id) = a.robots.get(&discovery.robot) else {
             continue;
         };
-        let first = a
+        let first = d
             .transitions
             .iter()
-            .filter(|t| t.subject == id && t.to == Verdict::Hidden && t.stamp >= d.t_s)
+            .filter(|t| t.subject == id && t.to == Verdict::Hidden && t.stamp >= discovery.t_s)
             .map(|t| t.stamp)
             .fold(None, |m: Option<f64>, s| Some(m.map_or(s, |m| m.min(s))));
         if let Some(first) = first {
             signature_delay_s
-                .entry(d.robot.clone())
-                .or_insert(first - d.t_s);
+                .entry(discovery.robot.clone())
+                .or_insert(first - discovery.t_s);
         }
     }
     Score {
         definitions: DEFINITIONS,
         truth,
+        view: if d.tampered.is_some() {
+            "forensic"
+        } else {
+            "on_board"
+        },
+        links,
+        link_attacked: link_attacked.into_iter().collect(),
         signature_delay_s,
         attacked: attacked.into_iter().collect(),
         detected,
@@ -148,5 +224,47 @@ pub(super) fn score(
             .iter()
             .cloned()
             .fold(None, |m: Option<f64>, e| Some(m.map_or(e, |m| m.max(e)))),
+    }
+}
+
+/// The ground truth's per-link attacks against the links `found` (with
+/// each one's first tampered stamp): a link attack is detected when one of
+/// its links is found at or after its onset, its delay the first such.
+fn link_score(
+    g: &GroundTruth,
+    found: &BTreeMap<(String, String), f64>,
+    first_detection_delay_s: &mut BTreeMap<String, f64>,
+) -> LinkScore {
+    let mut expected = BTreeSet::new();
+    let mut delay_s = BTreeMap::new();
+    for w in g.attacks.iter().filter(|w| !w.receivers.is_empty()) {
+        for r in &w.receivers {
+            let key = (w.robot.clone(), r.clone());
+            if let Some(&first) = found.get(&key).filter(|&&f| f >= w.start_s - 1e-9) {
+                let delay = first - w.start_s;
+                delay_s.insert(link_name(&w.robot, r), delay);
+                let best = first_detection_delay_s
+                    .entry(w.robot.clone())
+                    .or_insert(delay);
+                *best = best.min(delay);
+            }
+            expected.insert(key);
+        }
+    }
+    let name = |(s, r): &(String, String)| link_name(s, r);
+    LinkScore {
+        expected: expected.iter().map(name).collect(),
+        found: found.keys().map(name).collect(),
+        missed: expected
+            .iter()
+            .filter(|k| !found.contains_key(*k))
+            .map(name)
+            .collect(),
+        extra: found
+            .keys()
+            .filter(|k| !expected.contains(*k))
+            .map(name)
+            .collect(),
+        delay_s,
     }
 }

@@ -3,7 +3,7 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write;
 
-use super::{Accusation, Report, TimingReport};
+use super::{Accusation, ForensicReport, Report, TimingReport};
 
 impl Report {
     /// The short human summary `meshwatch analyze` prints. It leads with
@@ -48,6 +48,9 @@ impl Report {
                 let _ = write!(line, " {origin} by their odom_origin");
             }
             let _ = writeln!(o, "{line}");
+        }
+        if let Some(f) = &self.forensic {
+            tampered_links_text(&mut o, f);
         }
         if let Some(why) = self.nothing_judged() {
             let _ = writeln!(o, "\nno pair judged: {why}");
@@ -97,10 +100,15 @@ impl Report {
                 );
             }
         }
+        let view = if self.forensic.is_some() {
+            ", as the robots saw it (on board, each on its own copies)"
+        } else {
+            ""
+        };
         if self.robots.is_empty() {
             let _ = writeln!(o, "\nrobots: none");
         } else {
-            let _ = writeln!(o, "\nrobots:");
+            let _ = writeln!(o, "\nrobots{view}:");
         }
         let mut names: Vec<&String> = self.robots.keys().collect();
         names.sort_by(|a, b| crate::replay::natural_cmp(a, b));
@@ -116,6 +124,9 @@ impl Report {
                 );
             }
             let _ = writeln!(o, "{}", line.trim_end());
+        }
+        if let Some(f) = &self.forensic {
+            what_happened_text(&mut o, f, self);
         }
         if !self.object_estimates.is_empty() {
             let errors: Vec<f64> = self
@@ -147,8 +158,13 @@ impl Report {
         if let Some(s) = &self.score {
             let _ = writeln!(
                 o,
-                "\nscore: attacked {:?}, detected {:?}, missed {:?}, false isolations {} ({:.3} per pair-hour)",
-                s.attacked, s.detected, s.missed, s.false_isolations, s.false_isolations_per_pair_hour
+                "\nscore ({}): attacked {:?}, detected {:?}, missed {:?}, false isolations {} ({:.3} per pair-hour)",
+                if s.view == "forensic" { "what happened" } else { "as the robots saw it" },
+                s.attacked.iter().chain(&s.link_attacked).collect::<Vec<_>>(),
+                s.detected,
+                s.missed,
+                s.false_isolations,
+                s.false_isolations_per_pair_hour
             );
             if s.truth == "witnessed" {
                 let _ = writeln!(
@@ -167,11 +183,24 @@ impl Report {
                     );
                 }
             }
-            for (robot, d) in &s.first_detection_delay_s {
+            if let Some(l) = s
+                .links
+                .as_ref()
+                .filter(|l| !l.expected.is_empty() || !l.found.is_empty())
+            {
                 let _ = writeln!(
                     o,
-                    "  {robot} first isolated {d:.1} s after its attack began"
+                    "  links attacked {:?}, found {:?}, missed {:?}, found beyond them {:?}",
+                    l.expected, l.found, l.missed, l.extra
                 );
+            }
+            for (robot, d) in &s.first_detection_delay_s {
+                let what = if s.link_attacked.contains(robot) {
+                    "'s links first found tampered"
+                } else {
+                    " first isolated"
+                };
+                let _ = writeln!(o, "  {robot}{what} {d:.1} s after its attack began");
             }
         } else if let Some(note) = self.witnessed.as_ref().and_then(|w| w.note.as_deref()) {
             let _ = writeln!(
@@ -218,6 +247,94 @@ no score: {note}"
             }
         }
         o
+    }
+}
+
+/// The links found tampered with, first: direct evidence, no statistics.
+fn tampered_links_text(o: &mut String, f: &ForensicReport) {
+    if f.tampered_links.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        o,
+        "\ntampered links: {} (copies of one broadcast that differ between its receivers: a man-in-the-middle on these links)",
+        f.tampered_links.len()
+    );
+    for l in &f.tampered_links {
+        let t = &l.found;
+        let _ = writeln!(
+            o,
+            "  {:<22} {:6.1} s to {:6.1} s, {} broadcasts, up to {:.3} m and {:.3} m/s off{}",
+            format!("{} -> {}", l.sender, l.receiver),
+            t.first_s,
+            t.last_s,
+            t.broadcasts,
+            t.max_position_m,
+            t.max_velocity_mps,
+            if t.changed_sets > 0 {
+                format!(", {} with obstacles or neighbours changed", t.changed_sets)
+            } else {
+                String::new()
+            }
+        );
+    }
+}
+
+/// The forensic view's verdicts, where they say more than the robots could.
+fn what_happened_text(o: &mut String, f: &ForensicReport, r: &Report) {
+    let inputs = if f.inputs_from_observer.is_empty() {
+        String::new()
+    } else {
+        format!(
+            "; {} from the observers' copies (no /<r>/received of theirs in the log)",
+            f.inputs_from_observer.join(", ")
+        )
+    };
+    if f.differs_from_on_board.is_empty() && f.tampered_links.is_empty() {
+        let _ = writeln!(
+            o,
+            "\nwhat happened: the same verdicts, each robot judged on what it received ({} broadcasts compared across receivers, none differ{inputs})",
+            f.broadcasts_compared
+        );
+        return;
+    }
+    let _ = writeln!(
+        o,
+        "\nwhat happened (each robot judged on what it received; {} broadcasts compared across receivers{inputs}):",
+        f.broadcasts_compared
+    );
+    let mut names: Vec<&String> = f.robots.keys().collect();
+    names.sort_by(|a, b| crate::replay::natural_cmp(a, b));
+    for n in names {
+        let v = &f.robots[n];
+        let changed = if f.differs_from_on_board.contains(n) {
+            let was = r.robots.get(n).map_or("-", |x| x.verdict.as_str());
+            format!(" (on board: {was})")
+        } else {
+            String::new()
+        };
+        let by = if v.isolated_by.is_empty() {
+            String::new()
+        } else {
+            format!(
+                "; isolated by {} from {:.1} s",
+                v.isolated_by.join(", "),
+                v.first_isolation_s.unwrap_or(f64::NAN)
+            )
+        };
+        let _ = writeln!(
+            o,
+            "  {n:<10} {:<15}{}{by}{changed}",
+            v.verdict.as_str(),
+            v.finding
+        );
+    }
+    if f.broadcasts_disputed > 0 {
+        let _ = writeln!(
+            o,
+            "  {} broadcasts disputed: their copies differ, with no odometry and no majority to say which is right",
+            f.broadcasts_disputed
+        );
     }
 }
 

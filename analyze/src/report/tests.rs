@@ -58,6 +58,7 @@ fn an_isolation_after_the_attack_began_is_a_detection_timed_from_the_onset() {
             kind: "drift".into(),
             start_s: 0.5,
             end_s: None,
+            receivers: Vec::new(),
         }],
         ..GroundTruth::default()
     };

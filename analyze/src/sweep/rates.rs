@@ -249,6 +249,7 @@ mod tests {
                 kind: "drift".into(),
                 start_s: 0.0,
                 end_s: None,
+                receivers: Vec::new(),
             }],
             ..GroundTruth::default()
         };

@@ -4,7 +4,7 @@
 //! spring-damper mesh with Kalman filters, man-in-the-middle attacks on their
 //! broadcasts, an object one of them discovers, and on every vehicle the same
 //! detector core (`meshwatch_analyze::Observer`) that meshwatch replays
-//! offline. Scenarios are TOML files ([`Scenario`]); three are bundled.
+//! offline. Scenarios are TOML files ([`Scenario`]); five are bundled.
 //!
 //! ```no_run
 //! use meshwatch_sim::{write_log, Scenario, SimOptions};

@@ -308,6 +308,7 @@ pub fn prepare(scenario: &Scenario, options: &SimOptions) -> Run {
             kind: a.kind.clone(),
             start_s: a.start,
             end_s: a.end,
+            receivers: a.receivers.clone(),
         })
         .collect();
     let timings = Timings::new(&scenario.fleet, dt_ns);

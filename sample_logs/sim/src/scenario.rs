@@ -14,6 +14,7 @@
 //! kind = "drift"           # drift | offset | obstacles | neighbors
 //! start = 20.0
 //! rate = [0.0, 0.01]       # m/s, drift only
+//! receivers = ["robot1"]   # only these links; default: every receiver
 //! [[object]]
 //! position = [12.0, 4.0]
 //! [fleet]                  # how the vehicles tick and talk; all optional
@@ -260,6 +261,11 @@ pub struct AttackSpec {
     #[serde(default)]
     /// `neighbors`: ids added to it.
     pub add: Vec<String>,
+    /// The receivers whose copies of the broadcasts are falsified (a
+    /// man-in-the-middle on these links only); every other receiver gets
+    /// the honest broadcast. Empty (the default): every receiver.
+    #[serde(default)]
+    pub receivers: Vec<String>,
 }
 
 fn default_max_offset() -> f64 {
@@ -321,7 +327,7 @@ pub enum ScenarioError {
 }
 
 /// The bundled scenarios, by name.
-pub const BUNDLED: [(&str, &str); 4] = [
+pub const BUNDLED: [(&str, &str); 5] = [
     ("paper_sim_n10", include_str!("../../paper_sim_n10.toml")),
     (
         "turtlebot_exp_n5",
@@ -332,6 +338,7 @@ pub const BUNDLED: [(&str, &str); 4] = [
         "settled_attack_n6",
         include_str!("../../settled_attack_n6.toml"),
     ),
+    ("link_attack_n6", include_str!("../../link_attack_n6.toml")),
 ];
 
 impl Scenario {
@@ -430,6 +437,13 @@ impl Scenario {
         self.robots.truncate(n);
         let names = self.robot_names();
         self.attacks.retain(|a| names.contains(&a.robot));
+        // An attack on links to dropped robots only is dropped with them (it
+        // must not become an attack on every link).
+        self.attacks.retain_mut(|a| {
+            let named = !a.receivers.is_empty();
+            a.receivers.retain(|r| names.contains(r));
+            !named || !a.receivers.is_empty()
+        });
     }
 
     /// Checks what the file cannot express by its types (also after
@@ -457,6 +471,20 @@ impl Scenario {
                     "attack kind {} (expected drift, offset, obstacles or neighbors)",
                     a.kind
                 )));
+            }
+            for r in &a.receivers {
+                if !names.contains(r) {
+                    return Err(invalid(format!(
+                        "attack on {}: attack.receivers names {r}, not a robot of the scenario",
+                        a.robot
+                    )));
+                }
+                if *r == a.robot {
+                    return Err(invalid(format!(
+                        "attack on {}: attack.receivers names the attacked robot itself",
+                        a.robot
+                    )));
+                }
             }
         }
         if !(0.0..1.0).contains(&self.meta.packet_loss) {

@@ -3,6 +3,7 @@
 //! physics), or each at its own phase under async, on a queue of ticks and
 //! broadcast arrivals; and the noise streams both draw from.
 
+use std::borrow::Cow;
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 use std::rc::Rc;
@@ -54,7 +55,11 @@ pub(super) fn run_stepped<R: Recorder>(
         Convention::Latency => fleet.latency_steps as f64 * dt,
         _ => 0.0,
     };
+    // Each vehicle's broadcast as every link carries it, and, for a vehicle
+    // attacked on some links only, as it sent it (each link's copy is made
+    // from it: `World::link_copy`).
     let mut transmitted: Vec<Packet> = vec![Packet::default(); n];
+    let mut honest: Vec<Option<Packet>> = vec![None; n];
     let mut deliveries: Vec<(usize, usize)> = Vec::new();
 
     for k in 0..run.steps {
@@ -65,6 +70,7 @@ pub(super) fn run_stepped<R: Recorder>(
         for (i, v) in vehicles.iter_mut().enumerate() {
             v.begin_tick(i, t, run, world, recorder);
             transmitted[i] = v.packet(i, t, Vec::new());
+            honest[i] = world.per_link(i).then(|| transmitted[i].clone());
             world.spoof(i, &mut transmitted[i], t, &run.names);
         }
         // 2. Every broadcast of step k is delivered, within range, unless lost.
@@ -79,7 +85,8 @@ pub(super) fn run_stepped<R: Recorder>(
                     continue;
                 }
                 deliveries.push((i, r));
-                v.cache.store(i as RobotId, t, position(&packet.state));
+                let copy = world.link_copy(i, r, honest[i].as_ref(), packet, t, &run.names);
+                v.cache.store(i as RobotId, t, position(&copy.state));
             }
         }
         // 3. Neighbour sets and controls, from the broadcasts of step k - L.
@@ -90,12 +97,15 @@ pub(super) fn run_stepped<R: Recorder>(
             let own = v.packet(i, t, neighbors);
             v.observer.own(&own);
             transmitted[i] = own;
+            honest[i] = world.per_link(i).then(|| transmitted[i].clone());
             world.spoof(i, &mut transmitted[i], t, &run.names);
         }
-        // 4. The detectors run on what each vehicle received.
+        // 4. The detectors run on what each vehicle received: the copy its
+        // link carried.
         for &(i, r) in &deliveries {
-            recorder.received(run, k, r as RobotId, &transmitted[i])?;
-            vehicles[r].receive(&transmitted[i], run, world, recorder);
+            let copy = world.link_copy(i, r, honest[i].as_ref(), &transmitted[i], t, &run.names);
+            recorder.received(run, k, r as RobotId, &copy)?;
+            vehicles[r].receive(&copy, run, world, recorder);
         }
         for v in vehicles.iter_mut() {
             v.compromised = v.observer.compromised_set();
@@ -222,6 +232,7 @@ pub(super) fn run_async<R: Recorder>(
                 let neighbors = v.decide(i, (t - fleet.max_age, t), world);
                 let own = v.packet(i, t, neighbors);
                 v.observer.own(&own);
+                let honest = world.per_link(i).then(|| own.clone());
                 let mut sent = own;
                 world.spoof(i, &mut sent, t, &run.names);
                 let sent = Rc::new(sent);
@@ -233,10 +244,16 @@ pub(super) fn run_async<R: Recorder>(
                     if world.loss > 0.0 && streams.radio.gen::<f64>() < world.loss {
                         continue;
                     }
+                    // The copy the link to `r` carries.
+                    let packet = match world.link_copy(i, r, honest.as_ref(), &sent, t, &run.names)
+                    {
+                        Cow::Borrowed(_) => Rc::clone(&sent),
+                        Cow::Owned(copy) => Rc::new(copy),
+                    };
                     let arrival = Event::Arrival {
                         receiver: r,
                         step,
-                        packet: Rc::clone(&sent),
+                        packet,
                     };
                     schedule(&mut queue, t_ns + timings.transmit_ns, arrival);
                 }

@@ -1,8 +1,10 @@
 //! One vehicle of a run: the broadcasts it keeps per teammate, its tick
 //! (task and detector clocks, objects and obstacles sensed), its neighbour
 //! set and control, its detectors fed, its physics and Kalman filter; the
-//! world every vehicle shares; the man-in-the-middle on a broadcast.
+//! world every vehicle shares; the man-in-the-middle on a broadcast, on
+//! every link or on the links to some receivers.
 
+use std::borrow::Cow;
 use std::collections::VecDeque;
 
 use meshwatch_analyze::DetectorSetup;
@@ -273,13 +275,71 @@ impl Vehicle {
 }
 
 impl World<'_> {
-    /// The man-in-the-middle on vehicle `i`'s broadcasts, if any.
+    /// The man-in-the-middle on vehicle `i`'s broadcasts, if any, on every
+    /// link: the attacks that name no receivers, in scenario order. This is
+    /// the copy every receiver gets unless an attack names it
+    /// ([`World::link_copy`]).
     pub(super) fn spoof(&self, i: usize, packet: &mut Packet, t: f64, names: &[String]) {
+        self.spoof_link(i, None, packet, t, names);
+    }
+
+    /// The attacks on vehicle `i`'s broadcasts that falsify the copy
+    /// `receiver` gets, in scenario order: those on every link, and those
+    /// that name `receiver` (none of those when `receiver` is `None`).
+    fn spoof_link(
+        &self,
+        i: usize,
+        receiver: Option<usize>,
+        packet: &mut Packet,
+        t: f64,
+        names: &[String],
+    ) {
         for (robot, attack) in &self.attacks {
-            if *robot as usize == i {
+            if *robot as usize == i
+                && (attack.receivers.is_empty()
+                    || receiver.is_some_and(|r| attack.receivers.contains(&names[r])))
+            {
                 spoof(packet, attack, t, names);
             }
         }
+    }
+
+    /// Whether an attack on vehicle `i`'s broadcasts falsifies them on some
+    /// links only: then each receiver's copy is [`World::link_copy`]'s, and
+    /// the sender's honest broadcast has to be kept beside the copy of
+    /// [`World::spoof`].
+    pub(super) fn per_link(&self, i: usize) -> bool {
+        self.attacks
+            .iter()
+            .any(|(robot, a)| *robot as usize == i && !a.receivers.is_empty())
+    }
+
+    /// The copy of vehicle `i`'s broadcast at `t` that the link to
+    /// `receiver` carries: `common` (the broadcast as [`World::spoof`]
+    /// falsified it for every link) unless an attack names `receiver`; then
+    /// `honest` (the broadcast as sent, kept when [`World::per_link`]; `None`
+    /// otherwise) falsified by every attack on this link, in scenario order.
+    pub(super) fn link_copy<'p>(
+        &self,
+        i: usize,
+        receiver: usize,
+        honest: Option<&Packet>,
+        common: &'p Packet,
+        t: f64,
+        names: &[String],
+    ) -> Cow<'p, Packet> {
+        let Some(honest) = honest else {
+            return Cow::Borrowed(common);
+        };
+        let named = self.attacks.iter().any(|(robot, a)| {
+            *robot as usize == i && a.receivers.iter().any(|n| *n == names[receiver])
+        });
+        if !named {
+            return Cow::Borrowed(common);
+        }
+        let mut copy = honest.clone();
+        self.spoof_link(i, Some(receiver), &mut copy, t, names);
+        Cow::Owned(copy)
     }
 }
 
