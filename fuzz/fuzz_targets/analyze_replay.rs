@@ -77,6 +77,7 @@ fn analyze(path: &Path) -> anyhow::Result<()> {
     let options = ReplayOptions {
         series: true,
         trails: true,
+        forensic: true,
         clocks: opening.clocks,
         transforms: info.has_transforms,
         ..ReplayOptions::default()

@@ -141,10 +141,15 @@ fn ground_truth(out: &mut Out<'_>, input: &DrawInput<'_>) -> Result<(), VizError
     };
     let mut entries: Vec<(f64, String)> = Vec::new();
     for w in &g.attacks {
+        let to = if w.receivers.is_empty() {
+            String::new()
+        } else {
+            format!(" to {} only", w.receivers.join(", "))
+        };
         entries.push((
             w.start_s,
             format!(
-                "ground truth: {} attack on {}'s broadcasts begins",
+                "ground truth: {} attack on {}'s broadcasts{to} begins",
                 w.kind, w.robot
             ),
         ));
