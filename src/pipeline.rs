@@ -36,6 +36,20 @@ pub struct AnalyzeOptions {
     /// and every robot's tracks ([`Outcome::take_tracks`]), also the
     /// pieces a drawing was sent.
     pub keep_series: bool,
+    /// Threads to use: 1 keeps the analysis on one; 0 (the default) uses
+    /// a second when the machine has one (the forensic view's observers
+    /// run on it). The result is the same.
+    pub jobs: usize,
+}
+
+impl AnalyzeOptions {
+    /// Whether a second thread is used.
+    fn threaded(&self) -> bool {
+        match self.jobs {
+            0 => std::thread::available_parallelism().is_ok_and(|n| n.get() > 1),
+            n => n > 1,
+        }
+    }
 }
 
 /// Told how far the replay has come.
@@ -202,6 +216,7 @@ fn analyze_inner(
         series: streamed || options.keep_series,
         trails: streamed || options.keep_series,
         forensic: true,
+        threaded: options.threaded(),
         ..Default::default()
     };
     let decoding = Decoding {

@@ -105,6 +105,7 @@ pub fn verify(report_path: &Path) -> Result<Verdict> {
             profile: provenance.profile_asked.clone(),
         },
         keep_series: false,
+        jobs: 0,
     };
     let outcome = analyze(&options, None, &mut ())?;
     let new_provenance = outcome

@@ -169,6 +169,7 @@ pub(crate) fn analyze(req: AnalyzeRequest) -> Result<Analyzed> {
         msg_paths: req.msg_paths,
         mission: req.mission,
         keep_series: req.series,
+        jobs: 0,
     };
     let mut outcome = meshwatch::analyze(&options, drawing.as_mut(), &mut ())?;
     let drawn = match (drawing, req.rrd) {

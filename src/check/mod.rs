@@ -258,6 +258,7 @@ pub fn check(
             msg_paths: options.msg_paths.clone(),
             mission: options.mission.clone(),
             keep_series: false,
+            jobs: 0,
         };
         let outcome =
             analyze(&options, None, &mut ()).with_context(|| format!("checking {log}"))?;

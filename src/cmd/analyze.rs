@@ -48,6 +48,17 @@ pub(crate) struct AnalyzeArgs {
     /// No summary, no progress.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Threads: 1 keeps the analysis on one; by default a second runs the
+    /// forensic view's observers when the machine has two cores (the same
+    /// result either way).
+    #[arg(
+        long,
+        short,
+        value_name = "N",
+        default_value_t = 0,
+        hide_default_value = true
+    )]
+    pub jobs: usize,
     #[command(flatten)]
     pub viz: crate::viz_args::VizArgs,
 }
@@ -101,6 +112,7 @@ pub(crate) fn run(args: AnalyzeArgs) -> Result<ExitCode> {
         msg_paths: args.msg_paths.clone(),
         mission: args.mission.options(),
         keep_series: false,
+        jobs: args.jobs,
     };
     let mut progress = Bar {
         quiet: args.quiet,

@@ -20,6 +20,11 @@ fn check_rrd() -> PathBuf {
 
 /// `analyze LOG --rrd DIR/NAME.rrd --report DIR/NAME.json`.
 fn analyze_to_rrd(dir: &Path, name: &str, log: &Path) -> (PathBuf, PathBuf) {
+    analyze_to_rrd_with(dir, name, log, &[])
+}
+
+/// The same, with `extra` arguments.
+fn analyze_to_rrd_with(dir: &Path, name: &str, log: &Path, extra: &[&str]) -> (PathBuf, PathBuf) {
     let rrd = dir.join(format!("{name}.rrd"));
     let report = dir.join(format!("{name}.json"));
     run_ok(
@@ -30,7 +35,8 @@ fn analyze_to_rrd(dir: &Path, name: &str, log: &Path) -> (PathBuf, PathBuf) {
             .arg(&rrd)
             .arg("--report")
             .arg(&report)
-            .arg("--quiet"),
+            .arg("--quiet")
+            .args(extra),
     );
     let size = std::fs::metadata(&rrd).expect("the .rrd was written").len();
     assert!(size > 0, "{} is empty", rrd.display());
@@ -104,6 +110,33 @@ fn a_per_link_attack_draws_its_links_from_their_first_tampered_broadcast() {
     let summary = read_back_with(&python, &rrd, &report, &["--observer", "robot4"]);
     assert_eq!(summary["links"], 2, "{summary}");
     assert_eq!(summary["log_checked"], true, "{summary}");
+}
+
+#[test]
+fn two_threads_give_the_report_and_the_rrd_of_one() {
+    // `--jobs 2` runs the forensic view's observers on a thread of their
+    // own; `--jobs 1` keeps everything on one. Same report, byte for byte,
+    // and the same drawing, on every sample log.
+    let dir = scratch("rrd_jobs");
+    let python = python();
+    for name in [
+        "link_attack_n6",
+        "paper_sim_n10",
+        "turtlebot_exp_n5",
+        "nominal_n10",
+        "settled_attack_n6",
+    ] {
+        let log = sample(name);
+        let one = analyze_to_rrd_with(&dir, &format!("{name}_j1"), &log, &["--jobs", "1"]);
+        let two = analyze_to_rrd_with(&dir, &format!("{name}_j2"), &log, &["--jobs", "2"]);
+        let text = |p: &Path| std::fs::read_to_string(p).expect("a report");
+        let (a, b) = (text(&one.1), text(&two.1));
+        assert!(a.contains("\"forensic\""), "{name}: no forensic view");
+        assert!(a == b, "{name}: the reports of one and two threads differ");
+        if let Some(python) = &python {
+            assert_eq!(digest(python, &one.0), digest(python, &two.0), "{name}");
+        }
+    }
 }
 
 #[test]

@@ -13,7 +13,9 @@
 //! their receivers ([`LinkCompare`]): the links whose copies differ.
 
 use std::hash::{Hash, Hasher};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::sync::Arc;
+use std::thread::JoinHandle;
 
 use super::collector::Collector;
 use crate::links::{LinkCompare, LinkFindings};
@@ -145,4 +147,190 @@ fn rest_of(packet: &Packet) -> u64 {
         o[1].to_bits().hash(&mut h);
     }
     h.finish()
+}
+
+/// What the forensic bank is fed, in the order the replay met it.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+enum Kind {
+    /// A received copy ([`Forensic::received`]).
+    #[default]
+    Received,
+    /// A robot's own broadcast ([`Forensic::own`]).
+    Own,
+    /// A robot's clock advanced ([`Forensic::tick`]).
+    Tick,
+}
+
+/// One thing fed, its packet kept between batches so that copying a
+/// broadcast into it reuses its lists.
+#[derive(Clone, Debug, Default)]
+struct Item {
+    kind: Kind,
+    receiver: RobotId,
+    packet: Packet,
+    stamp_ns: Option<i64>,
+    offset_ns: i64,
+    now: f64,
+}
+
+/// Items handed to the thread at a time.
+const BATCH: usize = 2048;
+
+/// The forensic bank, run where the replay runs or on a thread of its own:
+/// the same items in the same order either way, so the same result.
+pub(super) enum Bank {
+    Inline(Box<Forensic>),
+    Threaded(Threaded),
+}
+
+/// The bank on its own thread, fed in batches; emptied batches come back
+/// to be filled again.
+pub(super) struct Threaded {
+    batch: Vec<Item>,
+    len: usize,
+    to_bank: Option<SyncSender<(Vec<Item>, usize)>>,
+    back: Receiver<Vec<Item>>,
+    bank: Option<JoinHandle<Forensic>>,
+}
+
+impl Bank {
+    /// `forensic`, on a thread of its own when `threaded`.
+    pub(super) fn new(forensic: Forensic, threaded: bool) -> Self {
+        if !threaded {
+            return Bank::Inline(Box::new(forensic));
+        }
+        let (to_bank, batches) = sync_channel::<(Vec<Item>, usize)>(2);
+        let (give_back, back) = sync_channel::<Vec<Item>>(3);
+        let bank = std::thread::Builder::new()
+            .name("meshwatch-forensic".into())
+            .spawn(move || {
+                let mut f = forensic;
+                for (items, len) in batches {
+                    for item in &items[..len] {
+                        f.feed(item);
+                    }
+                    // Given back when there is room, else dropped: never
+                    // waiting, so that finishing cannot wait on both sides
+                    // (and the replay may be gone).
+                    let _ = give_back.try_send(items);
+                }
+                f
+            })
+            .expect("a thread for the forensic view");
+        Bank::Threaded(Threaded {
+            batch: Vec::new(),
+            len: 0,
+            to_bank: Some(to_bank),
+            back,
+            bank: Some(bank),
+        })
+    }
+
+    pub(super) fn received(
+        &mut self,
+        receiver: RobotId,
+        packet: &Packet,
+        stamp_ns: i64,
+        offset_ns: i64,
+    ) {
+        match self {
+            Bank::Inline(f) => f.received(receiver, packet, stamp_ns, offset_ns),
+            Bank::Threaded(t) => t.item(|i| {
+                i.kind = Kind::Received;
+                i.receiver = receiver;
+                i.packet.clone_from(packet);
+                i.stamp_ns = Some(stamp_ns);
+                i.offset_ns = offset_ns;
+            }),
+        }
+    }
+
+    pub(super) fn own(&mut self, packet: &Packet, stamp_ns: Option<i64>) {
+        match self {
+            Bank::Inline(f) => f.own(packet, stamp_ns),
+            Bank::Threaded(t) => t.item(|i| {
+                i.kind = Kind::Own;
+                i.packet.clone_from(packet);
+                i.stamp_ns = stamp_ns;
+            }),
+        }
+    }
+
+    pub(super) fn tick(&mut self, id: RobotId, now: f64) {
+        match self {
+            Bank::Inline(f) => f.tick(id, now),
+            Bank::Threaded(t) => t.item(|i| {
+                i.kind = Kind::Tick;
+                i.receiver = id;
+                i.now = now;
+            }),
+        }
+    }
+
+    /// Everything fed so far, through the bank.
+    pub(super) fn finish(self) -> ForensicParts {
+        match self {
+            Bank::Inline(f) => f.finish(),
+            Bank::Threaded(mut t) => {
+                t.flush();
+                drop(t.to_bank.take());
+                let f = t
+                    .bank
+                    .take()
+                    .expect("joined once")
+                    .join()
+                    .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+                f.finish()
+            }
+        }
+    }
+}
+
+impl Threaded {
+    /// The next item of the batch, filled by `fill`; a full batch goes.
+    fn item(&mut self, fill: impl FnOnce(&mut Item)) {
+        if self.len == self.batch.len() {
+            self.batch.push(Item::default());
+        }
+        fill(&mut self.batch[self.len]);
+        self.len += 1;
+        if self.len == BATCH {
+            self.flush();
+        }
+    }
+
+    /// Hands the batch to the bank, and takes an emptied one back to fill
+    /// (a new one while both are in flight).
+    fn flush(&mut self) {
+        if self.len == 0 {
+            return;
+        }
+        let next = self.back.try_recv().unwrap_or_default();
+        let full = std::mem::replace(&mut self.batch, next);
+        let sent = self.to_bank.as_ref().map(|tx| tx.send((full, self.len)));
+        self.len = 0;
+        if let Some(Err(_)) = sent {
+            // The bank's thread is gone: it panicked. Joining says why.
+            if let Some(bank) = self.bank.take() {
+                if let Err(panic) = bank.join() {
+                    std::panic::resume_unwind(panic);
+                }
+            }
+        }
+    }
+}
+
+impl Forensic {
+    fn feed(&mut self, item: &Item) {
+        match item.kind {
+            Kind::Received => self.received(
+                item.receiver,
+                &item.packet,
+                item.stamp_ns.unwrap_or(0),
+                item.offset_ns,
+            ),
+            Kind::Own => self.own(&item.packet, item.stamp_ns),
+            Kind::Tick => self.tick(item.receiver, item.now),
+        }
+    }
 }

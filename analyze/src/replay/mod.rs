@@ -47,7 +47,7 @@ use crate::setup::DetectorSetup;
 use crate::unused::Unused;
 use crate::witness::Witness;
 use collector::Collector;
-use forensic::Forensic;
+use forensic::{Bank, Forensic};
 use guard::ClockGuard;
 
 /// What the replay records beyond decisions.
@@ -76,6 +76,9 @@ pub struct ReplayOptions {
     /// robot's control from its own received copies, and the copies of
     /// every broadcast compared across receivers. Not in a probe.
     pub forensic: bool,
+    /// Run the forensic view on a thread of its own, beside the replay's
+    /// (the same result: it is fed the same broadcasts in the same order).
+    pub threaded: bool,
 }
 
 /// The replay of one log.
@@ -118,7 +121,7 @@ pub struct Replay {
     /// The broadcasts compared with the true poses (motion capture).
     witness: Witness,
     /// What happened, beside what the robots saw (received profile).
-    forensic: Option<Forensic>,
+    forensic: Option<Bank>,
 }
 
 impl Replay {
@@ -146,7 +149,8 @@ impl Replay {
                     settle: (3.0 * setup.mission.detector.ell) as u64,
                     ..Collector::default()
                 };
-                Forensic::new(Arc::clone(&setup), collector, start_ns as i64)
+                let f = Forensic::new(Arc::clone(&setup), collector, start_ns as i64);
+                Bank::new(f, options.threaded)
             });
         let mut r = Replay {
             collector: Collector {
