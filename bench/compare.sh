@@ -31,6 +31,11 @@ if [[ -z "${MESHWATCH:-}" ]]; then
     else MESHWATCH=$ROOT/target/debug/meshwatch; fi
 fi
 FLOOR=$ROOT/bench/out/floor-target/release/meshwatch-bench-floor
+# hyperfine when it is installed (`cargo install hyperfine --locked`, or
+# Debian's package), else bench/timeit.py: the same arguments, the same
+# JSON export, medians and CPU time included.
+if command -v hyperfine >/dev/null 2>&1; then TIMER=(hyperfine); TIMER_NAME=hyperfine
+else TIMER=("$PY" "$ROOT/bench/timeit.py"); TIMER_NAME=bench/timeit.py; fi
 mkdir -p "$OUT" "$RES"
 
 simulate() { # robots seconds format out
@@ -83,24 +88,24 @@ run() {
         info=(-n "meshwatch info" "$MESHWATCH info $L")
     fi
 
-    echo "== hyperfine on $L (one run, same file)"; echo "LOG_MIN=$LOG_MIN" >"$RES/log_min.txt"
+    echo "== $TIMER_NAME on $L (one run, same file)"; echo "LOG_MIN=$LOG_MIN" >"$RES/log_min.txt"
     local cmds=(-n floor "$FLOOR $L"
         "${info[@]}"
         -n "analyze --report" "$MESHWATCH analyze $L --report $RES/report.json --quiet")
     [[ $rrd_ok == 1 ]] && cmds+=(-n "analyze --rrd" "$MESHWATCH analyze $L --rrd $RES/meshwatch.rrd --quiet")
-    hyperfine --warmup "$WARMUP" --runs "$RUNS" --export-json "$RES/long.json" "${cmds[@]}"
+    "${TIMER[@]}" --warmup "$WARMUP" --runs "$RUNS" --export-json "$RES/long.json" "${cmds[@]}"
 
     # The peers are slow: fewer runs, their own export, same file.
     local peers=(-n "rosbags read+deserialise" "$PY $ROOT/bench/rosbags_read.py $LB")
     [[ $convert_ok == 1 ]] && peers+=(-n "rerun mcap convert" "$RERUN mcap convert $L -o $RES/rerun.rrd")
-    hyperfine --runs "$PEER_RUNS" --export-json "$RES/peers.json" "${peers[@]}"
+    "${TIMER[@]}" --runs "$PEER_RUNS" --export-json "$RES/peers.json" "${peers[@]}"
 
     echo "== scaling fleets (${FLEET_S} s each)"
     local fleet=()
     for n in 10 30 100; do
         fleet+=(-n "analyze n$n" "$MESHWATCH analyze $OUT/fleet_n${n}_${FLEET_S}s.mcap --report $RES/fleet_n$n.json --quiet")
     done
-    hyperfine --warmup "$WARMUP" --runs "$RUNS" --export-json "$RES/fleet.json" "${fleet[@]}"
+    "${TIMER[@]}" --warmup "$WARMUP" --runs "$RUNS" --export-json "$RES/fleet.json" "${fleet[@]}"
 
     echo "== peak memory (/usr/bin/time -v, one run each)"
     printf 'label\tmax_rss_kB\twall\n' >"$RES/peak_memory.tsv"
