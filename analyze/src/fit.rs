@@ -24,6 +24,37 @@ use crate::observer::{PairSample, ELEMENTS};
 pub(crate) const OPENING: usize = 300;
 /// Fewer residuals than this say nothing.
 pub(crate) const MIN_SAMPLES: u64 = 30;
+/// An alarm count off `E[A]` is a misfit only when chance gives a count as
+/// far off less often than this (Poisson, with the alarms of half an
+/// opening as the mean).
+const ALARM_CHANCE: f64 = 1e-3;
+
+/// `P(K >= k)` for a Poisson `K` of mean `lambda`.
+fn poisson_at_least(k: f64, lambda: f64) -> f64 {
+    if k <= 0.0 {
+        return 1.0;
+    }
+    (1.0 - poisson_at_most(k - 1.0, lambda)).max(0.0)
+}
+
+/// `P(K <= k)` for a Poisson `K` of mean `lambda`, summed in logs (no
+/// underflow of `e^-lambda` for the means an opening has).
+fn poisson_at_most(k: f64, lambda: f64) -> f64 {
+    if k < 0.0 {
+        return 0.0;
+    }
+    if lambda <= 0.0 {
+        return 1.0;
+    }
+    let mut log_term = -lambda;
+    let mut total = log_term.exp();
+    for i in 1..=(k as u64) {
+        log_term += lambda.ln() - (i as f64).ln();
+        total += log_term.exp();
+    }
+    total.min(1.0)
+}
+
 /// The opening is kept in blocks of this many residuals: the first block is
 /// the pair's first seconds, before nearly any attack can have begun.
 pub(crate) const BLOCK: usize = 50;
@@ -285,11 +316,15 @@ pub(crate) fn assess(stats: &OpeningStats, sd: [f64; 4], expected_alarms: f64) -
             });
         }
         let alarm_ratio = stats.alarms[q] as f64 / n / expected_alarms;
-        let off = |(rate, _): (f64, f64)| {
+        // Off by more than a factor of two, and by more than chance allows
+        // a count of that size: at a large tau, E[A] is small and half an
+        // opening expects about one alarm, so two would be "twice E[A]".
+        let off = |(rate, n): (f64, f64)| {
             let ratio = rate / expected_alarms;
-            if ratio > 2.0 {
+            let (k, lambda) = ((rate * n).round(), expected_alarms * n);
+            if ratio > 2.0 && poisson_at_least(k, lambda) < ALARM_CHANCE {
                 1.0
-            } else if ratio < 0.5 {
+            } else if ratio < 0.5 && poisson_at_most(k, lambda) < ALARM_CHANCE {
                 -1.0
             } else {
                 0.0
@@ -324,4 +359,31 @@ pub(crate) fn assess(stats: &OpeningStats, sd: [f64; 4], expected_alarms: f64) -
         elements,
         misfits,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn poisson_tails_are_the_sums_of_their_terms() {
+        let e = (-1.0f64).exp();
+        assert!((poisson_at_most(0.0, 1.0) - e).abs() < 1e-12);
+        assert!((poisson_at_most(1.0, 1.0) - 2.0 * e).abs() < 1e-12);
+        assert!((poisson_at_least(0.0, 3.0) - 1.0).abs() < 1e-12);
+        assert!((poisson_at_least(1.0, 1.0) - (1.0 - e)).abs() < 1e-12);
+        // Large means do not underflow: the median of a mean of 200.
+        let half = poisson_at_most(200.0, 200.0);
+        assert!(half > 0.5 && half < 0.54, "{half}");
+    }
+
+    #[test]
+    fn two_alarms_where_one_is_expected_are_chance_not_a_misfit() {
+        // Half an opening at tau = 8 (E[A] = 1/72) over 56 residuals
+        // expects 0.78 alarms: two are "2.6 x E[A]" but happen 18 % of the
+        // time. Twenty-six where 12.5 are expected (tau = 3) do not.
+        let lambda = 56.0 / 72.0;
+        assert!(poisson_at_least(2.0, lambda) > 0.1);
+        assert!(poisson_at_least(26.0, 12.5) < ALARM_CHANCE);
+    }
 }

@@ -1,6 +1,7 @@
 //! `meshwatch check` (issue 22): the sample logs held to the outcomes
 //! sample_logs/README.md tells of them (`tests/data/paper_outcomes.toml`)
-//! pass; under `detector.tau = 8` the check fails (exit 1) and names, with
+//! pass; under `detector.tau = 8` with Corollary 2's bounds
+//! (`detector.bounds = "paper"`) the check fails (exit 1) and names, with
 //! their numbers, every attacked robot detected late or never and every one
 //! that does not end compromised; a detection later than allowed is named
 //! with its delay; the JUnit files of both runs validate against the JUnit
@@ -113,10 +114,16 @@ fn passing() -> &'static Checked {
     RUN.get_or_init(|| check_samples("pass", &[]))
 }
 
-/// The check with `detector.tau = 8`.
+/// `detector.tau = 8` with Corollary 2's bounds. Under the default budget
+/// bounds, which follow tau (quantiles of the MRE's law at that tau), tau =
+/// 8 (or 12, or 20) still detects every attack of the sample logs within
+/// 10 s; with the paper's bounds it does not.
+const TAU_8: [&str; 4] = ["--set", "detector.tau=8", "--set", "detector.bounds=paper"];
+
+/// The check with [`TAU_8`].
 fn tau_8() -> &'static Checked {
     static RUN: OnceLock<Checked> = OnceLock::new();
-    RUN.get_or_init(|| check_samples("tau8", &["--set", "detector.tau=8"]))
+    RUN.get_or_init(|| check_samples("tau8", &TAU_8))
 }
 
 #[test]
@@ -135,13 +142,14 @@ fn the_sample_logs_hold_to_the_papers_outcomes() {
     assert!(run.stdout.contains(": every one holds"), "{}", run.stdout);
 }
 
-/// A log's report under `detector.tau = 8`.
+/// A log's report under [`TAU_8`].
 fn report_tau_8(log: &Path, dir: &Path) -> Value {
     let report = dir.join("report.json");
     let out = meshwatch()
         .arg("analyze")
         .arg(log)
-        .args(["--set", "detector.tau=8", "--quiet", "--report"])
+        .args(TAU_8)
+        .args(["--quiet", "--report"])
         .arg(&report)
         .output()
         .expect("meshwatch starts");
@@ -149,21 +157,17 @@ fn report_tau_8(log: &Path, dir: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(&report).expect("a report")).expect("JSON")
 }
 
-/// What `detector.tau = 8` does to the sample logs (`meshwatch check
+/// What [`TAU_8`] does to the sample logs (`meshwatch check
 /// sample_logs/*.mcap --expect tests/data/paper_outcomes.toml --set
-/// detector.tau=8`). When this was written, it missed no detection and
-/// delayed none past the 10 s allowed: every attacked robot was first
-/// isolated 4.6 to 5.3 s after its attack began (3.6 to 5.1 s under the
-/// missions' own tau = 3). The check failed all the same, on
-/// turtlebot_exp_n5 alone: robot4, detected 5.3 s after its attack began
-/// and held compromised by all 4 of its observers, ends "model misfit", not
-/// compromised, because its pairs' openings (the residuals before their
-/// first verdict change, which the model-fit check judges) run to its first
-/// accusation at 11.3 s and so hold 5.3 s of its attack (from 6 s); with
-/// tau = 8 their vx alarm rate is 2.25 E[A], which reads as a model that
-/// does not fit. So `compromised` and `model_fits` fail, and the check says
-/// why: the detection delay, the misfit's numbers and the attack inside the
-/// opening.
+/// detector.tau=8 --set detector.bounds=paper`). When this was written:
+/// paper_sim_n10's robot8 detected 61.2 s after its attack began (10 s
+/// allowed), settled_attack_n6's robot3 left suspect, not compromised, and
+/// honest robots isolated (the paper's bounds, read literally, isolate
+/// honest vehicles every few minutes). Under the budget bounds alone, tau =
+/// 8 had failed on turtlebot_exp_n5's robot4 as "model misfit": its
+/// openings held 5.3 s of its attack, and two CUSIGN alarms where one was
+/// expected read as twice `E[A]`; the model-fit check now asks an alarm
+/// count to be off by more than chance allows (Poisson, `fit.rs`).
 ///
 /// The test holds the output to the reports of tau = 8, whatever they say:
 /// every attacked robot detected late or never is named under
