@@ -33,6 +33,12 @@ use crate::observer::RobotId;
 /// other; a second is far beyond it.
 pub(crate) const HOLD_S: f64 = 2.0;
 
+/// Broadcasts held per sender at most (a sender at 20 Hz has 40 within
+/// [`HOLD_S`]): a log whose stamps crowd closer than that is compared
+/// oldest first as it goes, and neither memory nor the search for a stamp
+/// grows with it.
+const MAX_HELD: usize = 1024;
+
 /// Two copies are the same broadcast when every element of the state
 /// agrees to this (m, m/s): the same bytes agree exactly, a copy rounded by
 /// another tool's conversion to nanometres.
@@ -198,19 +204,24 @@ impl LinkCompare {
             rest,
         });
         self.settle(sender, stamp_ns - (HOLD_S * 1e9) as i64);
+        while self.held[sender as usize].len() > MAX_HELD {
+            let oldest = self.held[sender as usize][0].0;
+            self.settle(sender, oldest + 1);
+        }
     }
 
     /// `sender`'s own estimate at `stamp_ns`: its `/<r>/odom`, the
     /// reference its copies are held to.
     pub(crate) fn own(&mut self, sender: RobotId, stamp_ns: i64, state: State) {
         self.grow(sender);
-        self.own[sender as usize].insert(stamp_ns, state);
+        let own = &mut self.own[sender as usize];
+        own.insert(stamp_ns, state);
         let before = stamp_ns - (2.0 * HOLD_S * 1e9) as i64;
-        while let Some(entry) = self.own[sender as usize].first_entry() {
-            if *entry.key() >= before {
-                break;
-            }
-            entry.remove();
+        while own
+            .first_key_value()
+            .is_some_and(|(&s, _)| s < before || own.len() > 2 * MAX_HELD)
+        {
+            own.pop_first();
         }
     }
 
@@ -437,6 +448,22 @@ mod tests {
         assert_eq!(f.links.len(), 1);
         assert_eq!((f.links[0].receiver, f.links[0].changed_sets), (3, 1));
         assert_eq!(f.links[0].max_position_m, 0.0);
+    }
+
+    #[test]
+    fn stamps_crowded_closer_than_any_rate_are_held_boundedly() {
+        // A hostile log: 5 000 distinct stamps within a millisecond.
+        let mut c = LinkCompare::new(0);
+        for k in 0..5_000i64 {
+            c.own(0, k, state(0.0));
+            for r in 1..=3u16 {
+                c.copy(0, r, k, 0, state(0.0), 0);
+            }
+        }
+        assert!(c.held[0].len() <= MAX_HELD);
+        assert!(c.own[0].len() <= 2 * MAX_HELD);
+        let f = c.finish();
+        assert_eq!((f.compared, f.disputed), (5_000, 0));
     }
 
     #[test]
