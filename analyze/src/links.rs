@@ -203,10 +203,10 @@ impl LinkCompare {
             state,
             rest,
         });
-        self.settle(sender, stamp_ns - (HOLD_S * 1e9) as i64);
+        self.settle(sender, stamp_ns.saturating_sub((HOLD_S * 1e9) as i64));
         while self.held[sender as usize].len() > MAX_HELD {
             let oldest = self.held[sender as usize][0].0;
-            self.settle(sender, oldest + 1);
+            self.settle(sender, oldest.saturating_add(1));
         }
     }
 
@@ -216,7 +216,7 @@ impl LinkCompare {
         self.grow(sender);
         let own = &mut self.own[sender as usize];
         own.insert(stamp_ns, state);
-        let before = stamp_ns - (2.0 * HOLD_S * 1e9) as i64;
+        let before = stamp_ns.saturating_sub((2.0 * HOLD_S * 1e9) as i64);
         while own
             .first_key_value()
             .is_some_and(|(&s, _)| s < before || own.len() > 2 * MAX_HELD)
@@ -283,7 +283,11 @@ impl LinkCompare {
         let truth = &copies[groups[reference][0]];
         let at = [truth.state[0], truth.state[1]];
         self.latest[sender as usize] = Some(at);
-        let t = (stamp_ns + self.offsets[sender as usize] - self.origin_ns) as f64 / 1e9;
+        // As the replay's seconds, in i128: a hostile stamp and offset
+        // cannot overflow it.
+        let t = (i128::from(stamp_ns) + i128::from(self.offsets[sender as usize])
+            - i128::from(self.origin_ns)) as f64
+            / 1e9;
         for (g, members) in groups.iter().enumerate() {
             if g == reference {
                 continue;
