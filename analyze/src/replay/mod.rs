@@ -780,6 +780,46 @@ mod tests {
     }
 
     #[test]
+    fn the_forensic_view_says_whose_received_copies_the_log_lacks() {
+        // r1 and r2 receive each other and r3; r3's /received is not in
+        // the log: its control is predicted from the observers' copies, and
+        // the forensic view says so. Threaded or not, the same.
+        for threaded in [false, true] {
+            let setup = Arc::new(DetectorSetup::new(&crate::mission::Mission::default()));
+            let options = ReplayOptions {
+                forensic: true,
+                threaded,
+                ..ReplayOptions::default()
+            };
+            let robots = RobotTable::new(&["r1", "r2", "r3"]);
+            let mut r = Replay::new(setup, Profile::Received, robots, 0, options);
+            for k in 1..=20i64 {
+                let ns = k * 100_000_000;
+                for (receiver, sender) in [("r1", "r2"), ("r1", "r3"), ("r2", "r1"), ("r2", "r3")] {
+                    let msg = broadcast(sender, receiver, ns);
+                    r.push(LogEvent::Received {
+                        robot: receiver,
+                        msg: &msg,
+                    });
+                }
+            }
+            let a = r.finish();
+            let f = a
+                .forensic
+                .expect("the received profile has a forensic view");
+            let names: Vec<&str> = f
+                .inputs_from_observer
+                .iter()
+                .map(|&id| a.robots.name(id))
+                .collect();
+            assert_eq!(names, ["r3"], "threaded: {threaded}");
+            // Two copies of each of r3's broadcasts, and they agree.
+            assert_eq!(f.links.compared, 20, "threaded: {threaded}");
+            assert!(f.links.links.is_empty());
+        }
+    }
+
+    #[test]
     fn broadcasts_the_replay_cannot_attribute_are_counted_by_why() {
         let mut r = replay(Profile::Received);
         // On r2's topic: r1's broadcast to r2 (used), one addressed to r1, one
