@@ -40,9 +40,11 @@ pub(crate) const HOLD_S: f64 = 2.0;
 const MAX_HELD: usize = 1024;
 
 /// Two copies are the same broadcast when every element of the state
-/// agrees to this (m, m/s): the same bytes agree exactly, a copy rounded by
-/// another tool's conversion to nanometres.
+/// agrees to `SAME + SAME_RELATIVE |x|` (m, m/s): the same bytes agree
+/// exactly; a copy that went through another tool's conversion, or through
+/// `float32` on one link (a relative error of 6e-8), agrees to that.
 const SAME: f64 = 1e-6;
+const SAME_RELATIVE: f64 = 1e-7;
 
 /// One receiver's copy of a broadcast.
 #[derive(Clone, Debug)]
@@ -61,7 +63,9 @@ impl Copy {
 }
 
 fn same_state(a: &State, b: &State) -> bool {
-    (a - b).iter().all(|d| d.abs() <= SAME)
+    a.iter()
+        .zip(b.iter())
+        .all(|(x, y)| (x - y).abs() <= SAME + SAME_RELATIVE * x.abs().max(y.abs()))
 }
 
 /// How often a tampered link's [`LinkSample`]s are kept, s: enough to draw
@@ -440,6 +444,23 @@ mod tests {
         let f = c.finish();
         assert!(f.links.is_empty());
         assert_eq!((f.compared, f.disputed), (1, 1));
+    }
+
+    #[test]
+    fn a_copy_rounded_to_float32_on_its_link_is_the_same_broadcast() {
+        let mut c = LinkCompare::new(0);
+        let far = State::new(123.456_789_012, -98.765_432_1, 0.123_456_789, 0.0);
+        let rounded = far.map(|x| x as f32 as f64);
+        c.copy(0, 1, 0, 0, far, 0);
+        c.copy(0, 2, 0, 0, rounded, 0);
+        c.copy(0, 3, 0, 0, far + State::new(1e-4, 0.0, 0.0, 0.0), 0);
+        let f = c.finish();
+        let receivers: Vec<u16> = f.links.iter().map(|l| l.receiver).collect();
+        assert_eq!(
+            receivers,
+            [3],
+            "the rounded copy agrees; 0.1 mm off does not"
+        );
     }
 
     #[test]

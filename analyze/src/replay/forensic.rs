@@ -138,13 +138,14 @@ impl Forensic {
 }
 
 /// A broadcast's obstacles and neighbour set as one value, to tell copies
-/// that changed them apart.
+/// that changed them apart; obstacles to the micrometre (a copy rounded on
+/// its way is not a changed one).
 fn rest_of(packet: &Packet) -> u64 {
     let mut h = std::collections::hash_map::DefaultHasher::new();
     packet.neighbors.hash(&mut h);
     for o in &packet.obstacles {
-        o[0].to_bits().hash(&mut h);
-        o[1].to_bits().hash(&mut h);
+        ((o[0] * 1e6).round() as i64).hash(&mut h);
+        ((o[1] * 1e6).round() as i64).hash(&mut h);
     }
     h.finish()
 }
