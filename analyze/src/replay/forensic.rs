@@ -49,7 +49,13 @@ pub(super) struct ForensicParts {
 }
 
 impl Forensic {
-    pub(super) fn new(setup: Arc<DetectorSetup>, collector: Collector, origin_ns: i64) -> Self {
+    /// The bank of `setup`, its stamps in seconds from `origin_ns`.
+    pub(super) fn new(setup: Arc<DetectorSetup>, origin_ns: i64) -> Self {
+        let collector = Collector {
+            bounds: Some((setup.bounds_plus, setup.bounds_minus)),
+            settle: (3.0 * setup.mission.detector.ell) as u64,
+            ..Collector::default()
+        };
         Forensic {
             setup,
             observers: Vec::new(),
@@ -195,17 +201,19 @@ pub(super) struct Threaded {
 }
 
 impl Bank {
-    /// `forensic`, on a thread of its own when `threaded`.
-    pub(super) fn new(forensic: Forensic, threaded: bool) -> Self {
+    /// The bank of [`Forensic::new`], on a thread of its own when
+    /// `threaded` and the system gives one (else where the replay runs).
+    pub(super) fn new(setup: Arc<DetectorSetup>, origin_ns: i64, threaded: bool) -> Self {
         if !threaded {
-            return Bank::Inline(Box::new(forensic));
+            return Bank::Inline(Box::new(Forensic::new(setup, origin_ns)));
         }
         let (to_bank, batches) = sync_channel::<(Vec<Item>, usize)>(2);
         let (give_back, back) = sync_channel::<Vec<Item>>(3);
-        let bank = std::thread::Builder::new()
+        let theirs = Arc::clone(&setup);
+        let spawned = std::thread::Builder::new()
             .name("meshwatch-forensic".into())
             .spawn(move || {
-                let mut f = forensic;
+                let mut f = Forensic::new(theirs, origin_ns);
                 for (items, len) in batches {
                     for item in &items[..len] {
                         f.feed(item);
@@ -216,8 +224,10 @@ impl Bank {
                     let _ = give_back.try_send(items);
                 }
                 f
-            })
-            .expect("a thread for the forensic view");
+            });
+        let Ok(bank) = spawned else {
+            return Bank::Inline(Box::new(Forensic::new(setup, origin_ns)));
+        };
         Bank::Threaded(Threaded {
             batch: Vec::new(),
             len: 0,

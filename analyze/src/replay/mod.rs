@@ -47,7 +47,7 @@ use crate::setup::DetectorSetup;
 use crate::unused::Unused;
 use crate::witness::Witness;
 use collector::Collector;
-use forensic::{Bank, Forensic};
+use forensic::Bank;
 use guard::ClockGuard;
 
 /// What the replay records beyond decisions.
@@ -142,16 +142,8 @@ impl Replay {
             .map(|o| Vec2::new(o[0], o[1]))
             .collect();
         let frames = FrameTree::new(&setup.mission.map.world_frame, options.transforms);
-        let forensic =
-            (options.forensic && !options.probe && profile == Profile::Received).then(|| {
-                let collector = Collector {
-                    bounds: Some((setup.bounds_plus, setup.bounds_minus)),
-                    settle: (3.0 * setup.mission.detector.ell) as u64,
-                    ..Collector::default()
-                };
-                let f = Forensic::new(Arc::clone(&setup), collector, start_ns as i64);
-                Bank::new(f, options.threaded)
-            });
+        let forensic = (options.forensic && !options.probe && profile == Profile::Received)
+            .then(|| Bank::new(Arc::clone(&setup), start_ns as i64, options.threaded));
         let mut r = Replay {
             collector: Collector {
                 record_series: options.series,
