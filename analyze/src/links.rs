@@ -48,7 +48,7 @@ const SAME_RELATIVE: f64 = 1e-7;
 
 /// One receiver's copy of a broadcast.
 #[derive(Clone, Debug)]
-struct Copy {
+struct ReceivedCopy {
     receiver: RobotId,
     state: State,
     /// The obstacles and neighbour set, as one value: a copy that changed
@@ -56,8 +56,8 @@ struct Copy {
     rest: u64,
 }
 
-impl Copy {
-    fn same(&self, other: &Copy) -> bool {
+impl ReceivedCopy {
+    fn same(&self, other: &ReceivedCopy) -> bool {
         self.rest == other.rest && same_state(&self.state, &other.state)
     }
 }
@@ -123,9 +123,9 @@ pub struct TamperedLink {
 pub(crate) struct LinkCompare {
     /// Per sender: the copies of its recent broadcasts, by stamp (ns on the
     /// sender's clock).
-    held: Vec<VecDeque<(i64, Vec<Copy>)>>,
+    held: Vec<VecDeque<(i64, Vec<ReceivedCopy>)>>,
     /// Emptied copy lists, reused: no allocation per broadcast.
-    spare: Vec<Vec<Copy>>,
+    spare: Vec<Vec<ReceivedCopy>>,
     /// Per sender: its own recent estimates, by stamp.
     own: Vec<BTreeMap<i64, State>>,
     links: BTreeMap<(RobotId, RobotId), TamperedLink>,
@@ -202,7 +202,7 @@ impl LinkCompare {
         if copies.iter().any(|c| c.receiver == receiver) {
             return; // a repeated copy (a recorder that wrote it twice)
         }
-        copies.push(Copy {
+        copies.push(ReceivedCopy {
             receiver,
             state,
             rest,
@@ -244,7 +244,7 @@ impl LinkCompare {
         }
     }
 
-    fn judge(&mut self, sender: RobotId, stamp_ns: i64, copies: &[Copy]) {
+    fn judge(&mut self, sender: RobotId, stamp_ns: i64, copies: &[ReceivedCopy]) {
         if copies.len() < 2 {
             if let Some(c) = copies.first() {
                 self.latest[sender as usize] = Some([c.state[0], c.state[1]]);

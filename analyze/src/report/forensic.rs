@@ -71,7 +71,7 @@ pub struct ForensicRobot {
 }
 
 /// The links found, as a set of (sender, receiver).
-pub(super) fn tampered_set(f: &ForensicAnalysis) -> BTreeSet<(RobotId, RobotId)> {
+fn tampered_set(f: &ForensicAnalysis) -> BTreeSet<(RobotId, RobotId)> {
     f.links
         .links
         .iter()

@@ -644,7 +644,7 @@ impl Report {
                 transitions: &f.transitions,
                 monitored: &f.monitored,
                 outside_bounds: &f.outside_bounds,
-                tampered: Some(forensic::tampered_set(f)),
+                links: Some(&f.links.links),
             },
             None => score::Decisions::on_board(a),
         };

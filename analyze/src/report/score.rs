@@ -6,6 +6,7 @@
 use std::collections::{BTreeMap, BTreeSet};
 
 use super::{LinkScore, ObjectReport, Score, ScoreDefinitions};
+use crate::links::TamperedLink;
 use crate::observer::{RobotId, Transition, Verdict};
 use crate::replay::Analysis;
 use crate::setup::DetectorSetup;
@@ -25,9 +26,8 @@ pub(super) struct Decisions<'a> {
     pub(super) transitions: &'a [Transition],
     pub(super) monitored: &'a BTreeMap<(RobotId, RobotId), u64>,
     pub(super) outside_bounds: &'a BTreeMap<(RobotId, RobotId), [u64; 8]>,
-    /// The forensic view's tampered links, (sender, receiver); None: the
-    /// robots' own view.
-    pub(super) tampered: Option<BTreeSet<(RobotId, RobotId)>>,
+    /// The forensic view's tampered links; None: the robots' own view.
+    pub(super) links: Option<&'a [TamperedLink]>,
 }
 
 impl<'a> Decisions<'a> {
@@ -37,7 +37,7 @@ impl<'a> Decisions<'a> {
             transitions: &a.transitions,
             monitored: &a.monitored,
             outside_bounds: &a.outside_bounds,
-            tampered: None,
+            links: None,
         }
     }
 }
@@ -57,8 +57,14 @@ pub(super) fn score(
 ) -> Score {
     // In the forensic view, an attack on some links only is the links':
     // its sender is honest, and is scored by whether they were found.
-    let per_link =
-        |w: &&crate::truth::AttackWindow| d.tampered.is_some() && !w.receivers.is_empty();
+    let forensic = d.links.is_some();
+    let tampered: BTreeSet<(RobotId, RobotId)> = d
+        .links
+        .into_iter()
+        .flatten()
+        .map(|l| (l.sender, l.receiver))
+        .collect();
+    let per_link = |w: &&crate::truth::AttackWindow| forensic && !w.receivers.is_empty();
     let attacked: BTreeSet<String> = g
         .attacks
         .iter()
@@ -66,11 +72,7 @@ pub(super) fn score(
         .map(|w| w.robot.clone())
         .collect();
     let is_attacked = |id: RobotId| attacked.contains(a.robots.name(id));
-    let deceived = |t: &Transition| {
-        d.tampered
-            .as_ref()
-            .is_some_and(|l| l.contains(&(t.subject, t.observer)))
-    };
+    let deceived = |t: &Transition| tampered.contains(&(t.subject, t.observer));
     let onset = |robot: &str| {
         g.attacks
             .iter()
@@ -143,12 +145,9 @@ pub(super) fn score(
         .map(|(r, d)| (r.clone(), d.values().cloned().fold(f64::INFINITY, f64::min)))
         .collect();
     let mut first_detection_delay_s: BTreeMap<String, f64> = first_detection_delay_s;
-    let links = d.tampered.as_ref().map(|found| {
-        let found: BTreeMap<(String, String), f64> = a
-            .forensic
+    let links = d.links.map(|links| {
+        let found: BTreeMap<(String, String), f64> = links
             .iter()
-            .flat_map(|f| &f.links.links)
-            .filter(|l| found.contains(&(l.sender, l.receiver)))
             .map(|l| {
                 let key = (
                     a.robots.name(l.sender).to_string(),
@@ -197,11 +196,7 @@ pub(super) fn score(
     Score {
         definitions: DEFINITIONS,
         truth,
-        view: if d.tampered.is_some() {
-            "forensic"
-        } else {
-            "on_board"
-        },
+        view: if forensic { "forensic" } else { "on_board" },
         links,
         link_attacked: link_attacked.into_iter().collect(),
         signature_delay_s,
