@@ -464,13 +464,15 @@ fn probe_opening(
 
 /// The opening of recordings read from their files: one short pass for the
 /// clocks, one (or two) for the timing rule and the noise (each stops as
-/// soon as it knows).
+/// soon as it knows). With `threaded`, the timing rules' replays share two
+/// threads ([`TimingProbe::push_all`]); the opening found is the same.
 pub fn opening_of_files(
     sources: &[LogSource],
     decoding: &Decoding,
     setup: &DetectorSetup,
     profile: Profile,
     info: &LogInfo,
+    threaded: bool,
 ) -> Result<Opening> {
     let mut probe = ClockProbe::default();
     let mut start_ns = None;
@@ -492,7 +494,7 @@ pub fn opening_of_files(
     };
     let (timing, noise) = match start_ns {
         Some(start) => probe_opening(setup, profile, &robots, start, &log, |mut p| {
-            each_event(sources, decoding, |t, event| Ok(p.push(event, t)))?;
+            each_batch(sources, decoding, |events| Ok(p.push_all(events, threaded)))?;
             Ok(p)
         })?,
         None => (None, NoiseFit::resolve(&setup.mission, None)),
@@ -539,6 +541,56 @@ pub fn opening_in_memory(log: &Loaded, setup: &DetectorSetup, profile: Profile) 
         timing,
         noise: Some(noise),
         start_ns: Some(log.start_ns),
+    }
+}
+
+/// Records of the opening read at a time, for [`each_batch`].
+const OPENING_BATCH: usize = 4096;
+
+/// Calls `f` on the replay events of the recordings' records with their
+/// log times, in order, [`OPENING_BATCH`] records at a time, until it
+/// returns false.
+fn each_batch(
+    sources: &[LogSource],
+    decoding: &Decoding,
+    mut f: impl FnMut(&[(LogEvent<'_>, u64)]) -> Result<bool>,
+) -> Result<()> {
+    let (mut reader, _) = open_hashed(sources, decoding, false)?;
+    let mut roles: std::collections::HashMap<Arc<str>, Option<TopicRole>> = Default::default();
+    let mut records: Vec<meshwatch_ingest::Record> = Vec::new();
+    records.resize_with(OPENING_BATCH, Default::default);
+    loop {
+        let mut len = 0;
+        let mut end = false;
+        while len < records.len() {
+            match reader.next_into(&mut records[len]) {
+                Some(Ok(())) => len += 1,
+                // The main pass reports what cannot be read; the opening
+                // only needs what comes before.
+                Some(Err(_)) | None => {
+                    end = true;
+                    break;
+                }
+            }
+        }
+        for r in &records[..len] {
+            if !roles.contains_key(&r.topic) {
+                roles.insert(r.topic.clone(), TopicRole::classify(&r.topic));
+            }
+        }
+        let events: Vec<(LogEvent<'_>, u64)> = records[..len]
+            .iter()
+            .filter_map(|r| {
+                let role = roles.get(&r.topic)?;
+                match classify(role, &r.topic, &r.message) {
+                    Classified::Event(e) => Some((e, r.log_time_ns)),
+                    _ => None,
+                }
+            })
+            .collect();
+        if !f(&events)? || end {
+            return Ok(());
+        }
     }
 }
 

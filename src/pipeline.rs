@@ -233,7 +233,7 @@ fn analyze_inner(
     let profile = options.mission.profile(&info)?;
     // What the replay must know first: the robots' clocks, and the timing
     // rule when the mission leaves it to the log.
-    let opening = opening_of_files(logs, &decoding, &setup, profile, &info)?;
+    let opening = opening_of_files(logs, &decoding, &setup, profile, &info, options.threaded())?;
     opening.apply(&mut setup);
     let setup = Arc::new(setup);
     progress.start(info.declared);
@@ -459,22 +459,107 @@ impl Roles {
 }
 
 /// Calls `f` on every record of `reader`, in order, reading into one
-/// [`Record`](meshwatch_ingest::Record) so that its buffers are reused.
-///
-/// Reading ahead on a second thread (decoding overlapping the replay) was
-/// measured and does not pay on this workload: the consumer's cache misses
-/// on records another core wrote cost more than the overlap saves
-/// (BENCHMARKS.md).
+/// [`Record`](meshwatch_ingest::Record) so that its buffers are reused;
+/// with `ahead`, the reader runs on a thread of its own ([`read_ahead`]).
 fn for_each_record(
     mut reader: LogReader,
+    ahead: bool,
     mut f: impl FnMut(&meshwatch_ingest::Record) -> Result<()>,
 ) -> Result<LogReader> {
+    if ahead {
+        return read_ahead(reader, f);
+    }
     let mut record = meshwatch_ingest::Record::default();
     while let Some(item) = reader.next_into(&mut record) {
         item?;
         f(&record)?;
     }
     Ok(reader)
+}
+
+/// Records a reading thread hands over at a time.
+const AHEAD_BATCH: usize = 512;
+
+/// One batch of records read ahead: the first `len` are filled; `error`
+/// ends the stream after them.
+struct AheadBatch {
+    records: Vec<meshwatch_ingest::Record>,
+    len: usize,
+    error: Option<meshwatch_ingest::ReadError>,
+}
+
+/// [`for_each_record`] with the reader (decompression, CRCs, decoding,
+/// hashing) on a thread of its own. Batches of records go over a channel
+/// and come back to be refilled, so that no record is copied or allocated
+/// per message; the order is the reader's.
+fn read_ahead(
+    mut reader: LogReader,
+    mut f: impl FnMut(&meshwatch_ingest::Record) -> Result<()>,
+) -> Result<LogReader> {
+    use std::sync::mpsc::{channel, sync_channel};
+    let (full_tx, full_rx) = sync_channel::<AheadBatch>(2);
+    let (empty_tx, empty_rx) = channel::<AheadBatch>();
+    for _ in 0..3 {
+        let records = (0..AHEAD_BATCH).map(|_| Default::default()).collect();
+        let _ = empty_tx.send(AheadBatch {
+            records,
+            len: 0,
+            error: None,
+        });
+    }
+    std::thread::scope(|scope| {
+        let thread = std::thread::Builder::new()
+            .name("meshwatch-read".into())
+            .spawn_scoped(scope, move || {
+                // The consumer hangs up its end when it stops early.
+                while let Ok(mut batch) = empty_rx.recv() {
+                    batch.len = 0;
+                    let mut done = false;
+                    while batch.len < batch.records.len() {
+                        match reader.next_into(&mut batch.records[batch.len]) {
+                            None => {
+                                done = true;
+                                break;
+                            }
+                            Some(Ok(())) => batch.len += 1,
+                            Some(Err(e)) => {
+                                batch.error = Some(e);
+                                done = true;
+                                break;
+                            }
+                        }
+                    }
+                    if full_tx.send(batch).is_err() || done {
+                        break;
+                    }
+                }
+                reader
+            });
+        let thread = match thread {
+            Ok(t) => t,
+            Err(e) => return Err(anyhow::anyhow!("starting the reading thread: {e}")),
+        };
+        let mut outcome = Ok(());
+        'batches: while let Ok(mut batch) = full_rx.recv() {
+            for record in &batch.records[..batch.len] {
+                if let Err(e) = f(record) {
+                    outcome = Err(e);
+                    break 'batches;
+                }
+            }
+            if let Some(e) = batch.error.take() {
+                outcome = Err(e.into());
+                break;
+            }
+            let _ = empty_tx.send(batch);
+        }
+        drop(full_rx);
+        drop(empty_tx);
+        let reader = thread
+            .join()
+            .map_err(|_| anyhow::anyhow!("the reading thread panicked"))?;
+        outcome.map(|()| reader)
+    })
 }
 
 /// Who takes the series and tracks from the replay as it goes.
@@ -520,7 +605,7 @@ fn replay(
     let mut drawn = Vec::new();
     let mut drawn_tracks: Vec<RobotTracks> = Vec::new();
     let mut log_times: Option<(u64, u64)> = None;
-    let reader = for_each_record(reader, |record| {
+    let reader = for_each_record(reader, options.threaded, |record| {
         read += 1;
         let t = record.log_time_ns;
         log_times = Some(log_times.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));

@@ -127,36 +127,142 @@ impl TimingProbe {
     /// (the record is then not used): 30 s and 2000 residuals,
     /// longer while the rules cannot be told apart, up to 120 s.
     pub fn push(&mut self, event: LogEvent<'_>, log_time_ns: u64) -> bool {
-        if self.settled {
+        if self.complete() {
             return false;
-        }
-        let now = self.replays[0].1.latest_s();
-        if let Some(f) = self.first {
-            let span = now - f;
-            if span > MAX_WINDOW_S {
-                self.settled = true;
-                return false;
-            }
-            if span > WINDOW_S
-                && self.replays[0].1.residuals() >= MIN_RESIDUALS
-                && now - self.checked >= 1.0
-            {
-                self.checked = now;
-                if self.fit().decided {
-                    self.settled = true;
-                    return false;
-                }
-            }
         }
         for (_, r) in &mut self.replays {
             r.push_at(event, log_time_ns);
         }
-        let now = self.replays[0].1.latest_s();
-        if self.first.is_none() && self.replays[0].1.residuals() > 0 {
-            self.first = Some(now);
-        }
-        self.last = now;
+        self.pushed();
         true
+    }
+
+    /// [`push`](Self::push) of each record in turn, each with its log time;
+    /// false once the opening is complete (the records from there on are
+    /// not used). With `threaded`, the rules' replays are shared with a
+    /// second thread: the first rule's replay runs ahead, and the others
+    /// follow up to where it has come, so that the fit is checked where
+    /// one record at a time would check it and the result is the same.
+    pub fn push_all(&mut self, events: &[(LogEvent<'_>, u64)], threaded: bool) -> bool {
+        let mut at = 0;
+        while at < events.len() {
+            if self.complete() {
+                return false;
+            }
+            if !threaded || self.replays.len() < 2 {
+                let (event, t) = events[at];
+                for (_, r) in &mut self.replays {
+                    r.push_at(event, t);
+                }
+                self.pushed();
+                at += 1;
+            } else {
+                at += self.segment(&events[at..]);
+            }
+        }
+        true
+    }
+
+    /// Feeds records to every replay up to the next one before which the
+    /// fit is due to be checked (or the opening's longest window passes),
+    /// the others' replays on a second thread; how many it fed (at least
+    /// one: the first was not due, [`complete`](Self::complete) said so).
+    fn segment(&mut self, events: &[(LogEvent<'_>, u64)]) -> usize {
+        use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+        let (lead, rest) = self.replays.split_first_mut().expect("two replays or more");
+        let lead = &mut lead.1;
+        let (mine, theirs) = rest.split_at_mut(rest.len() / 2);
+        // The follower holds the lock for its life; when no thread can be
+        // had, this one takes it after and follows itself.
+        let theirs = std::sync::Mutex::new(theirs);
+        let ready = AtomicUsize::new(0);
+        let ended = AtomicBool::new(false);
+        let follow = || {
+            let mut theirs = theirs.lock().unwrap_or_else(|e| e.into_inner());
+            let mut done = 0;
+            loop {
+                let up_to = ready.load(Ordering::Acquire);
+                if done < up_to {
+                    for (_, r) in theirs.iter_mut() {
+                        for &(event, t) in &events[done..up_to] {
+                            r.push_at(event, t);
+                        }
+                    }
+                    done = up_to;
+                } else if ended.load(Ordering::Acquire) {
+                    if done == ready.load(Ordering::Acquire) {
+                        return;
+                    }
+                } else {
+                    std::thread::yield_now();
+                }
+            }
+        };
+        let (first, last, checked) = (&mut self.first, &mut self.last, self.checked);
+        std::thread::scope(|scope| {
+            let follower = std::thread::Builder::new()
+                .name("meshwatch-probe".into())
+                .spawn_scoped(scope, follow);
+            let mut n = 0;
+            while n < events.len() {
+                if n > 0 && due(lead, *first, checked) != Due::No {
+                    break;
+                }
+                let (event, t) = events[n];
+                lead.push_at(event, t);
+                pushed(lead, first, last);
+                n += 1;
+                if n % 64 == 0 {
+                    ready.store(n, Ordering::Release);
+                }
+            }
+            ready.store(n, Ordering::Release);
+            ended.store(true, Ordering::Release);
+            if let Ok(f) = follower {
+                if let Err(panic) = f.join() {
+                    std::panic::resume_unwind(panic);
+                }
+            } else {
+                // No thread to be had: this one follows.
+                let mut theirs = theirs.lock().unwrap_or_else(|e| e.into_inner());
+                for (_, r) in theirs.iter_mut() {
+                    for &(event, t) in &events[..n] {
+                        r.push_at(event, t);
+                    }
+                }
+            }
+            for (_, r) in mine.iter_mut() {
+                for &(event, t) in &events[..n] {
+                    r.push_at(event, t);
+                }
+            }
+            n
+        })
+    }
+
+    /// Whether the opening is complete before the next record, the fit
+    /// checked when it is due.
+    fn complete(&mut self) -> bool {
+        if self.settled {
+            return true;
+        }
+        match due(&self.replays[0].1, self.first, self.checked) {
+            Due::No => false,
+            Due::Stop => {
+                self.settled = true;
+                true
+            }
+            Due::Check => {
+                self.checked = self.replays[0].1.latest_s();
+                self.settled = self.fit().decided;
+                self.settled
+            }
+        }
+    }
+
+    /// After a record: the opening's window, by the first rule's replay.
+    fn pushed(&mut self) {
+        pushed(&self.replays[0].1, &mut self.first, &mut self.last);
     }
 
     /// The rule that fits best, with every rule's numbers; and the
@@ -249,6 +355,42 @@ impl TimingProbe {
             candidates,
         }
     }
+}
+
+/// What is due before the next record of an opening whose first residual
+/// came at `first` and whose fit was last checked at `checked` (s), by the
+/// first rule's replay `lead`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Due {
+    No,
+    /// The fit is checked.
+    Check,
+    /// The longest window has passed.
+    Stop,
+}
+
+fn due(lead: &Replay, first: Option<f64>, checked: f64) -> Due {
+    let Some(f) = first else {
+        return Due::No;
+    };
+    let now = lead.latest_s();
+    let span = now - f;
+    if span > MAX_WINDOW_S {
+        Due::Stop
+    } else if span > WINDOW_S && lead.residuals() >= MIN_RESIDUALS && now - checked >= 1.0 {
+        Due::Check
+    } else {
+        Due::No
+    }
+}
+
+/// After a record: when the first residual came, and the latest stamp.
+fn pushed(lead: &Replay, first: &mut Option<f64>, last: &mut f64) {
+    let now = lead.latest_s();
+    if first.is_none() && lead.residuals() > 0 {
+        *first = Some(now);
+    }
+    *last = now;
 }
 
 /// A rule's fit over block `block` of every pair's residuals

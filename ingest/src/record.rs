@@ -12,15 +12,14 @@ use crate::mapping::{ChannelMapping, Latest};
 use crate::message::RosMessage;
 
 /// One decoded message of the log schema.
-// Odometry's covariances make it large; moving it is cheaper than a box per
-// message.
-#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug, PartialEq)]
 pub enum Message {
     /// `meshwatch_msgs/msg/Broadcast`.
     Broadcast(Broadcast),
-    /// `nav_msgs/msg/Odometry`.
-    Odometry(Odometry),
+    /// `nav_msgs/msg/Odometry`, boxed: its covariances make it five times
+    /// the size of the others, and a record reused across types moves its
+    /// message in and out of its spares (the box is reused with it).
+    Odometry(Box<Odometry>),
     /// `geometry_msgs/msg/PoseStamped`.
     Pose(PoseStamped),
     /// `meshwatch_msgs/msg/Status`.
@@ -73,6 +72,9 @@ pub enum KnownType {
 }
 
 impl KnownType {
+    /// How many there are.
+    const COUNT: usize = 5;
+
     /// The type the log schema gives a topic of this role.
     pub fn of_role(role: &TopicRole) -> Self {
         match role {
@@ -117,7 +119,7 @@ impl KnownType {
     fn empty(self) -> Message {
         match self {
             KnownType::Broadcast => Message::Broadcast(Broadcast::default()),
-            KnownType::Odometry => Message::Odometry(Odometry::default()),
+            KnownType::Odometry => Message::Odometry(Box::default()),
             KnownType::Pose => Message::Pose(PoseStamped::default()),
             KnownType::Status => Message::Status(Status::default()),
             KnownType::Transforms => Message::Transforms(TfMessage::default()),
@@ -139,7 +141,7 @@ impl KnownType {
     pub fn decode(self, payload: &[u8]) -> Result<Message, CdrError> {
         Ok(match self {
             KnownType::Broadcast => Message::Broadcast(Broadcast::decode(payload)?),
-            KnownType::Odometry => Message::Odometry(Odometry::decode(payload)?),
+            KnownType::Odometry => Message::Odometry(Box::new(Odometry::decode(payload)?)),
             KnownType::Pose => Message::Pose(PoseStamped::decode(payload)?),
             KnownType::Status => Message::Status(Status::decode(payload)?),
             KnownType::Transforms => Message::Transforms(TfMessage::decode(payload)?),
@@ -168,7 +170,7 @@ pub struct Record {
 /// [`Record`] reuses every type's strings and vectors, not only the last's.
 /// Not part of what a record is: equal whatever it holds.
 #[derive(Clone, Debug, Default)]
-struct Spares(Vec<Message>);
+struct Spares([Option<Message>; KnownType::COUNT]);
 
 impl PartialEq for Spares {
     fn eq(&self, _: &Self) -> bool {
@@ -216,18 +218,12 @@ impl Record {
         if known_type(&self.message) == Some(kind) {
             return;
         }
-        let spare = self
-            .spares
-            .0
-            .iter()
-            .position(|m| known_type(m) == Some(kind));
-        let fresh = match spare {
-            Some(i) => self.spares.0.swap_remove(i),
-            None => kind.empty(),
-        };
+        let fresh = self.spares.0[kind as usize]
+            .take()
+            .unwrap_or_else(|| kind.empty());
         let old = std::mem::replace(&mut self.message, fresh);
-        if known_type(&old).is_some() {
-            self.spares.0.push(old);
+        if let Some(k) = known_type(&old) {
+            self.spares.0[k as usize] = Some(old);
         }
     }
 }
@@ -319,6 +315,7 @@ mod tests {
             buffer,
             "the broadcast's vector was reallocated"
         );
-        assert_eq!(record.spares.0.len(), 3, "one spare per other type");
+        let spares = record.spares.0.iter().flatten().count();
+        assert_eq!(spares, 3, "one spare per other type");
     }
 }

@@ -283,7 +283,7 @@ fn variants() -> Vec<Variant> {
 fn write_record(w: &mut LogWriter, topic: &str, t: u64, m: &Message) {
     match m {
         Message::Broadcast(b) => w.write(topic, t, b),
-        Message::Odometry(o) => w.write(topic, t, o),
+        Message::Odometry(o) => w.write(topic, t, &**o),
         Message::Pose(p) => w.write(topic, t, p),
         Message::Status(s) => w.write(topic, t, s),
         _ => return,

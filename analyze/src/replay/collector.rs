@@ -34,7 +34,7 @@ pub(super) struct Collector {
     /// The bounds in force for `A_hat+` and `A_hat-`.
     pub(super) bounds: Option<(AlarmBounds, AlarmBounds)>,
     /// Per pair, what is counted of its samples (one lookup per sample).
-    pub(super) pairs: BTreeMap<(RobotId, RobotId), PairCounts>,
+    pub(super) pairs: PairTable<PairCounts>,
     pub(super) window: Option<(f64, f64)>,
     /// Samples before a pair's statistics count.
     pub(super) settle: u64,
@@ -56,6 +56,78 @@ pub(super) struct Collector {
     pub(super) opening_cap: usize,
 }
 
+/// Values per (observer, subject) pair, found by two indexings where a
+/// map would walk its tree on every sample; iterated in the pairs' order,
+/// as a `BTreeMap` of them would be.
+pub(super) struct PairTable<T> {
+    /// Per observer, per subject: the entry's index plus one (0: none).
+    slots: Vec<Vec<u32>>,
+    entries: Vec<((RobotId, RobotId), T)>,
+    /// `entries` is in key order (entries are added in any order).
+    sorted: bool,
+}
+
+impl<T> Default for PairTable<T> {
+    fn default() -> Self {
+        PairTable {
+            slots: Vec::new(),
+            entries: Vec::new(),
+            sorted: true,
+        }
+    }
+}
+
+impl<T: Default> PairTable<T> {
+    /// The pair's value, a default one added when it has none.
+    pub(super) fn entry(&mut self, (i, j): (RobotId, RobotId)) -> &mut T {
+        let (iu, ju) = (i as usize, j as usize);
+        if self.slots.len() <= iu {
+            self.slots.resize_with(iu + 1, Vec::new);
+        }
+        let row = &mut self.slots[iu];
+        if row.len() <= ju {
+            row.resize(ju + 1, 0);
+        }
+        let slot = match row[ju] {
+            0 => {
+                if let Some(((li, lj), _)) = self.entries.last() {
+                    self.sorted &= (*li, *lj) < (i, j);
+                }
+                self.entries.push(((i, j), T::default()));
+                row[ju] = self.entries.len() as u32;
+                self.entries.len()
+            }
+            n => n as usize,
+        };
+        &mut self.entries[slot - 1].1
+    }
+}
+
+impl<T> PairTable<T> {
+    /// The pair's value, if it has one.
+    pub(super) fn get_mut(&mut self, (i, j): (RobotId, RobotId)) -> Option<&mut T> {
+        let slot = *self.slots.get(i as usize)?.get(j as usize)?;
+        (slot > 0).then(|| &mut self.entries[slot as usize - 1].1)
+    }
+
+    /// Every pair and its value, in the pairs' order.
+    pub(super) fn iter(&self) -> impl Iterator<Item = ((RobotId, RobotId), &T)> + '_ {
+        let mut order: Vec<usize> = (0..self.entries.len()).collect();
+        if !self.sorted {
+            order.sort_unstable_by_key(|&k| self.entries[k].0);
+        }
+        order.into_iter().map(|k| {
+            let (key, value) = &self.entries[k];
+            (*key, value)
+        })
+    }
+
+    /// Every value, in the pairs' order.
+    pub(super) fn values(&self) -> impl Iterator<Item = &T> + '_ {
+        self.iter().map(|(_, v)| v)
+    }
+}
+
 impl Collector {
     /// The final verdict of every pair that was monitored or changed, as
     /// `observers` hold them.
@@ -64,7 +136,7 @@ impl Collector {
         observers: &[Observer],
     ) -> BTreeMap<(RobotId, RobotId), Verdict> {
         let mut verdicts = BTreeMap::new();
-        let pairs = self.pairs.keys().copied();
+        let pairs = self.pairs.iter().map(|(k, _)| k);
         for (i, j) in pairs.chain(self.transitions.iter().map(|t| (t.observer, t.subject))) {
             verdicts.insert((i, j), observers[i as usize].verdict(j));
         }
@@ -73,14 +145,14 @@ impl Collector {
 
     /// Residuals per pair.
     pub(super) fn monitored(&self) -> BTreeMap<(RobotId, RobotId), u64> {
-        self.pairs.iter().map(|(&k, c)| (k, c.monitored)).collect()
+        self.pairs.iter().map(|(k, c)| (k, c.monitored)).collect()
     }
 
     /// Per pair, samples with each alarm rate outside its bounds (none
     /// without bounds).
     pub(super) fn outside_bounds(&self) -> BTreeMap<(RobotId, RobotId), [u64; 8]> {
         match self.bounds {
-            Some(_) => self.pairs.iter().map(|(&k, c)| (k, c.outside)).collect(),
+            Some(_) => self.pairs.iter().map(|(k, c)| (k, c.outside)).collect(),
             None => BTreeMap::new(),
         }
     }
@@ -92,7 +164,7 @@ impl ObserverSink for Collector {
         if self.not_trusted.len() <= j {
             self.not_trusted.resize(j + 1, 0);
         }
-        if let Some(c) = self.pairs.get_mut(&(t.observer, t.subject)) {
+        if let Some(c) = self.pairs.get_mut((t.observer, t.subject)) {
             c.changed = true;
         }
         if t.from == Verdict::Trusted && t.to != Verdict::Trusted {
@@ -105,7 +177,7 @@ impl ObserverSink for Collector {
 
     fn sample(&mut self, s: &PairSample) {
         self.residuals += 1;
-        let counts = self.pairs.entry((s.observer, s.subject)).or_default();
+        let counts = self.pairs.entry((s.observer, s.subject));
         counts.monitored += 1;
         if !counts.changed {
             counts.opening.add(s, self.opening_cap);

@@ -659,7 +659,7 @@ impl Replay {
         let final_verdicts = self.collector.final_verdicts(&self.observers);
         let pairs = &self.collector.pairs;
         let monitored = self.collector.monitored();
-        let openings = pairs.iter().map(|(&k, c)| (k, c.opening.clone())).collect();
+        let openings = pairs.iter().map(|(k, c)| (k, c.opening.clone())).collect();
         let lookups = self.lookups();
         let outside_bounds = self.collector.outside_bounds();
         let forensic = self.forensic.take().map(|f| {

@@ -366,7 +366,7 @@ impl ChannelMapping {
                     Some(t) => t,
                     None => rotate(self.world_velocity(at)?, -read::yaw_of(orientation)),
                 };
-                Message::Odometry(Odometry {
+                Message::Odometry(Box::new(Odometry {
                     header,
                     child_frame_id: self.text("child_frame_id", at)?.unwrap_or_default(),
                     pose: Pose {
@@ -375,7 +375,7 @@ impl ChannelMapping {
                     },
                     twist_linear: twist,
                     ..Odometry::default()
-                })
+                }))
             }
             MappedRole::GroundTruth => Message::Pose(PoseStamped {
                 header,

@@ -120,7 +120,7 @@ pub(crate) fn known_from_value(kind: KnownType, v: &Value) -> Result<Message, St
             obstacles: list(v, "obstacles", vector)?,
             neighbors: list(v, "neighbors", |x| x.as_str().map(str::to_owned))?,
         }),
-        KnownType::Odometry => Message::Odometry(Odometry {
+        KnownType::Odometry => Message::Odometry(Box::new(Odometry {
             header: header(v)?,
             child_frame_id: text(v, "child_frame_id")?,
             pose: pose(v, "pose.pose")?,
@@ -128,7 +128,7 @@ pub(crate) fn known_from_value(kind: KnownType, v: &Value) -> Result<Message, St
             twist_linear: get(v, "twist.twist.linear", vector)?,
             twist_angular: get(v, "twist.twist.angular", vector)?,
             twist_covariance: covariance(v, "twist.covariance")?,
-        }),
+        })),
         KnownType::Pose => Message::Pose(PoseStamped {
             header: header(v)?,
             pose: pose(v, "pose")?,

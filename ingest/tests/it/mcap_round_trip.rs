@@ -47,7 +47,7 @@ fn mcap_round_trip_yields_every_message_in_log_time_order() {
                 b += 1;
             }
             Message::Odometry(m) => {
-                assert_eq!(*m, odometry(o));
+                assert_eq!(**m, odometry(o));
                 o += 1;
             }
             Message::Pose(m) => {

@@ -185,7 +185,7 @@ fn check_bag(dir: &Path, steps: std::ops::Range<u32>, definition: DefinitionSour
         last = r.log_time_ns;
         match r.message {
             Message::Broadcast(b) => got_b.push(b),
-            Message::Odometry(o) => got_o.push(o),
+            Message::Odometry(o) => got_o.push(*o),
             other => panic!("{other:?}"),
         }
     }

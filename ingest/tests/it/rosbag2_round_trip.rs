@@ -50,7 +50,7 @@ fn check_reads_back(format: Format, name: &str) {
     let odoms: Vec<_> = records
         .iter()
         .filter_map(|r| match &r.message {
-            Message::Odometry(o) => Some(o.clone()),
+            Message::Odometry(o) => Some((**o).clone()),
             _ => None,
         })
         .collect();

@@ -135,7 +135,7 @@ pub(crate) fn write_log_with(
     for (topic, t, out) in records {
         let r = match &out {
             Out::Msg(Message::Broadcast(m)) => w.write(&topic, t, m),
-            Out::Msg(Message::Odometry(m)) => w.write(&topic, t, m),
+            Out::Msg(Message::Odometry(m)) => w.write(&topic, t, &**m),
             Out::Msg(Message::Pose(m)) => w.write(&topic, t, m),
             Out::Msg(Message::Status(m)) => w.write(&topic, t, m),
             Out::Msg(_) => continue,

@@ -402,7 +402,7 @@ fn cdr_odometry_bytes_under_the_broadcast_type() {
         .records
         .iter()
         .find_map(|(_, _, m)| match m {
-            Message::Odometry(o) => Some(encode(o)),
+            Message::Odometry(o) => Some(encode(&**o)),
             _ => None,
         })
         .expect("the base log has odometry");

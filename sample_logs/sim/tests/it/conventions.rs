@@ -25,7 +25,9 @@ use meshwatch_analyze::Mission;
 use meshwatch_analyze::Timing;
 use meshwatch_analyze::TopicRole;
 use meshwatch_analyze::Verdict;
-use meshwatch_analyze::{Analysis, LogEvent, Profile, Replay, ReplayOptions, RobotTable};
+use meshwatch_analyze::{
+    Analysis, LogEvent, OwnedEvent, Profile, Replay, ReplayOptions, RobotTable,
+};
 use meshwatch_analyze::{TimingFit, TimingProbe};
 use meshwatch_ingest::{Format, Message, OpenOptions};
 use meshwatch_sim::write_log;
@@ -114,7 +116,51 @@ fn analyse(log: &Path) -> Analysed {
             })
             .push(ev, t)
     });
-    let (fit, _) = probe.expect("a log with messages").finish();
+    let (fit, spread) = probe.expect("a log with messages").finish();
+    // The same opening in batches, its rules' replays on two threads
+    // (`analyze`'s default on two cores): the same fit and spread.
+    let mut owned = Vec::new();
+    each_event(log, |t, ev| {
+        let robot: Arc<str> = match ev {
+            LogEvent::Received { robot, .. }
+            | LogEvent::Odometry { robot, .. }
+            | LogEvent::GroundTruth { robot, .. }
+            | LogEvent::Status { robot, .. } => robot.into(),
+            LogEvent::Transforms { namespace, .. } => namespace.into(),
+        };
+        owned.push((OwnedEvent::from_event(&ev, &robot), t));
+        true
+    });
+    let events: Vec<(LogEvent<'_>, u64)> = owned
+        .iter()
+        .filter_map(|(e, t)| Some((e.event()?, *t)))
+        .collect();
+    let mut batched = TimingProbe::new(
+        &setup,
+        Profile::Received,
+        &robots,
+        events[0].1,
+        &options,
+        &Timing::ALL,
+    );
+    for chunk in events.chunks(777) {
+        if !batched.push_all(chunk, true) {
+            break;
+        }
+    }
+    let (batched_fit, batched_spread) = batched.finish();
+    assert_eq!(
+        batched_fit,
+        fit,
+        "{}: the threaded probe's fit",
+        log.display()
+    );
+    assert_eq!(
+        batched_spread,
+        spread,
+        "{}: the threaded probe's spread",
+        log.display()
+    );
     setup.timing = fit.chosen;
     let setup = Arc::new(setup);
     let mut replay: Option<Replay> = None;
