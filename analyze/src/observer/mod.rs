@@ -59,7 +59,7 @@ pub type RobotId = u16;
 /// A broadcast as the detectors see it (eq:spoofed_information): the
 /// sender's state estimate, obstacles and neighbour set, stamped with the
 /// time the estimate is valid (s, on the log's clock).
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Debug, Default, PartialEq)]
 pub struct Packet {
     /// The vehicle that sent it.
     pub sender: RobotId,
@@ -75,6 +75,30 @@ pub struct Packet {
     /// not place may have been in its range (the odometry profile, a robot
     /// whose frame the transform tree does not reach).
     pub control_unknown: bool,
+}
+
+/// `clone_from` reuses the lists' buffers (the derived one would allocate
+/// them anew): copies of packets are taken per message.
+impl Clone for Packet {
+    fn clone(&self) -> Self {
+        Packet {
+            sender: self.sender,
+            stamp: self.stamp,
+            state: self.state,
+            obstacles: self.obstacles.clone(),
+            neighbors: self.neighbors.clone(),
+            control_unknown: self.control_unknown,
+        }
+    }
+
+    fn clone_from(&mut self, source: &Self) {
+        self.sender = source.sender;
+        self.stamp = source.stamp;
+        self.state = source.state;
+        self.obstacles.clone_from(&source.obstacles);
+        self.neighbors.clone_from(&source.neighbors);
+        self.control_unknown = source.control_unknown;
+    }
 }
 
 /// Vehicle `i`'s detectors over every vehicle it hears.

@@ -208,7 +208,13 @@ impl Bank {
             return Bank::Inline(Box::new(Forensic::new(setup, origin_ns)));
         }
         let (to_bank, batches) = sync_channel::<(Vec<Item>, usize)>(2);
+        // Four batches in all go round (one filled, two waiting, one being
+        // fed), so that their items' lists are allocated once, and freed
+        // at the end by the thread that allocated them.
         let (give_back, back) = sync_channel::<Vec<Item>>(3);
+        for _ in 0..3 {
+            let _ = give_back.try_send(Vec::new());
+        }
         let theirs = Arc::clone(&setup);
         let spawned = std::thread::Builder::new()
             .name("meshwatch-forensic".into())
@@ -218,9 +224,9 @@ impl Bank {
                     for item in &items[..len] {
                         f.feed(item);
                     }
-                    // Given back when there is room, else dropped: never
-                    // waiting, so that finishing cannot wait on both sides
-                    // (and the replay may be gone).
+                    // Given back: there is always room (four batches go
+                    // round, three fit), and never waiting keeps finishing
+                    // from waiting on both sides (the replay may be gone).
                     let _ = give_back.try_send(items);
                 }
                 f
@@ -310,13 +316,14 @@ impl Threaded {
         }
     }
 
-    /// Hands the batch to the bank, and takes an emptied one back to fill
-    /// (a new one while both are in flight).
+    /// Hands the batch to the bank, and takes an emptied one back to fill,
+    /// waiting for it while the others are in flight (a new one when the
+    /// bank's thread is gone).
     fn flush(&mut self) {
         if self.len == 0 {
             return;
         }
-        let next = self.back.try_recv().unwrap_or_default();
+        let next = self.back.recv().unwrap_or_default();
         let full = std::mem::replace(&mut self.batch, next);
         let sent = self.to_bank.as_ref().map(|tx| tx.send((full, self.len)));
         self.len = 0;
