@@ -1,29 +1,26 @@
 #!/usr/bin/env bash
-# Issue 7's comparison: meshwatch against the floor (the mcap crate alone)
+# Issue 21's benchmark: meshwatch against the floor (the mcap crate alone)
 # and against the peers a user would script instead (rosbags, rerun mcap
-# convert), on the same generated files, in one run.
+# convert), on the same generated files, in one run on one machine.
 #
 #   bench/compare.sh          generate what is missing, then time everything
 #   bench/compare.sh gen      only generate the workload into bench/out/
 #   bench/compare.sh run      only time (the workload must exist)
 #
-# Knobs (environment): LONG_MIN (60), SHORT_MIN (15), LOG_MIN (LONG_MIN:
-# the log every tool is timed on; peak memory is taken on both), FLEET_S (60, the
-# scaling fleets' simulated seconds), RUNS (3), PEER_RUNS (1, for the slow
-# Python peer), WARMUP (1), MESHWATCH (default target/release/meshwatch if built, else
-# target/debug/meshwatch). Results land in bench/out/results/.
+# Knobs (environment): RUNS (3, medians are reported), WARMUP (1),
+# PEER_RUNS (1, for the slow Python peer and rerun), LONG_RUNS (1, for the
+# 600 s fleets of 100 and 30 robots), MESHWATCH (default
+# target/release/meshwatch if built, else target/debug/meshwatch).
+# Results land in bench/out/results/; bench/ratios.py prints the tables.
 set -euo pipefail
 
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 OUT=$ROOT/bench/out
 RES=$OUT/results
-LONG_MIN=${LONG_MIN:-60}
-SHORT_MIN=${SHORT_MIN:-15}
-LOG_MIN=${LOG_MIN:-$LONG_MIN}
-FLEET_S=${FLEET_S:-60}
 RUNS=${RUNS:-3}
 WARMUP=${WARMUP:-1}
 PEER_RUNS=${PEER_RUNS:-1}
+LONG_RUNS=${LONG_RUNS:-1}
 PY=${PY:-$ROOT/.venv/bin/python}
 RERUN=${RERUN:-$ROOT/.venv/bin/rerun}
 if [[ -z "${MESHWATCH:-}" ]]; then
@@ -49,12 +46,14 @@ simulate() { # robots seconds format out
 
 gen() {
     echo "== workload into $OUT (received profile, 20 Hz, seed 1)"
-    for m in "$SHORT_MIN" "$LONG_MIN"; do
+    for m in 15 60; do
         simulate 10 $((m * 60)) mcap "$OUT/n10_${m}min.mcap"
-        simulate 10 $((m * 60)) rosbag2-mcap "$OUT/n10_${m}min_bag"
     done
-    for n in 10 30 100; do
-        simulate "$n" "$FLEET_S" mcap "$OUT/fleet_n${n}_${FLEET_S}s.mcap"
+    simulate 10 900 rosbag2-mcap "$OUT/n10_15min_bag"
+    for n in 30 100; do
+        for s in 60 600; do
+            simulate "$n" "$s" mcap "$OUT/fleet_n${n}_${s}s.mcap"
+        done
     done
 }
 
@@ -65,63 +64,83 @@ build_floor() {
 # peak RSS (kB) and wall time of one run: label, then the command
 peak() {
     local label=$1; shift
-    /usr/bin/time -v "$@" >/dev/null 2>"$RES/time_$label.txt" || echo "  ($label failed: see $RES/time_$label.txt)"
+    /usr/bin/time -v "$@" >/dev/null 2>"$RES/time_$label.txt" || true
     local kb wall
     kb=$(awk -F': ' '/Maximum resident set size/ {print $2}' "$RES/time_$label.txt")
     wall=$(awk -F': ' '/Elapsed \(wall clock\)/ {print $2}' "$RES/time_$label.txt")
     printf '%s\t%s\t%s\n' "$label" "${kb:-?}" "${wall:-?}" >>"$RES/peak_memory.tsv"
 }
 
+# One log timed: label, log, runs, then extra analyze arguments. floor,
+# --report and --rrd, each with its default threads and with --jobs 1.
+log_block() {
+    local label=$1 log=$2 runs=$3; shift 3
+    local a=(analyze "$log" --quiet "$@")
+    "${TIMER[@]}" --warmup "$WARMUP" --runs "$runs" --export-json "$RES/$label.json" \
+        -n floor "$FLOOR $log" \
+        -n "meshwatch info" "$MESHWATCH info $log" \
+        -n "analyze --report" "$MESHWATCH ${a[*]} --report $RES/$label.json.report" \
+        -n "analyze --report --jobs 1" "$MESHWATCH ${a[*]} --report $RES/$label.json.report --jobs 1" \
+        -n "analyze --rrd" "$MESHWATCH ${a[*]} --rrd $RES/$label.rrd" \
+        -n "analyze --rrd --jobs 1" "$MESHWATCH ${a[*]} --rrd $RES/$label.rrd --jobs 1"
+    rm -f "$RES/$label.rrd"
+}
+
+# --report of one profile on a set of logs, `runs` times: label, runs,
+# profile, logs.
+profile_block() {
+    local label=$1 runs=$2 profile=$3; shift 3
+    local cmds=()
+    for log in "$@"; do
+        # Exit 2 is an incomplete run: the odometry profile does not use
+        # the received topics of these logs, and says so.
+        cmds+=(-n "$(basename "$log" .mcap)" "$MESHWATCH analyze $log --profile $profile --report $RES/$label.report --quiet || test \$? = 2")
+    done
+    "${TIMER[@]}" --warmup 0 --runs "$runs" --export-json "$RES/$label.json" "${cmds[@]}"
+}
+
 run() {
     build_floor
-    local L=$OUT/n10_${LOG_MIN}min.mcap LB=$OUT/n10_${LOG_MIN}min_bag
-    local H=$OUT/n10_${LONG_MIN}min.mcap S=$OUT/n10_${SHORT_MIN}min.mcap
-    echo "== machine"; nproc; grep -m1 'model name' /proc/cpuinfo; free -m | head -2
-    echo "== binary: $MESHWATCH"
+    local S=$OUT/n10_15min.mcap H=$OUT/n10_60min.mcap SB=$OUT/n10_15min_bag
+    echo "== machine"; nproc; grep -m1 'model name' /proc/cpuinfo; free -m | head -2; uptime
+    echo "== binary: $MESHWATCH ($("$MESHWATCH" --version))"
+    echo "== timer: $TIMER_NAME"
+    : >"$RES/peak_memory.tsv"
 
-    # Does analyze --rrd work yet? Does rerun have `mcap convert`?
-    local rrd_ok=1 convert_ok=1
-    "$MESHWATCH" analyze "$OUT/fleet_n10_${FLEET_S}s.mcap" --rrd "$RES/probe.rrd" --quiet >/dev/null 2>&1 || rrd_ok=0
-    "$RERUN" mcap convert --help >/dev/null 2>&1 || convert_ok=0
-    local info=()
-    if "$MESHWATCH" info --help >/dev/null 2>&1; then
-        info=(-n "meshwatch info" "$MESHWATCH info $L")
+    echo "== 15- and 60-minute logs"
+    log_block short "$S" "$RUNS"
+    log_block long "$H" "$RUNS"
+
+    echo "== the rosbag2 bag of the 15-minute run: rosbags against analyze --report"
+    "${TIMER[@]}" --warmup "$WARMUP" --runs "$RUNS" --export-json "$RES/bag.json" \
+        -n "analyze --report (bag)" "$MESHWATCH analyze $SB --report $RES/bag.report --quiet"
+    local peers=(-n "rosbags read+deserialise" "$PY $ROOT/bench/rosbags_read.py $SB")
+    if "$RERUN" mcap convert --help >/dev/null 2>&1; then
+        peers+=(-n "rerun mcap convert" "$RERUN mcap convert $S -o $RES/rerun.rrd")
     fi
-
-    echo "== $TIMER_NAME on $L (one run, same file)"; echo "LOG_MIN=$LOG_MIN" >"$RES/log_min.txt"
-    local cmds=(-n floor "$FLOOR $L"
-        "${info[@]}"
-        -n "analyze --report" "$MESHWATCH analyze $L --report $RES/report.json --quiet")
-    [[ $rrd_ok == 1 ]] && cmds+=(-n "analyze --rrd" "$MESHWATCH analyze $L --rrd $RES/meshwatch.rrd --quiet")
-    "${TIMER[@]}" --warmup "$WARMUP" --runs "$RUNS" --export-json "$RES/long.json" "${cmds[@]}"
-
-    # The peers are slow: fewer runs, their own export, same file.
-    local peers=(-n "rosbags read+deserialise" "$PY $ROOT/bench/rosbags_read.py $LB")
-    [[ $convert_ok == 1 ]] && peers+=(-n "rerun mcap convert" "$RERUN mcap convert $L -o $RES/rerun.rrd")
     "${TIMER[@]}" --runs "$PEER_RUNS" --export-json "$RES/peers.json" "${peers[@]}"
+    rm -f "$RES/rerun.rrd"
 
-    echo "== scaling fleets (${FLEET_S} s each)"
-    local fleet=()
-    for n in 10 30 100; do
-        fleet+=(-n "analyze n$n" "$MESHWATCH analyze $OUT/fleet_n${n}_${FLEET_S}s.mcap --report $RES/fleet_n$n.json --quiet")
+    echo "== per message: the received and odometry profiles, 10, 30 and 100 robots"
+    for p in received odometry; do
+        profile_block "${p}_short" "$RUNS" "$p" "$S" "$OUT/fleet_n30_60s.mcap" "$OUT/fleet_n100_60s.mcap"
+        profile_block "${p}_long" "$LONG_RUNS" "$p" "$H" "$OUT/fleet_n30_600s.mcap" "$OUT/fleet_n100_600s.mcap"
     done
-    "${TIMER[@]}" --warmup "$WARMUP" --runs "$RUNS" --export-json "$RES/fleet.json" "${fleet[@]}"
 
     echo "== peak memory (/usr/bin/time -v, one run each)"
-    printf 'label\tmax_rss_kB\twall\n' >"$RES/peak_memory.tsv"
-    peak floor_long "$FLOOR" "$H"
-    peak report_long "$MESHWATCH" analyze "$H" --report "$RES/report.json" --quiet
-    peak report_short "$MESHWATCH" analyze "$S" --report "$RES/report_short.json" --quiet
-    [[ $rrd_ok == 1 ]] && peak rrd_long "$MESHWATCH" analyze "$H" --rrd "$RES/meshwatch.rrd" --quiet
-    [[ $rrd_ok == 1 ]] && peak rrd_short "$MESHWATCH" analyze "$S" --rrd "$RES/meshwatch_short.rrd" --quiet
-    [[ $convert_ok == 1 ]] && peak rerun_convert_long "$RERUN" mcap convert "$H" -o "$RES/rerun.rrd"
+    for f in n10_15min n10_60min fleet_n100_60s fleet_n100_600s; do
+        peak "report_$f" "$MESHWATCH" analyze "$OUT/$f.mcap" --report "$RES/peak.report" --quiet
+        peak "rrd_$f" "$MESHWATCH" analyze "$OUT/$f.mcap" --rrd "$RES/peak.rrd" --quiet
+        rm -f "$RES/peak.rrd"
+    done
+    peak "floor_n10_60min" "$FLOOR" "$H"
 
-    # Message counts for per-message times.
-    for n in 10 30 100; do
-        printf 'n%s\t%s\n' "$n" "$("$FLOOR" "$OUT/fleet_n${n}_${FLEET_S}s.mcap" | cut -d' ' -f1)"
-    done >"$RES/fleet_messages.tsv"
+    # Message counts, for the times per message.
+    for f in n10_15min n10_60min fleet_n30_60s fleet_n30_600s fleet_n100_60s fleet_n100_600s; do
+        printf '%s\t%s\n' "$f" "$("$FLOOR" "$OUT/$f.mcap" | cut -d' ' -f1)"
+    done >"$RES/messages.tsv"
 
-    "$PY" "$ROOT/bench/ratios.py" "$RES"
+    "$PY" "$ROOT/bench/ratios.py" "$RES" | tee "$RES/tables.md"
 }
 
 case "${1:-all}" in

@@ -499,7 +499,7 @@ impl<'a> CdrReader<'a> {
         }
         // A reused `out` often holds this very string already (a frame id,
         // a topic's receiver): then it is valid UTF-8 and already in place.
-        if out.as_bytes() == text {
+        if same_bytes(out.as_bytes(), text) {
             return Ok(());
         }
         out.clear();
@@ -551,6 +551,25 @@ impl<'a> CdrReader<'a> {
     }
 }
 
+/// Whether `a` and `b` hold the same bytes. A short string (a robot's
+/// name, a frame id: most strings of a log) is compared by two overlapping
+/// words, where a call to `memcmp` cost a twentieth of reading a log.
+#[inline]
+fn same_bytes(a: &[u8], b: &[u8]) -> bool {
+    let n = a.len();
+    if n != b.len() {
+        return false;
+    }
+    let u64_at = |s: &[u8], at: usize| u64::from_le_bytes(s[at..at + 8].try_into().expect("8"));
+    let u32_at = |s: &[u8], at: usize| u32::from_le_bytes(s[at..at + 4].try_into().expect("4"));
+    match n {
+        0..=3 => a == b,
+        4..=7 => u32_at(a, 0) == u32_at(b, 0) && u32_at(a, n - 4) == u32_at(b, n - 4),
+        8..=16 => u64_at(a, 0) == u64_at(b, 0) && u64_at(a, n - 8) == u64_at(b, n - 8),
+        _ => a == b,
+    }
+}
+
 impl fmt::Debug for CdrReader<'_> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.debug_struct("CdrReader")
@@ -564,6 +583,25 @@ impl fmt::Debug for CdrReader<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn same_bytes_tells_every_short_string_apart() {
+        let texts: Vec<Vec<u8>> = (0..=20)
+            .flat_map(|n| {
+                (0..n).map(move |at| {
+                    let mut a: Vec<u8> = (0..n).map(|k| b'a' + k as u8).collect();
+                    a[at] = b'Z';
+                    a
+                })
+            })
+            .chain((0..=20).map(|n| (0..n).map(|k| b'a' + k as u8).collect()))
+            .collect();
+        for a in &texts {
+            for b in &texts {
+                assert_eq!(super::same_bytes(a, b), a == b, "{a:?} against {b:?}");
+            }
+        }
+    }
 
     #[test]
     fn float64_after_string_is_aligned_to_8_from_the_header_end() {

@@ -40,10 +40,10 @@ pub(super) struct Collector {
     pub(super) settle: u64,
     pub(super) stats: WindowStats,
     pub(super) transitions: Vec<Transition>,
-    pub(super) series: BTreeMap<(RobotId, RobotId), PairSeries>,
+    pub(super) series: PairTable<PairSeries>,
     /// Per pair, the samples of the piece last taken: the next piece's
     /// columns are allocated that long at once, not grown sample by sample.
-    pub(super) piece_len: BTreeMap<(RobotId, RobotId), usize>,
+    pub(super) piece_len: PairTable<usize>,
     /// Samples in `series` since it was last taken.
     pub(super) buffered: usize,
     pub(super) no_residual: BTreeMap<NoResidual, u64>,
@@ -79,7 +79,18 @@ impl<T> Default for PairTable<T> {
 
 impl<T: Default> PairTable<T> {
     /// The pair's value, a default one added when it has none.
-    pub(super) fn entry(&mut self, (i, j): (RobotId, RobotId)) -> &mut T {
+    pub(super) fn entry(&mut self, key: (RobotId, RobotId)) -> &mut T {
+        self.entry_with(key, T::default)
+    }
+}
+
+impl<T> PairTable<T> {
+    /// The pair's value, `make`'s added when it has none.
+    pub(super) fn entry_with(
+        &mut self,
+        (i, j): (RobotId, RobotId),
+        make: impl FnOnce() -> T,
+    ) -> &mut T {
         let (iu, ju) = (i as usize, j as usize);
         if self.slots.len() <= iu {
             self.slots.resize_with(iu + 1, Vec::new);
@@ -93,7 +104,7 @@ impl<T: Default> PairTable<T> {
                 if let Some(((li, lj), _)) = self.entries.last() {
                     self.sorted &= (*li, *lj) < (i, j);
                 }
-                self.entries.push(((i, j), T::default()));
+                self.entries.push(((i, j), make()));
                 row[ju] = self.entries.len() as u32;
                 self.entries.len()
             }
@@ -101,9 +112,13 @@ impl<T: Default> PairTable<T> {
         };
         &mut self.entries[slot - 1].1
     }
-}
 
-impl<T> PairTable<T> {
+    /// The pair's value, if it has one.
+    pub(super) fn get(&self, (i, j): (RobotId, RobotId)) -> Option<&T> {
+        let slot = *self.slots.get(i as usize)?.get(j as usize)?;
+        (slot > 0).then(|| &self.entries[slot as usize - 1].1)
+    }
+
     /// The pair's value, if it has one.
     pub(super) fn get_mut(&mut self, (i, j): (RobotId, RobotId)) -> Option<&mut T> {
         let slot = *self.slots.get(i as usize)?.get(j as usize)?;
@@ -125,6 +140,14 @@ impl<T> PairTable<T> {
     /// Every value, in the pairs' order.
     pub(super) fn values(&self) -> impl Iterator<Item = &T> + '_ {
         self.iter().map(|(_, v)| v)
+    }
+
+    /// Every value, in the pairs' order, the table emptied.
+    pub(super) fn into_values(mut self) -> Vec<T> {
+        if !self.sorted {
+            self.entries.sort_unstable_by_key(|(k, _)| *k);
+        }
+        self.entries.into_iter().map(|(_, v)| v).collect()
     }
 }
 
@@ -231,13 +254,11 @@ impl ObserverSink for Collector {
         if !self.record_series {
             return;
         }
-        let p = self
-            .series
-            .entry((s.observer, s.subject))
-            .or_insert_with(|| {
-                let n = self.piece_len.get(&(s.observer, s.subject)).copied();
-                PairSeries::with_capacity(s.observer, s.subject, n.unwrap_or(0))
-            });
+        let piece_len = &self.piece_len;
+        let p = self.series.entry_with((s.observer, s.subject), || {
+            let n = piece_len.get((s.observer, s.subject)).copied();
+            PairSeries::with_capacity(s.observer, s.subject, n.unwrap_or(0))
+        });
         p.t_s.push(s.stamp);
         self.buffered += 1;
         for q in 0..4 {
@@ -253,5 +274,30 @@ impl ObserverSink for Collector {
 
     fn no_residual(&mut self, _observer: RobotId, _subject: RobotId, reason: NoResidual) {
         *self.no_residual.entry(reason).or_default() += 1;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::PairTable;
+
+    #[test]
+    fn a_pair_table_finds_each_pair_and_goes_in_the_pairs_order() {
+        let mut t: PairTable<u32> = PairTable::default();
+        let keys = [(3, 1), (0, 2), (3, 0), (0, 1), (12, 7), (1, 0)];
+        for (n, &k) in keys.iter().enumerate() {
+            *t.entry(k) += n as u32 + 1;
+        }
+        *t.entry((0, 2)) += 100;
+        assert_eq!(t.get((0, 2)), Some(&102));
+        assert_eq!(t.get((2, 0)), None, "an absent pair");
+        assert_eq!(t.get((40, 40)), None, "past the table");
+        assert!(t.get_mut((7, 12)).is_none());
+        let mut sorted = keys.to_vec();
+        sorted.sort();
+        assert_eq!(t.iter().map(|(k, _)| k).collect::<Vec<_>>(), sorted);
+        let values: Vec<u32> = t.values().copied().collect();
+        assert_eq!(values, [4, 102, 6, 3, 1, 5]);
+        assert_eq!(t.into_values(), values);
     }
 }

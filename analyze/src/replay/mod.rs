@@ -565,10 +565,10 @@ impl Replay {
     pub fn take_series(&mut self) -> Vec<PairSeries> {
         let c = &mut self.collector;
         c.buffered = 0;
-        for (pair, p) in &c.series {
-            c.piece_len.insert(*pair, p.t_s.len());
+        for (pair, p) in c.series.iter() {
+            *c.piece_len.entry(pair) = p.t_s.len();
         }
-        std::mem::take(&mut c.series).into_values().collect()
+        std::mem::take(&mut c.series).into_values()
     }
 
     /// Residuals formed so far, over every pair.
@@ -704,7 +704,7 @@ impl Replay {
             end_s: self.end_s,
             transitions: self.collector.transitions,
             object_estimates,
-            series: self.collector.series.into_values().collect(),
+            series: self.collector.series.into_values(),
             tracks: self.tracks,
             final_verdicts,
             monitored,
