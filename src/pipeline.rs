@@ -171,12 +171,40 @@ const DRAW_PIECE: usize = 1 << 17;
 /// the same time).
 const PAGE_PIECE: usize = 1 << 14;
 
-fn draw_piece(default: usize) -> usize {
-    std::env::var("MESHWATCH_DRAW_PIECE")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .filter(|&n| n > 0)
-        .unwrap_or(default)
+/// With a drawing, a piece holds at least this many samples per pair that
+/// has some: the `.rrd` file sink keeps a footer row per chunk written
+/// until the file is finished, and a chunk is a pair's line over a piece,
+/// so pieces of a few samples per pair made that index the larger part of
+/// the memory of a 100-robot drawing (9 900 pairs: 3.0 GB at the peak over
+/// 600 s with 2^17 samples a piece, 1.6 GB with 2^19; BENCHMARKS.md).
+const DRAW_PER_PAIR: usize = 64;
+
+/// The samples a piece holds: `MESHWATCH_DRAW_PIECE` when set, else
+/// `default`, or more with a drawing of many pairs ([`DRAW_PER_PAIR`]).
+struct PieceSize {
+    fixed: Option<usize>,
+    default: usize,
+    per_pair: usize,
+}
+
+impl PieceSize {
+    fn new(default: usize, per_pair: usize) -> Self {
+        let fixed = std::env::var("MESHWATCH_DRAW_PIECE")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .filter(|&n| n > 0);
+        PieceSize {
+            fixed,
+            default,
+            per_pair,
+        }
+    }
+
+    /// For a piece whose samples came from `pairs` pairs.
+    fn samples(&self, pairs: usize) -> usize {
+        self.fixed
+            .unwrap_or_else(|| self.default.max(self.per_pair.saturating_mul(pairs)))
+    }
 }
 
 /// Reads, replays and reports; with a `drawing`, the detector series are
@@ -586,11 +614,11 @@ fn replay(
         keep,
         start_ns,
     } = stream;
-    let piece = draw_piece(if drawing.is_some() {
-        DRAW_PIECE
+    let piece = if drawing.is_some() {
+        PieceSize::new(DRAW_PIECE, DRAW_PER_PAIR)
     } else {
-        PAGE_PIECE
-    });
+        PieceSize::new(PAGE_PIECE, 0)
+    };
     // A map piece is drawn at least every this many seconds of log, even
     // when few detector samples come in (the tracks are held until then).
     const MAP_PIECE_S: f64 = 300.0;
@@ -636,7 +664,7 @@ fn replay(
         replay.push_at(event, record.log_time_ns);
         if drawing.is_some() || page.is_some() {
             let map_due = options.trails && replay.latest_s() - margin - map_cut >= MAP_PIECE_S;
-            if replay.buffered_samples() >= piece || map_due {
+            if replay.buffered_samples() >= piece.samples(replay.buffered_pairs()) || map_due {
                 let pieces = replay.take_series();
                 if let Some(d) = drawing.as_deref_mut() {
                     d.series(&setup, replay.robots(), replay.start_ns(), &pieces)

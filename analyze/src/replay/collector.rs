@@ -142,6 +142,11 @@ impl<T> PairTable<T> {
         self.iter().map(|(_, v)| v)
     }
 
+    /// How many pairs have a value.
+    pub(super) fn len(&self) -> usize {
+        self.entries.len()
+    }
+
     /// Every value, in the pairs' order, the table emptied.
     pub(super) fn into_values(mut self) -> Vec<T> {
         if !self.sorted {

@@ -558,6 +558,11 @@ impl Replay {
         self.collector.buffered
     }
 
+    /// The pairs whose samples those are.
+    pub fn buffered_pairs(&self) -> usize {
+        self.collector.series.len()
+    }
+
     /// Takes the detector series recorded so far, each pair's in time order,
     /// so that a caller can draw a long log in pieces instead of holding all
     /// of it: the pieces of one pair, concatenated, are its whole series.
