@@ -37,8 +37,9 @@ pub struct AnalyzeOptions {
     /// pieces a drawing was sent.
     pub keep_series: bool,
     /// Threads to use: 1 keeps the analysis on one; 0 (the default) uses
-    /// a second when the machine has one (the forensic view's observers
-    /// run on it). The result is the same.
+    /// more when the machine has two cores or more: the reader, the
+    /// forensic view's observers and half of the opening's timing probe
+    /// run beside the replay. The result is the same.
     pub jobs: usize,
 }
 
