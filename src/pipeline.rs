@@ -173,12 +173,16 @@ const DRAW_PIECE: usize = 1 << 17;
 const PAGE_PIECE: usize = 1 << 14;
 
 /// With a drawing, a piece holds at least this many samples per pair that
-/// has some: the `.rrd` file sink keeps a footer row per chunk written
-/// until the file is finished, and a chunk is a pair's line over a piece,
-/// so pieces of a few samples per pair made that index the larger part of
-/// the memory of a 100-robot drawing (9 900 pairs: 3.0 GB at the peak over
-/// 600 s with 2^17 samples a piece, 1.6 GB with 2^19; BENCHMARKS.md).
-const DRAW_PER_PAIR: usize = 64;
+/// has some, up to [`DRAW_PIECE_MAX`]: the `.rrd` file sink keeps a footer
+/// row per chunk written until the file is finished (about 700 bytes
+/// each), and a chunk is one pair's line over one piece. A 100-robot log
+/// (some 2 000 pairs in range at a time) in pieces of 2^17 samples, 65 a
+/// pair, made that index most of a 3 GB peak over 600 s (BENCHMARKS.md).
+const DRAW_PER_PAIR: usize = 256;
+
+/// At most this many samples a piece (about 150 MB held), however many
+/// pairs.
+const DRAW_PIECE_MAX: usize = 1 << 20;
 
 /// The samples a piece holds: `MESHWATCH_DRAW_PIECE` when set, else
 /// `default`, or more with a drawing of many pairs ([`DRAW_PER_PAIR`]).
@@ -203,8 +207,8 @@ impl PieceSize {
 
     /// For a piece whose samples came from `pairs` pairs.
     fn samples(&self, pairs: usize) -> usize {
-        self.fixed
-            .unwrap_or_else(|| self.default.max(self.per_pair.saturating_mul(pairs)))
+        let scaled = self.per_pair.saturating_mul(pairs).min(DRAW_PIECE_MAX);
+        self.fixed.unwrap_or_else(|| self.default.max(scaled))
     }
 }
 
