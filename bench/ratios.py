@@ -31,7 +31,7 @@ def logs_table(res: Path) -> None:
     print("| | 15-minute log | x floor | 60-minute log | x floor | CPU, 60 min |")
     print("|---|---|---|---|---|---|")
     names = ["floor", "meshwatch info", "analyze --report", "analyze --report --jobs 1",
-             "analyze --rrd", "analyze --rrd --jobs 1"]
+             "analyze --report --jobs 3", "analyze --rrd", "analyze --rrd --jobs 1"]
     for name in names:
         cells = []
         for b in blocks.values():

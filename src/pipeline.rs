@@ -36,20 +36,34 @@ pub struct AnalyzeOptions {
     /// and every robot's tracks ([`Outcome::take_tracks`]), also the
     /// pieces a drawing was sent.
     pub keep_series: bool,
-    /// Threads to use: 1 keeps the analysis on one; 0 (the default) uses
-    /// more when the machine has two cores or more: the reader, the
-    /// forensic view's observers and half of the opening's timing probe
-    /// run beside the replay. The result is the same.
+    /// Threads to use: 1 keeps the analysis on one. With 2 the forensic
+    /// view's observers and half of the opening's timing probe run beside
+    /// the replay; with 3 or more the reader too (decompression, decoding,
+    /// hashing). 0 (the default) takes as many as the machine has cores,
+    /// up to 3. The result is the same.
     pub jobs: usize,
 }
 
 impl AnalyzeOptions {
-    /// Whether a second thread is used.
-    fn threaded(&self) -> bool {
+    /// The threads to use: [`AnalyzeOptions::jobs`], or the cores.
+    fn threads(&self) -> usize {
         match self.jobs {
-            0 => std::thread::available_parallelism().is_ok_and(|n| n.get() > 1),
-            n => n > 1,
+            0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+            n => n,
         }
+    }
+
+    /// Whether the forensic bank and the probe's follower get threads.
+    fn threaded(&self) -> bool {
+        self.threads() > 1
+    }
+
+    /// Whether the reader gets a thread of its own: only with a core for
+    /// it. On two cores, three busy threads cost more than they overlap:
+    /// the replay then reads every record from the other core's cache
+    /// (BENCHMARKS.md, *Threads*).
+    fn read_ahead(&self) -> bool {
+        self.threads() > 2
     }
 }
 
@@ -285,6 +299,7 @@ fn analyze_inner(
             options: replay_options,
             keep: options.keep_series,
             start_ns: opening_start,
+            read_ahead: options.read_ahead(),
         },
         progress,
         Takers {
@@ -458,6 +473,8 @@ struct Stream {
     keep: bool,
     /// The earliest log time the opening saw, ns.
     start_ns: Option<u64>,
+    /// The reader on a thread of its own.
+    read_ahead: bool,
 }
 
 struct Replayed {
@@ -618,6 +635,7 @@ fn replay(
         options,
         keep,
         start_ns,
+        read_ahead,
     } = stream;
     let piece = if drawing.is_some() {
         PieceSize::new(DRAW_PIECE, DRAW_PER_PAIR)
@@ -638,7 +656,7 @@ fn replay(
     let mut drawn = Vec::new();
     let mut drawn_tracks: Vec<RobotTracks> = Vec::new();
     let mut log_times: Option<(u64, u64)> = None;
-    let reader = for_each_record(reader, options.threaded, |record| {
+    let reader = for_each_record(reader, read_ahead, |record| {
         read += 1;
         let t = record.log_time_ns;
         log_times = Some(log_times.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));

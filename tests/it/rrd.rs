@@ -113,10 +113,11 @@ fn a_per_link_attack_draws_its_links_from_their_first_tampered_broadcast() {
 }
 
 #[test]
-fn two_threads_give_the_report_and_the_rrd_of_one() {
+fn more_threads_give_the_report_and_the_rrd_of_one() {
     // `--jobs 2` runs the forensic view's observers on a thread of their
-    // own; `--jobs 1` keeps everything on one. Same report, byte for byte,
-    // and the same drawing, on every sample log.
+    // own, `--jobs 3` the reader as well; `--jobs 1` keeps everything on
+    // one. Same report, byte for byte, and the same drawing, on every
+    // sample log.
     let dir = scratch("rrd_jobs");
     let python = python();
     for name in [
@@ -128,13 +129,26 @@ fn two_threads_give_the_report_and_the_rrd_of_one() {
     ] {
         let log = sample(name);
         let one = analyze_to_rrd_with(&dir, &format!("{name}_j1"), &log, &["--jobs", "1"]);
-        let two = analyze_to_rrd_with(&dir, &format!("{name}_j2"), &log, &["--jobs", "2"]);
         let text = |p: &Path| std::fs::read_to_string(p).expect("a report");
-        let (a, b) = (text(&one.1), text(&two.1));
+        let a = text(&one.1);
         assert!(a.contains("\"forensic\""), "{name}: no forensic view");
-        assert!(a == b, "{name}: the reports of one and two threads differ");
-        if let Some(python) = &python {
-            assert_eq!(digest(python, &one.0), digest(python, &two.0), "{name}");
+        // Two: the forensic bank and the probe's follower; three: the
+        // reader too.
+        for jobs in ["2", "3"] {
+            let more =
+                analyze_to_rrd_with(&dir, &format!("{name}_j{jobs}"), &log, &["--jobs", jobs]);
+            let b = text(&more.1);
+            assert!(
+                a == b,
+                "{name}: the reports of one and {jobs} threads differ"
+            );
+            if let Some(python) = &python {
+                assert_eq!(
+                    digest(python, &one.0),
+                    digest(python, &more.0),
+                    "{name}, {jobs}"
+                );
+            }
         }
     }
 }
