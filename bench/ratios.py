@@ -28,7 +28,8 @@ def cpu(r) -> float:
 
 def logs_table(res: Path) -> None:
     blocks = {"15 min": rows(res / "short.json"), "60 min": rows(res / "long.json")}
-    print("| | 15-minute log | x floor | 60-minute log | x floor | CPU, 60 min |")
+    print("| | 15-minute log: median (min) | x floor: medians (mins) | 60-minute log: median (min) "
+          "| x floor: medians (mins) | CPU, 60 min |")
     print("|---|---|---|---|---|---|")
     names = ["floor", "meshwatch info", "analyze --report", "analyze --report --jobs 1",
              "analyze --report --jobs 3", "analyze --rrd", "analyze --rrd --jobs 1"]
@@ -37,7 +38,8 @@ def logs_table(res: Path) -> None:
         for b in blocks.values():
             r, f = b.get(name), b.get("floor")
             if r and f:
-                cells += [f"{med(r):.3f} s", f"{med(r) / med(f):.2f}x"]
+                cells += [f"{med(r):.3f} s ({r['min']:.3f})",
+                          f"{med(r) / med(f):.2f}x ({r['min'] / f['min']:.2f}x)"]
             else:
                 cells += ["-", "-"]
         r = blocks["60 min"].get(name)
