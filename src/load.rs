@@ -14,7 +14,7 @@ use meshwatch_analyze::{
     OwnedEvent, Profile, Replay, ReplayOptions, RobotTable, Timing, TimingFit, TimingProbe, Unused,
 };
 use meshwatch_analyze::{TopicMapping, TopicRole};
-use meshwatch_ingest::{KnownType, LogReader, LogSource, Message, OpenOptions};
+use meshwatch_ingest::{KnownType, LogReader, LogSource, Message, OpenOptions, ReadError};
 
 /// What a recording says about itself before its messages are read.
 pub struct LogInfo {
@@ -560,19 +560,10 @@ fn each_batch(
     let mut records: Vec<meshwatch_ingest::Record> = Vec::new();
     records.resize_with(OPENING_BATCH, Default::default);
     loop {
-        let mut len = 0;
-        let mut end = false;
-        while len < records.len() {
-            match reader.next_into(&mut records[len]) {
-                Some(Ok(())) => len += 1,
-                // The main pass reports what cannot be read; the opening
-                // only needs what comes before.
-                Some(Err(_)) | None => {
-                    end = true;
-                    break;
-                }
-            }
-        }
+        // The main pass reports what cannot be read; the opening only
+        // needs what comes before.
+        let (len, end) = fill_batch(&mut reader, &mut records);
+        let end = end.is_some();
         for r in &records[..len] {
             if !roles.contains_key(&r.topic) {
                 roles.insert(r.topic.clone(), TopicRole::classify(&r.topic));
@@ -601,23 +592,29 @@ fn each_event(
     decoding: &Decoding,
     mut f: impl FnMut(u64, LogEvent<'_>) -> Result<bool>,
 ) -> Result<()> {
-    let (mut reader, _) = open_hashed(sources, decoding, false)?;
-    let mut roles: std::collections::HashMap<Arc<str>, Option<TopicRole>> = Default::default();
-    let mut record = meshwatch_ingest::Record::default();
-    while let Some(item) = reader.next_into(&mut record) {
-        if item.is_err() {
-            // The main pass reports what cannot be read; the opening only
-            // needs what comes before.
-            break;
-        }
-        let role = roles
-            .entry(record.topic.clone())
-            .or_insert_with(|| TopicRole::classify(&record.topic));
-        if let Classified::Event(e) = classify(role, &record.topic, &record.message) {
-            if !f(record.log_time_ns, e)? {
-                break;
+    each_batch(sources, decoding, |events| {
+        for &(event, t) in events {
+            if !f(t, event)? {
+                return Ok(false);
             }
         }
+        Ok(true)
+    })
+}
+
+/// Reads the next records of `reader` into `records`, reusing them: how
+/// many were filled, and whether the reader ended after them (`Some(Ok)`
+/// at its end, `Some(Err)` on an error); `None` when the batch is full.
+pub(crate) fn fill_batch(
+    reader: &mut LogReader,
+    records: &mut [meshwatch_ingest::Record],
+) -> (usize, Option<Result<(), ReadError>>) {
+    for (len, record) in records.iter_mut().enumerate() {
+        match reader.next_into(record) {
+            Some(Ok(())) => {}
+            None => return (len, Some(Ok(()))),
+            Some(Err(e)) => return (len, Some(Err(e))),
+        }
     }
-    Ok(())
+    (records.len(), None)
 }

@@ -517,35 +517,46 @@ fn for_each_record(
     mut f: impl FnMut(&meshwatch_ingest::Record) -> Result<()>,
 ) -> Result<LogReader> {
     if ahead {
-        return read_ahead(reader, f);
+        read_ahead(&mut reader, &mut f)?;
+        return Ok(reader);
     }
+    read_here(&mut reader, &mut f)?;
+    Ok(reader)
+}
+
+/// The records of `reader` through `f`, read on this thread.
+fn read_here(
+    reader: &mut LogReader,
+    f: &mut impl FnMut(&meshwatch_ingest::Record) -> Result<()>,
+) -> Result<()> {
     let mut record = meshwatch_ingest::Record::default();
     while let Some(item) = reader.next_into(&mut record) {
         item?;
         f(&record)?;
     }
-    Ok(reader)
+    Ok(())
 }
 
 /// Records a reading thread hands over at a time.
 const AHEAD_BATCH: usize = 512;
 
-/// One batch of records read ahead: the first `len` are filled; `error`
-/// ends the stream after them.
+/// One batch of records read ahead: the first `len` are filled; `end`
+/// says the reader ended after them, and how.
 struct AheadBatch {
     records: Vec<meshwatch_ingest::Record>,
     len: usize,
-    error: Option<meshwatch_ingest::ReadError>,
+    end: Option<Result<(), meshwatch_ingest::ReadError>>,
 }
 
 /// [`for_each_record`] with the reader (decompression, CRCs, decoding,
 /// hashing) on a thread of its own. Batches of records go over a channel
 /// and come back to be refilled, so that no record is copied or allocated
-/// per message; the order is the reader's.
+/// per message; the order is the reader's. Where the system gives no
+/// thread, the records are read here.
 fn read_ahead(
-    mut reader: LogReader,
-    mut f: impl FnMut(&meshwatch_ingest::Record) -> Result<()>,
-) -> Result<LogReader> {
+    reader: &mut LogReader,
+    f: &mut impl FnMut(&meshwatch_ingest::Record) -> Result<()>,
+) -> Result<()> {
     use std::sync::mpsc::{channel, sync_channel};
     let (full_tx, full_rx) = sync_channel::<AheadBatch>(2);
     let (empty_tx, empty_rx) = channel::<AheadBatch>();
@@ -554,40 +565,32 @@ fn read_ahead(
         let _ = empty_tx.send(AheadBatch {
             records,
             len: 0,
-            error: None,
+            end: None,
         });
     }
+    // The reading thread holds the lock for its life; when no thread can
+    // be had, this one takes it and reads.
+    let shared = std::sync::Mutex::new(reader);
+    let shared = &shared;
     std::thread::scope(|scope| {
         let thread = std::thread::Builder::new()
             .name("meshwatch-read".into())
             .spawn_scoped(scope, move || {
+                let mut reader = shared.lock().unwrap_or_else(|e| e.into_inner());
                 // The consumer hangs up its end when it stops early.
                 while let Ok(mut batch) = empty_rx.recv() {
-                    batch.len = 0;
-                    let mut done = false;
-                    while batch.len < batch.records.len() {
-                        match reader.next_into(&mut batch.records[batch.len]) {
-                            None => {
-                                done = true;
-                                break;
-                            }
-                            Some(Ok(())) => batch.len += 1,
-                            Some(Err(e)) => {
-                                batch.error = Some(e);
-                                done = true;
-                                break;
-                            }
-                        }
-                    }
+                    let (len, end) = crate::load::fill_batch(&mut reader, &mut batch.records);
+                    let done = end.is_some();
+                    (batch.len, batch.end) = (len, end);
                     if full_tx.send(batch).is_err() || done {
                         break;
                     }
                 }
-                reader
             });
-        let thread = match thread {
-            Ok(t) => t,
-            Err(e) => return Err(anyhow::anyhow!("starting the reading thread: {e}")),
+        let Ok(thread) = thread else {
+            drop(full_rx);
+            let mut reader = shared.lock().unwrap_or_else(|e| e.into_inner());
+            return read_here(&mut reader, f);
         };
         let mut outcome = Ok(());
         'batches: while let Ok(mut batch) = full_rx.recv() {
@@ -597,18 +600,18 @@ fn read_ahead(
                     break 'batches;
                 }
             }
-            if let Some(e) = batch.error.take() {
-                outcome = Err(e.into());
+            if let Some(end) = batch.end.take() {
+                outcome = end.map_err(Into::into);
                 break;
             }
             let _ = empty_tx.send(batch);
         }
         drop(full_rx);
         drop(empty_tx);
-        let reader = thread
-            .join()
-            .map_err(|_| anyhow::anyhow!("the reading thread panicked"))?;
-        outcome.map(|()| reader)
+        if let Err(panic) = thread.join() {
+            std::panic::resume_unwind(panic);
+        }
+        outcome
     })
 }
 

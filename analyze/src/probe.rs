@@ -130,11 +130,16 @@ impl TimingProbe {
         if self.complete() {
             return false;
         }
+        self.push_one(event, log_time_ns);
+        true
+    }
+
+    /// One record to every rule's replay, on this thread.
+    fn push_one(&mut self, event: LogEvent<'_>, log_time_ns: u64) {
         for (_, r) in &mut self.replays {
             r.push_at(event, log_time_ns);
         }
         self.pushed();
-        true
     }
 
     /// [`push`](Self::push) of each record in turn, each with its log time;
@@ -151,10 +156,7 @@ impl TimingProbe {
             }
             if !threaded || self.replays.len() < 2 {
                 let (event, t) = events[at];
-                for (_, r) in &mut self.replays {
-                    r.push_at(event, t);
-                }
-                self.pushed();
+                self.push_one(event, t);
                 at += 1;
             } else {
                 at += self.segment(&events[at..]);
