@@ -8,11 +8,11 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use anyhow::{Context, Result};
-use meshwatch_analyze::GroundTruth;
 use meshwatch_analyze::{
     Analysis, ClockMap, ClockProbe, DetectorSetup, LogEvent, LostCount, MessageUse, NoiseFit,
     OwnedEvent, Profile, Replay, ReplayOptions, RobotTable, Timing, TimingFit, TimingProbe, Unused,
 };
+use meshwatch_analyze::{GiveBack, GroundTruth, Lane};
 use meshwatch_analyze::{TopicMapping, TopicRole};
 use meshwatch_ingest::{KnownType, LogReader, LogSource, Message, OpenOptions, ReadError};
 
@@ -465,17 +465,20 @@ fn probe_opening(
 /// The opening of recordings read from their files: one short pass for the
 /// clocks, one (or two) for the timing rule and the noise (each stops as
 /// soon as it knows). With `threaded`, the timing rules' replays share two
-/// threads ([`TimingProbe::push_all`]); the opening found is the same.
+/// threads ([`TimingProbe::push_all`]), and with a `lane` the records are
+/// read there; the opening found is the same.
 pub fn opening_of_files(
     sources: &[LogSource],
     decoding: &Decoding,
     setup: &DetectorSetup,
     profile: Profile,
     info: &LogInfo,
-    threaded: bool,
+    (threaded, lane): (bool, Option<&Lane>),
 ) -> Result<Opening> {
     let mut probe = ClockProbe::default();
     let mut start_ns = None;
+    // A short pass: read here, where a lane would read batches ahead for
+    // nothing.
     each_event(sources, decoding, |log_time_ns, event| {
         start_ns = Some(start_ns.map_or(log_time_ns, |s: u64| s.min(log_time_ns)));
         Ok(match event.clock() {
@@ -494,7 +497,9 @@ pub fn opening_of_files(
     };
     let (timing, noise) = match start_ns {
         Some(start) => probe_opening(setup, profile, &robots, start, &log, |mut p| {
-            each_batch(sources, decoding, |events| Ok(p.push_all(events, threaded)))?;
+            each_batch(sources, decoding, lane, |events| {
+                Ok(p.push_all(events, threaded))
+            })?;
             Ok(p)
         })?,
         None => (None, NoiseFit::resolve(&setup.mission, None)),
@@ -549,27 +554,22 @@ const OPENING_BATCH: usize = 4096;
 
 /// Calls `f` on the replay events of the recordings' records with their
 /// log times, in order, [`OPENING_BATCH`] records at a time, until it
-/// returns false.
+/// returns false; read on `lane` when given.
 fn each_batch(
     sources: &[LogSource],
     decoding: &Decoding,
+    lane: Option<&Lane>,
     mut f: impl FnMut(&[(LogEvent<'_>, u64)]) -> Result<bool>,
 ) -> Result<()> {
     let (mut reader, _) = open_hashed(sources, decoding, false)?;
     let mut roles: std::collections::HashMap<Arc<str>, Option<TopicRole>> = Default::default();
-    let mut records: Vec<meshwatch_ingest::Record> = Vec::new();
-    records.resize_with(OPENING_BATCH, Default::default);
-    loop {
-        // The main pass reports what cannot be read; the opening only
-        // needs what comes before.
-        let (len, end) = fill_batch(&mut reader, &mut records);
-        let end = end.is_some();
-        for r in &records[..len] {
+    let mut step = |records: &[meshwatch_ingest::Record]| {
+        for r in records {
             if !roles.contains_key(&r.topic) {
                 roles.insert(r.topic.clone(), TopicRole::classify(&r.topic));
             }
         }
-        let events: Vec<(LogEvent<'_>, u64)> = records[..len]
+        let events: Vec<(LogEvent<'_>, u64)> = records
             .iter()
             .filter_map(|r| {
                 let role = roles.get(&r.topic)?;
@@ -579,7 +579,19 @@ fn each_batch(
                 }
             })
             .collect();
-        if !f(&events)? || end {
+        f(&events)
+    };
+    // The main pass reports what cannot be read; the opening only needs
+    // what comes before.
+    if let Some(lane) = lane {
+        batches_on(lane, reader, OPENING_BATCH, step)?;
+        return Ok(());
+    }
+    let mut records: Vec<meshwatch_ingest::Record> = Vec::new();
+    records.resize_with(OPENING_BATCH, Default::default);
+    loop {
+        let (len, end) = fill_batch(&mut reader, &mut records);
+        if !step(&records[..len])? || end.is_some() {
             return Ok(());
         }
     }
@@ -592,7 +604,7 @@ fn each_event(
     decoding: &Decoding,
     mut f: impl FnMut(u64, LogEvent<'_>) -> Result<bool>,
 ) -> Result<()> {
-    each_batch(sources, decoding, |events| {
+    each_batch(sources, decoding, None, |events| {
         for &(event, t) in events {
             if !f(t, event)? {
                 return Ok(false);
@@ -617,4 +629,92 @@ pub(crate) fn fill_batch(
         }
     }
     (records.len(), None)
+}
+
+/// Batches in flight between a reading lane and its consumer.
+const BATCHES_ON_LANE: usize = 3;
+
+/// One batch of records read on a lane: the first `len` are filled; `end`
+/// says the reader ended after them, and how. `filled` is false for a
+/// batch its job gave back unread (it panicked).
+#[derive(Default)]
+struct LaneBatch {
+    records: Vec<meshwatch_ingest::Record>,
+    len: usize,
+    end: Option<Result<(), ReadError>>,
+    filled: bool,
+}
+
+/// The reader and whether it has ended, as the reading jobs share it.
+type SharedReader = Arc<std::sync::Mutex<(LogReader, bool)>>;
+
+/// Calls `f` on the records of `reader` in batches of `size`, in order,
+/// until it returns false, the records read on `lane` (decompression,
+/// CRCs, decoding, hashing) while `f` runs here. The batches go back to be
+/// refilled, so that no record is copied or allocated per message. Gives
+/// the reader back, with the error it ended on, if it did.
+pub(crate) fn batches_on(
+    lane: &Lane,
+    reader: LogReader,
+    size: usize,
+    mut f: impl FnMut(&[meshwatch_ingest::Record]) -> Result<bool>,
+) -> Result<(LogReader, Option<ReadError>)> {
+    use std::sync::mpsc::channel;
+    let shared: SharedReader = Arc::new(std::sync::Mutex::new((reader, false)));
+    let (full_tx, full_rx) = channel::<LaneBatch>();
+    let fill = |batch: LaneBatch| {
+        let shared = Arc::clone(&shared);
+        let mut batch = GiveBack::new(batch, full_tx.clone());
+        lane.run(move || {
+            // Poisoned by a panic before: given back unfilled.
+            let Ok(mut guard) = shared.lock() else { return };
+            let (reader, ended) = &mut *guard;
+            let b = batch.get_mut();
+            (b.len, b.end) = if *ended {
+                (0, Some(Ok(())))
+            } else {
+                fill_batch(reader, &mut b.records)
+            };
+            *ended |= b.end.is_some();
+            b.filled = true;
+        });
+    };
+    for _ in 0..BATCHES_ON_LANE {
+        let records = (0..size).map(|_| Default::default()).collect();
+        fill(LaneBatch {
+            records,
+            ..LaneBatch::default()
+        });
+    }
+    let mut outcome = Ok(None);
+    while let Ok(mut batch) = full_rx.recv() {
+        if !batch.filled {
+            lane.resume_panic();
+            outcome = Err(anyhow::anyhow!("the reading thread stopped"));
+            break;
+        }
+        match f(&batch.records[..batch.len]) {
+            Ok(true) => {}
+            Ok(false) => break,
+            Err(e) => {
+                outcome = Err(e);
+                break;
+            }
+        }
+        if let Some(end) = batch.end.take() {
+            outcome = Ok(end.err());
+            break;
+        }
+        fill(batch);
+    }
+    // The jobs still in flight hold the reader: once they have run, it is
+    // this thread's again.
+    lane.wait();
+    lane.resume_panic();
+    let reader = Arc::try_unwrap(shared)
+        .map_err(|_| anyhow::anyhow!("the reading jobs have all run"))?
+        .into_inner()
+        .unwrap_or_else(|e| e.into_inner())
+        .0;
+    outcome.map(|end| (reader, end))
 }

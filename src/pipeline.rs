@@ -9,8 +9,9 @@ use std::sync::Arc;
 
 use anyhow::{Context, Result};
 use meshwatch_analyze::{
-    Analysis, DetectorSetup, GroundTruth, InputDigest, MessageUse, PairSeries, Profile, Provenance,
-    Replay, ReplayOptions, Report, ReportInput, RobotId, RobotTable, RobotTracks, TopicRole, Track,
+    Analysis, DetectorSetup, GroundTruth, InputDigest, Lane, MessageUse, PairSeries, Profile,
+    Provenance, Replay, ReplayOptions, Report, ReportInput, RobotId, RobotTable, RobotTracks,
+    TopicRole, Track,
 };
 use meshwatch_ingest::{is_unnamespaced_schema_topic, suggested_robot_name, LogReader, LogSource};
 use meshwatch_viz::{DrawInput, DrawStats, Drawing, PageSeries};
@@ -36,11 +37,12 @@ pub struct AnalyzeOptions {
     /// and every robot's tracks ([`Outcome::take_tracks`]), also the
     /// pieces a drawing was sent.
     pub keep_series: bool,
-    /// Threads to use: 1 keeps the analysis on one. With 2 the forensic
-    /// view's observers and half of the opening's timing probe run beside
-    /// the replay; with 3 or more the reader too (decompression, decoding,
-    /// hashing). 0 (the default) takes as many as the machine has cores,
-    /// up to 3. The result is the same.
+    /// Threads to use: 1 keeps the analysis on one. With 2 the reader
+    /// (decompression, decoding, hashing) and the forensic view's
+    /// observers share a lane beside the replay, and half of the opening's
+    /// timing probe runs beside it; with 3 or more the reader and the
+    /// forensic view have a lane each. 0 (the default) takes as many as
+    /// the machine has cores, up to 3. The result is the same.
     pub jobs: usize,
 }
 
@@ -58,13 +60,36 @@ impl AnalyzeOptions {
         self.threads() > 1
     }
 
-    /// Whether the reader gets a thread of its own: only with a core for
-    /// it. On two cores, three busy threads cost more than they overlap:
-    /// the replay then reads every record from the other core's cache
-    /// (BENCHMARKS.md, *Threads*).
-    fn read_ahead(&self) -> bool {
-        self.threads() > 2
+    /// Where the work beside the replay runs. On two cores the reader and
+    /// the forensic bank share one lane: two busy threads, where a thread
+    /// for each would have three take turns on two cores and the replay,
+    /// the longest of them, wait its turn (BENCHMARKS.md, *Threads*).
+    /// From three, a lane each.
+    fn lanes(&self) -> Lanes {
+        match self.threads() {
+            0 | 1 => Lanes::default(),
+            2 => {
+                let work = Lane::spawn("meshwatch-work");
+                Lanes {
+                    read: work.clone(),
+                    forensic: work,
+                }
+            }
+            _ => Lanes {
+                read: Lane::spawn("meshwatch-read"),
+                forensic: Lane::spawn("meshwatch-forensic"),
+            },
+        }
     }
+}
+
+/// The lanes of the reader (decompression, CRCs, decoding, hashing) and
+/// of the forensic bank; `None` runs it on the replay's thread (also when
+/// the system gives no thread).
+#[derive(Default)]
+struct Lanes {
+    read: Option<Lane>,
+    forensic: Option<Lane>,
 }
 
 /// Told how far the replay has come.
@@ -259,11 +284,12 @@ fn analyze_inner(
 ) -> Result<Outcome> {
     let logs = &options.logs;
     let streamed = drawing.is_some() || page.is_some();
+    let lanes = options.lanes();
     let replay_options = ReplayOptions {
         series: streamed || options.keep_series,
         trails: streamed || options.keep_series,
         forensic: true,
-        threaded: options.threaded(),
+        lane: lanes.forensic.clone(),
         ..Default::default()
     };
     let decoding = Decoding {
@@ -280,7 +306,14 @@ fn analyze_inner(
     let profile = options.mission.profile(&info)?;
     // What the replay must know first: the robots' clocks, and the timing
     // rule when the mission leaves it to the log.
-    let opening = opening_of_files(logs, &decoding, &setup, profile, &info, options.threaded())?;
+    let opening = opening_of_files(
+        logs,
+        &decoding,
+        &setup,
+        profile,
+        &info,
+        (options.threaded(), lanes.read.as_ref()),
+    )?;
     opening.apply(&mut setup);
     let setup = Arc::new(setup);
     progress.start(info.declared);
@@ -299,7 +332,7 @@ fn analyze_inner(
             options: replay_options,
             keep: options.keep_series,
             start_ns: opening_start,
-            read_ahead: options.read_ahead(),
+            read_lane: lanes.read,
         },
         progress,
         Takers {
@@ -473,8 +506,8 @@ struct Stream {
     keep: bool,
     /// The earliest log time the opening saw, ns.
     start_ns: Option<u64>,
-    /// The reader on a thread of its own.
-    read_ahead: bool,
+    /// Where the reader runs, when not on the replay's thread.
+    read_lane: Option<Lane>,
 }
 
 struct Replayed {
@@ -493,7 +526,7 @@ struct Replayed {
 /// compare; the `Arc`s are kept so that no address is reused.
 #[derive(Default)]
 struct Roles {
-    index: std::collections::HashMap<usize, usize>,
+    index: meshwatch_ingest::IdMap<usize, usize>,
     roles: Vec<(Arc<str>, Option<TopicRole>)>,
 }
 
@@ -510,15 +543,14 @@ impl Roles {
 
 /// Calls `f` on every record of `reader`, in order, reading into one
 /// [`Record`](meshwatch_ingest::Record) so that its buffers are reused;
-/// with `ahead`, the reader runs on a thread of its own ([`read_ahead`]).
+/// with a `lane`, the reader runs there ([`read_on`]).
 fn for_each_record(
     mut reader: LogReader,
-    ahead: bool,
+    lane: Option<&Lane>,
     mut f: impl FnMut(&meshwatch_ingest::Record) -> Result<()>,
 ) -> Result<LogReader> {
-    if ahead {
-        read_ahead(&mut reader, &mut f)?;
-        return Ok(reader);
+    if let Some(lane) = lane {
+        return read_on(lane, reader, &mut f);
     }
     read_here(&mut reader, &mut f)?;
     Ok(reader)
@@ -537,82 +569,23 @@ fn read_here(
     Ok(())
 }
 
-/// Records a reading thread hands over at a time.
+/// Records a reading lane hands over at a time.
 const AHEAD_BATCH: usize = 512;
 
-/// One batch of records read ahead: the first `len` are filled; `end`
-/// says the reader ended after them, and how.
-struct AheadBatch {
-    records: Vec<meshwatch_ingest::Record>,
-    len: usize,
-    end: Option<Result<(), meshwatch_ingest::ReadError>>,
-}
-
-/// [`for_each_record`] with the reader (decompression, CRCs, decoding,
-/// hashing) on a thread of its own. Batches of records go over a channel
-/// and come back to be refilled, so that no record is copied or allocated
-/// per message; the order is the reader's. Where the system gives no
-/// thread, the records are read here.
-fn read_ahead(
-    reader: &mut LogReader,
+/// [`for_each_record`] with the reader on `lane`, in batches that go back
+/// to be refilled ([`crate::load::batches_on`]).
+fn read_on(
+    lane: &Lane,
+    reader: LogReader,
     f: &mut impl FnMut(&meshwatch_ingest::Record) -> Result<()>,
-) -> Result<()> {
-    use std::sync::mpsc::{channel, sync_channel};
-    let (full_tx, full_rx) = sync_channel::<AheadBatch>(2);
-    let (empty_tx, empty_rx) = channel::<AheadBatch>();
-    for _ in 0..3 {
-        let records = (0..AHEAD_BATCH).map(|_| Default::default()).collect();
-        let _ = empty_tx.send(AheadBatch {
-            records,
-            len: 0,
-            end: None,
-        });
+) -> Result<LogReader> {
+    let (reader, end) = crate::load::batches_on(lane, reader, AHEAD_BATCH, |records| {
+        records.iter().try_for_each(&mut *f).map(|()| true)
+    })?;
+    match end {
+        Some(e) => Err(e.into()),
+        None => Ok(reader),
     }
-    // The reading thread holds the lock for its life; when no thread can
-    // be had, this one takes it and reads.
-    let shared = std::sync::Mutex::new(reader);
-    let shared = &shared;
-    std::thread::scope(|scope| {
-        let thread = std::thread::Builder::new()
-            .name("meshwatch-read".into())
-            .spawn_scoped(scope, move || {
-                let mut reader = shared.lock().unwrap_or_else(|e| e.into_inner());
-                // The consumer hangs up its end when it stops early.
-                while let Ok(mut batch) = empty_rx.recv() {
-                    let (len, end) = crate::load::fill_batch(&mut reader, &mut batch.records);
-                    let done = end.is_some();
-                    (batch.len, batch.end) = (len, end);
-                    if full_tx.send(batch).is_err() || done {
-                        break;
-                    }
-                }
-            });
-        let Ok(thread) = thread else {
-            drop(full_rx);
-            let mut reader = shared.lock().unwrap_or_else(|e| e.into_inner());
-            return read_here(&mut reader, f);
-        };
-        let mut outcome = Ok(());
-        'batches: while let Ok(mut batch) = full_rx.recv() {
-            for record in &batch.records[..batch.len] {
-                if let Err(e) = f(record) {
-                    outcome = Err(e);
-                    break 'batches;
-                }
-            }
-            if let Some(end) = batch.end.take() {
-                outcome = end.map_err(Into::into);
-                break;
-            }
-            let _ = empty_tx.send(batch);
-        }
-        drop(full_rx);
-        drop(empty_tx);
-        if let Err(panic) = thread.join() {
-            std::panic::resume_unwind(panic);
-        }
-        outcome
-    })
 }
 
 /// Who takes the series and tracks from the replay as it goes.
@@ -638,7 +611,7 @@ fn replay(
         options,
         keep,
         start_ns,
-        read_ahead,
+        read_lane,
     } = stream;
     let piece = if drawing.is_some() {
         PieceSize::new(DRAW_PIECE, DRAW_PER_PAIR)
@@ -659,7 +632,7 @@ fn replay(
     let mut drawn = Vec::new();
     let mut drawn_tracks: Vec<RobotTracks> = Vec::new();
     let mut log_times: Option<(u64, u64)> = None;
-    let reader = for_each_record(reader, read_ahead, |record| {
+    let reader = for_each_record(reader, read_lane.as_ref(), |record| {
         read += 1;
         let t = record.log_time_ns;
         log_times = Some(log_times.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));

@@ -27,6 +27,7 @@ mod clock;
 mod detect;
 mod fit;
 mod frames;
+mod lane;
 mod links;
 mod mission;
 mod model;
@@ -55,6 +56,7 @@ pub use detect::bounds::AlarmBounds;
 pub use detect::mre_distribution::{ExitRateBounds, MreDistribution};
 pub use fit::{ElementFit, Misfit, OpeningStats, PairFit};
 pub use frames::{FrameTree, Planar, Unplaced};
+pub use lane::{GiveBack, Lane};
 pub use links::{LinkFindings, LinkSample, TamperedLink};
 pub use mission::{
     Computed, DetectorParams, HiddenParams, MapParams, Mission, MissionError, ModelParams,

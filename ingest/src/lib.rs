@@ -103,6 +103,7 @@ mod dynamic;
 mod error;
 mod format;
 mod hash;
+mod id_map;
 mod info;
 mod mapping;
 mod mcap_read;
@@ -133,6 +134,7 @@ pub use dynamic::{decode_value, decoded_budget, Value};
 pub use error::{McapFailure, ReadError, SqliteError, WriteError};
 pub use format::Format;
 pub use hash::InputFile;
+pub use id_map::{IdHasher, IdMap};
 pub use info::{
     describe, describe_opts, describe_with, render, DescribeOptions, FileInfo, Info, Sources,
     TopicSummary,

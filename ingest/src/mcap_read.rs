@@ -41,6 +41,7 @@ use crate::accounting::{HandedOut, Loss, SkipCounter, Skipped, TopicInfo, Warnin
 use crate::decoder::ChannelDecoder;
 use crate::error::ReadError;
 use crate::hash::{HashingFile, InputFile, InputHash};
+use crate::id_map::IdMap;
 use crate::mcap_records::{self as rec, op, parse_channel, parse_metadata, parse_schema};
 use crate::options::DecodeContext;
 use crate::rosbag2::compression::{Decompressed, PayloadCodec, TempFile};
@@ -73,7 +74,7 @@ pub(crate) struct McapReader {
     ctx: Arc<DecodeContext>,
     mode: Mode,
     schemas: HashMap<u16, SchemaInfo>,
-    channels: HashMap<u16, ChannelDecoder>,
+    channels: IdMap<u16, ChannelDecoder>,
     metadata: BTreeMap<String, BTreeMap<String, String>>,
     topics: Vec<TopicInfo>,
     declared: Option<u64>,
@@ -172,7 +173,7 @@ impl McapReader {
                 ended: false,
             },
             schemas: HashMap::new(),
-            channels: HashMap::new(),
+            channels: IdMap::default(),
             metadata: BTreeMap::new(),
             topics: Vec::new(),
             declared: None,

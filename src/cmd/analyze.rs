@@ -48,10 +48,10 @@ pub(crate) struct AnalyzeArgs {
     /// No summary, no progress.
     #[arg(long, short)]
     pub quiet: bool,
-    /// Threads: 1 keeps the analysis on one; 2 runs the forensic view's
-    /// observers and half of the opening's timing probe beside the replay,
-    /// 3 the reader too. By default, as many as the machine has cores, up
-    /// to 3 (the same result either way).
+    /// Threads: 1 keeps the analysis on one; 2 runs the reader and the
+    /// forensic view's observers on one thread beside the replay, 3 gives
+    /// them one each. By default, as many as the machine has cores, up to
+    /// 3 (the same result either way).
     #[arg(
         long,
         short,

@@ -13,11 +13,11 @@
 //! their receivers ([`LinkCompare`]): the links whose copies differ.
 
 use std::hash::{Hash, Hasher};
-use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
-use std::sync::Arc;
-use std::thread::JoinHandle;
+use std::sync::mpsc::{channel, Receiver, Sender};
+use std::sync::{Arc, Mutex};
 
 use super::collector::Collector;
+use crate::lane::{GiveBack, Lane};
 use crate::links::{LinkCompare, LinkFindings};
 use crate::model::position;
 use crate::model::timing::History;
@@ -180,66 +180,50 @@ struct Item {
     now: f64,
 }
 
-/// Items handed to the thread at a time.
+/// Items handed to the lane at a time.
 const BATCH: usize = 2048;
 
-/// The forensic bank, run where the replay runs or on a thread of its own:
-/// the same items in the same order either way, so the same result.
+/// The forensic bank, run where the replay runs or on a [`Lane`]: the same
+/// items in the same order either way, so the same result.
 pub(super) enum Bank {
     Inline(Box<Forensic>),
-    Threaded(Threaded),
+    OnLane(OnLane),
 }
 
-/// The bank on its own thread, fed in batches; emptied batches come back
-/// to be filled again.
-pub(super) struct Threaded {
+/// The bank on a lane, fed in batches; emptied batches come back to be
+/// filled again.
+pub(super) struct OnLane {
+    lane: Lane,
+    forensic: Arc<Mutex<Forensic>>,
     batch: Vec<Item>,
     len: usize,
-    to_bank: Option<SyncSender<(Vec<Item>, usize)>>,
+    /// Emptied batches back from the lane, and how many are out there.
+    spare: Vec<Vec<Item>>,
+    out: usize,
+    give_back: Sender<Vec<Item>>,
     back: Receiver<Vec<Item>>,
-    bank: Option<JoinHandle<Forensic>>,
 }
 
 impl Bank {
-    /// The bank of [`Forensic::new`], on a thread of its own when
-    /// `threaded` and the system gives one (else where the replay runs).
-    pub(super) fn new(setup: Arc<DetectorSetup>, origin_ns: i64, threaded: bool) -> Self {
-        if !threaded {
-            return Bank::Inline(Box::new(Forensic::new(setup, origin_ns)));
-        }
-        let (to_bank, batches) = sync_channel::<(Vec<Item>, usize)>(2);
-        // Four batches in all go round (one filled, two waiting, one being
-        // fed), so that their items' lists are allocated once, and freed
-        // at the end by the thread that allocated them.
-        let (give_back, back) = sync_channel::<Vec<Item>>(3);
-        for _ in 0..3 {
-            let _ = give_back.try_send(Vec::new());
-        }
-        let theirs = Arc::clone(&setup);
-        let spawned = std::thread::Builder::new()
-            .name("meshwatch-forensic".into())
-            .spawn(move || {
-                let mut f = Forensic::new(theirs, origin_ns);
-                for (items, len) in batches {
-                    for item in &items[..len] {
-                        f.feed(item);
-                    }
-                    // Given back: there is always room (four batches go
-                    // round, three fit), and never waiting keeps finishing
-                    // from waiting on both sides (the replay may be gone).
-                    let _ = give_back.try_send(items);
-                }
-                f
-            });
-        let Ok(bank) = spawned else {
-            return Bank::Inline(Box::new(Forensic::new(setup, origin_ns)));
+    /// The bank of [`Forensic::new`], on `lane` when given (else where the
+    /// replay runs).
+    pub(super) fn new(setup: Arc<DetectorSetup>, origin_ns: i64, lane: Option<&Lane>) -> Self {
+        let forensic = Forensic::new(setup, origin_ns);
+        let Some(lane) = lane else {
+            return Bank::Inline(Box::new(forensic));
         };
-        Bank::Threaded(Threaded {
+        // Up to four batches go round (one filled, up to three on the
+        // lane), so that their items' lists are allocated once.
+        let (give_back, back) = channel::<Vec<Item>>();
+        Bank::OnLane(OnLane {
+            lane: lane.clone(),
+            forensic: Arc::new(Mutex::new(forensic)),
             batch: Vec::new(),
             len: 0,
-            to_bank: Some(to_bank),
+            spare: vec![Vec::new(); 3],
+            out: 0,
+            give_back,
             back,
-            bank: Some(bank),
         })
     }
 
@@ -252,7 +236,7 @@ impl Bank {
     ) {
         match self {
             Bank::Inline(f) => f.received(receiver, packet, stamp_ns, offset_ns),
-            Bank::Threaded(t) => t.item(|i| {
+            Bank::OnLane(t) => t.item(|i| {
                 i.kind = Kind::Received;
                 i.receiver = receiver;
                 i.packet.clone_from(packet);
@@ -265,7 +249,7 @@ impl Bank {
     pub(super) fn own(&mut self, packet: &Packet, stamp_ns: Option<i64>) {
         match self {
             Bank::Inline(f) => f.own(packet, stamp_ns),
-            Bank::Threaded(t) => t.item(|i| {
+            Bank::OnLane(t) => t.item(|i| {
                 i.kind = Kind::Own;
                 i.packet.clone_from(packet);
                 i.stamp_ns = stamp_ns;
@@ -276,7 +260,7 @@ impl Bank {
     pub(super) fn tick(&mut self, id: RobotId, now: f64) {
         match self {
             Bank::Inline(f) => f.tick(id, now),
-            Bank::Threaded(t) => t.item(|i| {
+            Bank::OnLane(t) => t.item(|i| {
                 i.kind = Kind::Tick;
                 i.receiver = id;
                 i.now = now;
@@ -288,22 +272,21 @@ impl Bank {
     pub(super) fn finish(self) -> ForensicParts {
         match self {
             Bank::Inline(f) => f.finish(),
-            Bank::Threaded(mut t) => {
+            Bank::OnLane(mut t) => {
                 t.flush();
-                drop(t.to_bank.take());
-                let f = t
-                    .bank
-                    .take()
-                    .expect("joined once")
-                    .join()
-                    .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
-                f.finish()
+                t.lane.wait();
+                t.lane.resume_panic();
+                let OnLane { forensic, .. } = t;
+                // Every job that held it has run and dropped it.
+                let f = Arc::try_unwrap(forensic)
+                    .unwrap_or_else(|_| unreachable!("the lane has run every job"));
+                f.into_inner().unwrap_or_else(|e| e.into_inner()).finish()
             }
         }
     }
 }
 
-impl Threaded {
+impl OnLane {
     /// The next item of the batch, filled by `fill`; a full batch goes.
     fn item(&mut self, fill: impl FnOnce(&mut Item)) {
         if self.len == self.batch.len() {
@@ -316,25 +299,46 @@ impl Threaded {
         }
     }
 
-    /// Hands the batch to the bank, and takes an emptied one back to fill,
-    /// waiting for it while the others are in flight (a new one when the
-    /// bank's thread is gone).
+    /// Feeds the batch, where there is time for it: here when the lane
+    /// has work queued and none of the bank's (the replay is ahead of the
+    /// lane, and would only wait for it), else on the lane after the
+    /// bank's batches there. Either way in the order fed, so the same
+    /// result. Every job gives its batch back, even one that panics
+    /// (`finish` raises it).
     fn flush(&mut self) {
         if self.len == 0 {
             return;
         }
-        let next = self.back.recv().unwrap_or_default();
-        let full = std::mem::replace(&mut self.batch, next);
-        let sent = self.to_bank.as_ref().map(|tx| tx.send((full, self.len)));
-        self.len = 0;
-        if let Some(Err(_)) = sent {
-            // The bank's thread is gone: it panicked. Joining says why.
-            if let Some(bank) = self.bank.take() {
-                if let Err(panic) = bank.join() {
-                    std::panic::resume_unwind(panic);
+        let len = std::mem::take(&mut self.len);
+        let before = self.spare.len();
+        self.spare.extend(self.back.try_iter());
+        self.out -= self.spare.len() - before;
+        if self.out == 0 && self.lane.queued() >= 1 {
+            if let Ok(mut f) = self.forensic.lock() {
+                for item in &self.batch[..len] {
+                    f.feed(item);
                 }
             }
+            return;
         }
+        if self.spare.is_empty() {
+            // Three are out: wait for the first.
+            self.spare.extend(self.back.recv());
+            self.out -= 1;
+        }
+        let next = self.spare.pop().unwrap_or_default();
+        let items = std::mem::replace(&mut self.batch, next);
+        self.out += 1;
+        let forensic = Arc::clone(&self.forensic);
+        let mut items = GiveBack::new(items, self.give_back.clone());
+        self.lane.run(move || {
+            // Poisoned by a panic before: given back unfed.
+            if let Ok(mut f) = forensic.lock() {
+                for item in &items.get_mut()[..len] {
+                    f.feed(item);
+                }
+            }
+        });
     }
 }
 

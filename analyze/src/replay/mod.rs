@@ -38,6 +38,7 @@ pub use robots::RobotTable;
 use crate::clock::ClockMap;
 use crate::fit::{OpeningStats, OPENING};
 use crate::frames::{FrameTree, Planar, Unplaced};
+use crate::lane::Lane;
 use crate::model::timing::History;
 use crate::model::{State, Vec2};
 use crate::neighbor_fit::NeighborFit;
@@ -76,9 +77,9 @@ pub struct ReplayOptions {
     /// robot's control from its own received copies, and the copies of
     /// every broadcast compared across receivers. Not in a probe.
     pub forensic: bool,
-    /// Run the forensic view on a thread of its own, beside the replay's
-    /// (the same result: it is fed the same broadcasts in the same order).
-    pub threaded: bool,
+    /// Run the forensic view on this lane, beside the replay (the same
+    /// result: it is fed the same broadcasts in the same order).
+    pub lane: Option<Lane>,
 }
 
 /// The replay of one log.
@@ -143,7 +144,7 @@ impl Replay {
             .collect();
         let frames = FrameTree::new(&setup.mission.map.world_frame, options.transforms);
         let forensic = (options.forensic && !options.probe && profile == Profile::Received)
-            .then(|| Bank::new(Arc::clone(&setup), start_ns as i64, options.threaded));
+            .then(|| Bank::new(Arc::clone(&setup), start_ns as i64, options.lane.as_ref()));
         let mut r = Replay {
             collector: Collector {
                 record_series: options.series,
@@ -785,7 +786,7 @@ mod tests {
             let setup = Arc::new(DetectorSetup::new(&crate::mission::Mission::default()));
             let options = ReplayOptions {
                 forensic: true,
-                threaded,
+                lane: threaded.then(|| Lane::spawn("test-forensic").expect("a thread")),
                 ..ReplayOptions::default()
             };
             let robots = RobotTable::new(&["r1", "r2", "r3"]);

@@ -33,6 +33,7 @@ use crate::accounting::{HandedOut, Loss, SkipCounter, Skipped, TopicInfo, Warnin
 use crate::decoder::ChannelDecoder;
 use crate::error::ReadError;
 use crate::hash::{HashingFile, InputFile, InputHash};
+use crate::id_map::IdMap;
 use crate::options::DecodeContext;
 use crate::summary_info::{Figure, PartFacts};
 
@@ -91,7 +92,7 @@ pub(crate) struct Ros1BagReader {
     pub(super) header: Option<BagHeader>,
     index_facts: IndexFacts,
     pub(super) mode: Mode,
-    pub(super) channels: HashMap<u32, ChannelDecoder>,
+    pub(super) channels: IdMap<u32, ChannelDecoder>,
     topics: Vec<TopicInfo>,
     declared: Option<u64>,
     /// The compressions of the chunks seen (`none` left out).
@@ -146,7 +147,7 @@ impl Ros1BagReader {
                 pending: None,
                 ended: true,
             },
-            channels: HashMap::new(),
+            channels: IdMap::default(),
             topics: Vec::new(),
             declared: None,
             compressions: BTreeSet::new(),
