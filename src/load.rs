@@ -584,7 +584,13 @@ fn each_batch(
     // The main pass reports what cannot be read; the opening only needs
     // what comes before.
     if let Some(lane) = lane {
-        batches_on(lane, reader, OPENING_BATCH, step)?;
+        batches_on(
+            lane,
+            reader,
+            OPENING_BATCH,
+            |_, _: &mut ()| {},
+            |r, _| step(r),
+        )?;
         return Ok(());
     }
     let mut records: Vec<meshwatch_ingest::Record> = Vec::new();
@@ -634,41 +640,48 @@ pub(crate) fn fill_batch(
 /// Batches in flight between a reading lane and its consumer.
 const BATCHES_ON_LANE: usize = 3;
 
-/// One batch of records read on a lane: the first `len` are filled; `end`
-/// says the reader ended after them, and how. `filled` is false for a
-/// batch its job gave back unread (it panicked).
+/// One batch of records read on a lane, with what `prepare` made of them
+/// there: the first `len` are filled; `end` says the reader ended after
+/// them, and how. `filled` is false for a batch its job gave back unread
+/// (it panicked).
 #[derive(Default)]
-struct LaneBatch {
+struct LaneBatch<X> {
     records: Vec<meshwatch_ingest::Record>,
+    prepared: X,
     len: usize,
     end: Option<Result<(), ReadError>>,
     filled: bool,
 }
 
-/// The reader and whether it has ended, as the reading jobs share it.
-type SharedReader = Arc<std::sync::Mutex<(LogReader, bool)>>;
-
 /// Calls `f` on the records of `reader` in batches of `size`, in order,
 /// until it returns false, the records read on `lane` (decompression,
-/// CRCs, decoding, hashing) while `f` runs here. The batches go back to be
-/// refilled, so that no record is copied or allocated per message. Gives
-/// the reader back, with the error it ended on, if it did.
-pub(crate) fn batches_on(
+/// CRCs, decoding, hashing) and `prepare`d there, while `f` runs here. The
+/// batches go back to be refilled, so that no record is copied or
+/// allocated per message. Gives the reader back, with the error it ended
+/// on, if it did.
+pub(crate) fn batches_on<X, P, F>(
     lane: &Lane,
     reader: LogReader,
     size: usize,
-    mut f: impl FnMut(&[meshwatch_ingest::Record]) -> Result<bool>,
-) -> Result<(LogReader, Option<ReadError>)> {
+    prepare: P,
+    mut f: F,
+) -> Result<(LogReader, Option<ReadError>)>
+where
+    X: Default + Send + 'static,
+    P: FnMut(&[meshwatch_ingest::Record], &mut X) + Send + 'static,
+    F: FnMut(&[meshwatch_ingest::Record], &X) -> Result<bool>,
+{
     use std::sync::mpsc::channel;
-    let shared: SharedReader = Arc::new(std::sync::Mutex::new((reader, false)));
-    let (full_tx, full_rx) = channel::<LaneBatch>();
-    let fill = |batch: LaneBatch| {
+    // The reader, whether it has ended, and `prepare`, as the jobs share them.
+    let shared = Arc::new(std::sync::Mutex::new((reader, false, prepare)));
+    let (full_tx, full_rx) = channel::<LaneBatch<X>>();
+    let fill = |batch: LaneBatch<X>| {
         let shared = Arc::clone(&shared);
         let mut batch = GiveBack::new(batch, full_tx.clone());
         lane.run(move || {
             // Poisoned by a panic before: given back unfilled.
             let Ok(mut guard) = shared.lock() else { return };
-            let (reader, ended) = &mut *guard;
+            let (reader, ended, prepare) = &mut *guard;
             let b = batch.get_mut();
             (b.len, b.end) = if *ended {
                 (0, Some(Ok(())))
@@ -676,6 +689,7 @@ pub(crate) fn batches_on(
                 fill_batch(reader, &mut b.records)
             };
             *ended |= b.end.is_some();
+            prepare(&b.records[..b.len], &mut b.prepared);
             b.filled = true;
         });
     };
@@ -693,7 +707,7 @@ pub(crate) fn batches_on(
             outcome = Err(anyhow::anyhow!("the reading thread stopped"));
             break;
         }
-        match f(&batch.records[..batch.len]) {
+        match f(&batch.records[..batch.len], &batch.prepared) {
             Ok(true) => {}
             Ok(false) => break,
             Err(e) => {

@@ -10,8 +10,8 @@ use std::sync::Arc;
 use anyhow::{Context, Result};
 use meshwatch_analyze::{
     Analysis, DetectorSetup, GroundTruth, InputDigest, Lane, MessageUse, PairSeries, Profile,
-    Provenance, Replay, ReplayOptions, Report, ReportInput, RobotId, RobotTable, RobotTracks,
-    TopicRole, Track,
+    Provenance, Replay, ReplayOptions, Report, ReportInput, ResolvedBroadcast, RobotId, RobotTable,
+    RobotTracks, TopicRole, Track,
 };
 use meshwatch_ingest::{is_unnamespaced_schema_topic, suggested_robot_name, LogReader, LogSource};
 use meshwatch_viz::{DrawInput, DrawStats, Drawing, PageSeries};
@@ -541,47 +541,81 @@ impl Roles {
     }
 }
 
+/// A record, and its received broadcast's names resolved where it was
+/// read, when they were.
+type Item<'a> = (&'a meshwatch_ingest::Record, Option<&'a ResolvedBroadcast>);
+
 /// Calls `f` on every record of `reader`, in order, reading into one
 /// [`Record`](meshwatch_ingest::Record) so that its buffers are reused;
-/// with a `lane`, the reader runs there ([`read_on`]).
+/// with a `lane`, the reader runs there, and resolves the received
+/// broadcasts' names in `robots` ([`read_on`]).
 fn for_each_record(
     mut reader: LogReader,
     lane: Option<&Lane>,
-    mut f: impl FnMut(&meshwatch_ingest::Record) -> Result<()>,
+    robots: &RobotTable,
+    mut f: impl FnMut(Item<'_>) -> Result<()>,
 ) -> Result<LogReader> {
     if let Some(lane) = lane {
-        return read_on(lane, reader, &mut f);
+        return read_on(lane, reader, robots, &mut f);
     }
-    read_here(&mut reader, &mut f)?;
-    Ok(reader)
-}
-
-/// The records of `reader` through `f`, read on this thread.
-fn read_here(
-    reader: &mut LogReader,
-    f: &mut impl FnMut(&meshwatch_ingest::Record) -> Result<()>,
-) -> Result<()> {
     let mut record = meshwatch_ingest::Record::default();
     while let Some(item) = reader.next_into(&mut record) {
         item?;
-        f(&record)?;
+        f((&record, None))?;
     }
-    Ok(())
+    Ok(reader)
 }
 
 /// Records a reading lane hands over at a time.
 const AHEAD_BATCH: usize = 512;
+
+/// The received broadcasts' names of a batch, resolved on the reading
+/// lane, where the records are in its cache, in the table the replay is
+/// made with: the replay's thread then looks up no name.
+struct Resolver {
+    table: RobotTable,
+    roles: Roles,
+}
+
+/// A batch's resolved names: per record, whether they were, and the ids.
+type Resolved = Vec<(bool, ResolvedBroadcast)>;
+
+impl Resolver {
+    fn resolve(&mut self, records: &[meshwatch_ingest::Record], out: &mut Resolved) {
+        out.resize_with(records.len(), Default::default);
+        for (r, (ok, names)) in records.iter().zip(out.iter_mut()) {
+            *ok = match (self.roles.of(&r.topic), &r.message) {
+                (Some(TopicRole::Received(robot)), meshwatch_ingest::Message::Broadcast(m)) => {
+                    names.resolve(&self.table, robot, m)
+                }
+                _ => false,
+            };
+        }
+    }
+}
 
 /// [`for_each_record`] with the reader on `lane`, in batches that go back
 /// to be refilled ([`crate::load::batches_on`]).
 fn read_on(
     lane: &Lane,
     reader: LogReader,
-    f: &mut impl FnMut(&meshwatch_ingest::Record) -> Result<()>,
+    robots: &RobotTable,
+    f: &mut impl FnMut(Item<'_>) -> Result<()>,
 ) -> Result<LogReader> {
-    let (reader, end) = crate::load::batches_on(lane, reader, AHEAD_BATCH, |records| {
-        records.iter().try_for_each(&mut *f).map(|()| true)
-    })?;
+    let mut resolver = Resolver {
+        table: robots.clone(),
+        roles: Roles::default(),
+    };
+    let prepare = move |records: &[meshwatch_ingest::Record], out: &mut Resolved| {
+        resolver.resolve(records, out)
+    };
+    let (reader, end) =
+        crate::load::batches_on(lane, reader, AHEAD_BATCH, prepare, |records, resolved| {
+            for (record, (ok, names)) in records.iter().zip(resolved) {
+                f((record, ok.then_some(names)))?;
+            }
+            Ok(true)
+        })?;
     match end {
         Some(e) => Err(e.into()),
         None => Ok(reader),
@@ -632,7 +666,7 @@ fn replay(
     let mut drawn = Vec::new();
     let mut drawn_tracks: Vec<RobotTracks> = Vec::new();
     let mut log_times: Option<(u64, u64)> = None;
-    let reader = for_each_record(reader, read_lane.as_ref(), |record| {
+    let reader = for_each_record(reader, read_lane.as_ref(), &robots, |(record, resolved)| {
         read += 1;
         let t = record.log_time_ns;
         log_times = Some(log_times.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
@@ -648,19 +682,22 @@ fn replay(
                 options.clone(),
             )
         });
-        let role = roles.of(&record.topic);
-        let event = match classify(role, &record.topic, &record.message) {
-            Classified::Event(e) => e,
-            Classified::Ignored(reason) => {
-                unread.skip(reason);
-                return Ok(());
+        match (resolved, &record.message) {
+            (Some(names), meshwatch_ingest::Message::Broadcast(msg)) => {
+                replay.push_received_at(names, msg, record.log_time_ns)
             }
-            Classified::Unusable(reason) => {
-                replay.skip(reason);
-                return Ok(());
-            }
-        };
-        replay.push_at(event, record.log_time_ns);
+            _ => match classify(roles.of(&record.topic), &record.topic, &record.message) {
+                Classified::Event(e) => replay.push_at(e, record.log_time_ns),
+                Classified::Ignored(reason) => {
+                    unread.skip(reason);
+                    return Ok(());
+                }
+                Classified::Unusable(reason) => {
+                    replay.skip(reason);
+                    return Ok(());
+                }
+            },
+        }
         if drawing.is_some() || page.is_some() {
             let map_due = options.trails && replay.latest_s() - margin - map_cut >= MAP_PIECE_S;
             if replay.buffered_samples() >= piece.samples(replay.buffered_pairs()) || map_due {

@@ -84,8 +84,8 @@ pub use onboard::{Autonomy, Mode, ModeChange};
 pub use probe::{RuleFit, TimingFit, TimingProbe};
 pub use replay::{
     Analysis, Disagreement, ForensicAnalysis, LogEvent, MessageUse, ObjectEstimate, OwnedEvent,
-    PairSeries, Placement, Profile, Replay, ReplayOptions, RobotTable, RobotTracks, Track,
-    WindowStats,
+    PairSeries, Placement, Profile, Replay, ReplayOptions, ResolvedBroadcast, RobotTable,
+    RobotTracks, Track, WindowStats,
 };
 pub use report::{
     overall_verdicts, overall_verdicts_of, Accusation, DisagreementReport, EventReport, Fidelity,

@@ -33,7 +33,7 @@ pub use output::{
     RobotTracks, Track, WindowStats,
 };
 pub(crate) use robots::natural_cmp;
-pub use robots::RobotTable;
+pub use robots::{ResolvedBroadcast, RobotTable};
 
 use crate::clock::ClockMap;
 use crate::fit::{OpeningStats, OPENING};
@@ -245,6 +245,35 @@ impl Replay {
         self.push(event);
     }
 
+    /// [`Replay::push_at`] of a received broadcast (a
+    /// [`LogEvent::Received`]) whose names were resolved where it was read,
+    /// in the table this replay was made with: the same, without looking a
+    /// name up.
+    pub fn push_received_at(
+        &mut self,
+        names: &ResolvedBroadcast,
+        msg: &Broadcast,
+        log_time_ns: u64,
+    ) {
+        let sender = names.sender;
+        let offset = self.clock_offset[sender as usize];
+        let stamp = msg.header.stamp.as_nanos();
+        if !self
+            .guard
+            .accept(sender, stamp.saturating_add(offset), stamp, log_time_ns)
+        {
+            return;
+        }
+        if self.profile == Profile::Odometry {
+            self.messages.skip(Unused::ReceivedInOdometryProfile);
+            return;
+        }
+        let mut packet = std::mem::take(&mut self.packet);
+        packet.neighbors.clear();
+        packet.neighbors.extend_from_slice(&names.neighbors);
+        self.deliver(names.receiver, sender, packet, msg);
+    }
+
     /// Feeds one record, its stamp taken as it is.
     pub fn push(&mut self, event: LogEvent<'_>) {
         match event {
@@ -312,9 +341,20 @@ impl Replay {
         }
         let receiver = self.robot(robot);
         let sender = self.robot(&msg.sender);
+        let mut packet = std::mem::take(&mut self.packet);
+        packet.neighbors.clear();
+        for n in &msg.neighbors {
+            let id = self.robot(n);
+            packet.neighbors.push(id);
+        }
+        self.deliver(receiver, sender, packet, msg);
+    }
+
+    /// `receiver`'s copy of `sender`'s broadcast `msg`, whose neighbours
+    /// `packet` holds, through the banks.
+    fn deliver(&mut self, receiver: RobotId, sender: RobotId, mut packet: Packet, msg: &Broadcast) {
         let t = self.seconds(sender, msg.header.stamp);
         self.end_s = self.end_s.max(t);
-        let mut packet = std::mem::take(&mut self.packet);
         packet.sender = sender;
         packet.stamp = t;
         packet.control_unknown = false;
@@ -328,11 +368,6 @@ impl Replay {
         packet
             .obstacles
             .extend(msg.obstacles.iter().map(|o| Vec2::new(o[0], o[1])));
-        packet.neighbors.clear();
-        for n in &msg.neighbors {
-            let id = self.robot(n);
-            packet.neighbors.push(id);
-        }
         self.witness
             .broadcast(sender, t, [msg.position[0], msg.position[1]]);
         if self.options.trails && t > self.last_track_stamp[sender as usize] {

@@ -6,6 +6,7 @@ use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
 
 use crate::observer::RobotId;
+use crate::schema::Broadcast;
 
 /// The names of the robots, by id.
 #[derive(Clone, Debug, Default)]
@@ -221,6 +222,41 @@ pub(crate) fn natural_cmp(a: &str, b: &str) -> std::cmp::Ordering {
         out
     };
     key(a).cmp(&key(b)).then_with(|| a.cmp(b))
+}
+
+/// A received broadcast's robots as ids, resolved from its names where the
+/// record was read ([`ResolvedBroadcast::resolve`]), so that the replay's
+/// thread looks up no name ([`Replay::push_received_at`](super::Replay::push_received_at)).
+#[derive(Clone, Debug, Default)]
+pub struct ResolvedBroadcast {
+    pub(super) receiver: RobotId,
+    pub(super) sender: RobotId,
+    pub(super) neighbors: Vec<RobotId>,
+}
+
+impl ResolvedBroadcast {
+    /// `robot`'s copy of `msg`, its names resolved in `table`, the table
+    /// the replay was made with: false, and the replay resolves the copy
+    /// itself, when a name is not in it, or when the replay sets the copy
+    /// aside (no sender, the receiver's own, another robot's copy).
+    pub fn resolve(&mut self, table: &RobotTable, robot: &str, msg: &Broadcast) -> bool {
+        let foreign = !msg.receiver.is_empty() && msg.receiver != robot;
+        if foreign || msg.sender.is_empty() || msg.sender == robot {
+            return false;
+        }
+        let (Some(receiver), Some(sender)) = (table.get(robot), table.get(&msg.sender)) else {
+            return false;
+        };
+        self.neighbors.clear();
+        for n in &msg.neighbors {
+            match table.get(n) {
+                Some(id) => self.neighbors.push(id),
+                None => return false,
+            }
+        }
+        (self.receiver, self.sender) = (receiver, sender);
+        true
+    }
 }
 
 #[cfg(test)]
