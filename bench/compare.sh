@@ -73,7 +73,9 @@ peak() {
 
 # One log timed: label, log, runs, then extra analyze arguments. floor,
 # --report and --rrd, each with its default threads and with --jobs 1
-# (--report also with --jobs 3: the reader on a thread of its own).
+# (--report also with --jobs 3, a lane each for the reader and the forensic
+# bank, and with the timing rule given, which the opening's probe then
+# does not look for: what the probe costs).
 log_block() {
     local label=$1 log=$2 runs=$3; shift 3
     local a=(analyze "$log" --quiet "$@")
@@ -83,6 +85,7 @@ log_block() {
         -n "analyze --report" "$MESHWATCH ${a[*]} --report $RES/$label.json.report" \
         -n "analyze --report --jobs 1" "$MESHWATCH ${a[*]} --report $RES/$label.json.report --jobs 1" \
         -n "analyze --report --jobs 3" "$MESHWATCH ${a[*]} --report $RES/$label.json.report --jobs 3" \
+        -n "analyze --report, timing given" "$MESHWATCH ${a[*]} --report $RES/$label.json.report --set model.timing=same_step" \
         -n "analyze --rrd" "$MESHWATCH ${a[*]} --rrd $RES/$label.rrd" \
         -n "analyze --rrd --jobs 1" "$MESHWATCH ${a[*]} --rrd $RES/$label.rrd --jobs 1"
     rm -f "$RES/$label.rrd"

@@ -32,7 +32,8 @@ def logs_table(res: Path) -> None:
           "| x floor: medians (mins) | CPU, 60 min |")
     print("|---|---|---|---|---|---|")
     names = ["floor", "meshwatch info", "analyze --report", "analyze --report --jobs 1",
-             "analyze --report --jobs 3", "analyze --rrd", "analyze --rrd --jobs 1"]
+             "analyze --report --jobs 3", "analyze --report, timing given", "analyze --rrd",
+             "analyze --rrd --jobs 1"]
     for name in names:
         cells = []
         for b in blocks.values():
