@@ -549,6 +549,32 @@ pub fn opening_in_memory(log: &Loaded, setup: &DetectorSetup, profile: Profile) 
     }
 }
 
+/// The role of each topic, found once per topic. A reader hands out one
+/// `Arc` per channel, so its address finds the role without a string
+/// compare; the `Arc`s are kept so that no address is reused.
+#[derive(Default)]
+pub(crate) struct Roles {
+    index: meshwatch_ingest::IdMap<usize, usize>,
+    roles: Vec<(Arc<str>, Option<TopicRole>)>,
+}
+
+impl Roles {
+    pub(crate) fn of(&mut self, topic: &Arc<str>) -> &Option<TopicRole> {
+        let key = Arc::as_ptr(topic) as *const u8 as usize;
+        let i = *self.index.entry(key).or_insert_with(|| {
+            self.roles.push((topic.clone(), TopicRole::classify(topic)));
+            self.roles.len() - 1
+        });
+        &self.roles[i].1
+    }
+
+    /// The role of `topic`, if [`Roles::of`] has found it.
+    pub(crate) fn get(&self, topic: &Arc<str>) -> Option<&Option<TopicRole>> {
+        let key = Arc::as_ptr(topic) as *const u8 as usize;
+        self.index.get(&key).map(|&i| &self.roles[i].1)
+    }
+}
+
 /// Records of the opening read at a time, for [`each_batch`].
 const OPENING_BATCH: usize = 4096;
 
@@ -562,12 +588,10 @@ fn each_batch(
     mut f: impl FnMut(&[(LogEvent<'_>, u64)]) -> Result<bool>,
 ) -> Result<()> {
     let (mut reader, _) = open_hashed(sources, decoding, false)?;
-    let mut roles: std::collections::HashMap<Arc<str>, Option<TopicRole>> = Default::default();
+    let mut roles = Roles::default();
     let mut step = |records: &[meshwatch_ingest::Record]| {
         for r in records {
-            if !roles.contains_key(&r.topic) {
-                roles.insert(r.topic.clone(), TopicRole::classify(&r.topic));
-            }
+            roles.of(&r.topic);
         }
         let events: Vec<(LogEvent<'_>, u64)> = records
             .iter()

@@ -17,7 +17,7 @@ use meshwatch_ingest::{is_unnamespaced_schema_topic, suggested_robot_name, LogRe
 use meshwatch_viz::{DrawInput, DrawStats, Drawing, PageSeries};
 
 use crate::load::{
-    classify, open_log, opening_of_files, reader_losses, time_origin, Classified, Decoding,
+    classify, open_log, opening_of_files, reader_losses, time_origin, Classified, Decoding, Roles,
 };
 use crate::mission::MissionOptions;
 
@@ -519,26 +519,6 @@ struct Replayed {
     drawn_tracks: Vec<RobotTracks>,
     /// From the first log time to the last, s.
     log_span_s: f64,
-}
-
-/// The role of each topic, found once per topic. A reader hands out one
-/// `Arc` per channel, so its address finds the role without a string
-/// compare; the `Arc`s are kept so that no address is reused.
-#[derive(Default)]
-struct Roles {
-    index: meshwatch_ingest::IdMap<usize, usize>,
-    roles: Vec<(Arc<str>, Option<TopicRole>)>,
-}
-
-impl Roles {
-    fn of(&mut self, topic: &Arc<str>) -> &Option<TopicRole> {
-        let key = Arc::as_ptr(topic) as *const u8 as usize;
-        let i = *self.index.entry(key).or_insert_with(|| {
-            self.roles.push((topic.clone(), TopicRole::classify(topic)));
-            self.roles.len() - 1
-        });
-        &self.roles[i].1
-    }
 }
 
 /// A record, and its received broadcast's names resolved where it was

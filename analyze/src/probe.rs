@@ -173,7 +173,9 @@ impl TimingProbe {
         use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
         let (lead, rest) = self.replays.split_first_mut().expect("two replays or more");
         let lead = &mut lead.1;
-        let (mine, theirs) = rest.split_at_mut(rest.len() / 2);
+        // The lead, and reading the records, are this thread's share: the
+        // follower takes the larger half of the others.
+        let (mine, theirs) = rest.split_at_mut(rest.len().saturating_sub(1) / 2);
         // The follower holds the lock for its life; when no thread can be
         // had, this one takes it after and follows itself.
         let theirs = std::sync::Mutex::new(theirs);
