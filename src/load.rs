@@ -750,7 +750,7 @@ where
     lane.wait();
     lane.resume_panic();
     let reader = Arc::try_unwrap(shared)
-        .map_err(|_| anyhow::anyhow!("the reading jobs have all run"))?
+        .unwrap_or_else(|_| unreachable!("the lane has run every reading job"))
         .into_inner()
         .unwrap_or_else(|e| e.into_inner())
         .0;

@@ -183,6 +183,9 @@ struct Item {
 /// Items handed to the lane at a time.
 const BATCH: usize = 2048;
 
+/// Batches beside the one being filled: up to this many are on the lane.
+const SPARE: usize = 3;
+
 /// The forensic bank, run where the replay runs or on a [`Lane`]: the same
 /// items in the same order either way, so the same result.
 pub(super) enum Bank {
@@ -197,9 +200,8 @@ pub(super) struct OnLane {
     forensic: Arc<Mutex<Forensic>>,
     batch: Vec<Item>,
     len: usize,
-    /// Emptied batches back from the lane, and how many are out there.
+    /// Emptied batches back from the lane: [`SPARE`] less those on it.
     spare: Vec<Vec<Item>>,
-    out: usize,
     give_back: Sender<Vec<Item>>,
     back: Receiver<Vec<Item>>,
 }
@@ -220,8 +222,7 @@ impl Bank {
             forensic: Arc::new(Mutex::new(forensic)),
             batch: Vec::new(),
             len: 0,
-            spare: vec![Vec::new(); 3],
-            out: 0,
+            spare: vec![Vec::new(); SPARE],
             give_back,
             back,
         })
@@ -310,10 +311,8 @@ impl OnLane {
             return;
         }
         let len = std::mem::take(&mut self.len);
-        let before = self.spare.len();
         self.spare.extend(self.back.try_iter());
-        self.out -= self.spare.len() - before;
-        if self.out == 0 && self.lane.queued() >= 1 {
+        if self.spare.len() == SPARE && self.lane.queued() >= 1 {
             if let Ok(mut f) = self.forensic.lock() {
                 for item in &self.batch[..len] {
                     f.feed(item);
@@ -322,13 +321,11 @@ impl OnLane {
             return;
         }
         if self.spare.is_empty() {
-            // Three are out: wait for the first.
+            // All are on the lane: wait for the first.
             self.spare.extend(self.back.recv());
-            self.out -= 1;
         }
         let next = self.spare.pop().unwrap_or_default();
         let items = std::mem::replace(&mut self.batch, next);
-        self.out += 1;
         let forensic = Arc::clone(&self.forensic);
         let mut items = GiveBack::new(items, self.give_back.clone());
         self.lane.run(move || {

@@ -236,13 +236,20 @@ impl Replay {
         };
         if let Some((owner, stamp)) = clock.filter(|(o, _)| !o.is_empty()) {
             let id = self.robot(owner);
-            let offset = self.clock_offset[id as usize];
-            let mapped = stamp.as_nanos().saturating_add(offset);
-            if !self.guard.accept(id, mapped, stamp.as_nanos(), log_time_ns) {
+            if !self.on_clock(id, stamp, log_time_ns) {
                 return;
             }
         }
         self.push(event);
+    }
+
+    /// Whether `owner`'s stamp, logged at `log_time_ns`, is on its clock
+    /// ([`ClockGuard`]); a stamp that left it is counted.
+    fn on_clock(&mut self, owner: RobotId, stamp: Time, log_time_ns: u64) -> bool {
+        let offset = self.clock_offset[owner as usize];
+        let mapped = stamp.as_nanos().saturating_add(offset);
+        self.guard
+            .accept(owner, mapped, stamp.as_nanos(), log_time_ns)
     }
 
     /// [`Replay::push_at`] of a received broadcast (a
@@ -256,16 +263,7 @@ impl Replay {
         log_time_ns: u64,
     ) {
         let sender = names.sender;
-        let offset = self.clock_offset[sender as usize];
-        let stamp = msg.header.stamp.as_nanos();
-        if !self
-            .guard
-            .accept(sender, stamp.saturating_add(offset), stamp, log_time_ns)
-        {
-            return;
-        }
-        if self.profile == Profile::Odometry {
-            self.messages.skip(Unused::ReceivedInOdometryProfile);
+        if !self.on_clock(sender, msg.header.stamp, log_time_ns) || !self.takes_received() {
             return;
         }
         let mut packet = std::mem::take(&mut self.packet);
@@ -326,17 +324,22 @@ impl Replay {
         self.messages.skip(reason);
     }
 
-    fn received(&mut self, robot: &str, msg: &Broadcast) {
+    /// Whether this profile replays received copies; if not, the copy is
+    /// counted.
+    fn takes_received(&mut self) -> bool {
         if self.profile == Profile::Odometry {
             self.messages.skip(Unused::ReceivedInOdometryProfile);
+            return false;
+        }
+        true
+    }
+
+    fn received(&mut self, robot: &str, msg: &Broadcast) {
+        if !self.takes_received() {
             return;
         }
-        if !msg.receiver.is_empty() && msg.receiver != robot {
-            self.messages.skip(Unused::ReceiverMismatch);
-            return;
-        }
-        if msg.sender.is_empty() || msg.sender == robot {
-            self.messages.skip(Unused::NoSender);
+        if let Some(why) = set_aside(robot, msg) {
+            self.messages.skip(why);
             return;
         }
         let receiver = self.robot(robot);
@@ -780,6 +783,18 @@ fn unreachable(robot: &str, unplaced: Unplaced) -> Unused {
         frame: unplaced.frame,
         missing: unplaced.missing,
     }
+}
+
+/// Why `robot`'s copy of `msg` is set aside, if it is: it names another
+/// receiver, or no sender other than `robot`.
+pub(super) fn set_aside(robot: &str, msg: &Broadcast) -> Option<Unused> {
+    if !msg.receiver.is_empty() && msg.receiver != robot {
+        return Some(Unused::ReceiverMismatch);
+    }
+    if msg.sender.is_empty() || msg.sender == robot {
+        return Some(Unused::NoSender);
+    }
+    None
 }
 
 #[cfg(test)]

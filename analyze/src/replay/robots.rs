@@ -240,8 +240,7 @@ impl ResolvedBroadcast {
     /// itself, when a name is not in it, or when the replay sets the copy
     /// aside (no sender, the receiver's own, another robot's copy).
     pub fn resolve(&mut self, table: &RobotTable, robot: &str, msg: &Broadcast) -> bool {
-        let foreign = !msg.receiver.is_empty() && msg.receiver != robot;
-        if foreign || msg.sender.is_empty() || msg.sender == robot {
+        if super::set_aside(robot, msg).is_some() {
             return false;
         }
         let (Some(receiver), Some(sender)) = (table.get(robot), table.get(&msg.sender)) else {
