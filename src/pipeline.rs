@@ -521,9 +521,23 @@ struct Replayed {
     log_span_s: f64,
 }
 
-/// A record, and its received broadcast's names resolved where it was
-/// read, when they were.
-type Item<'a> = (&'a meshwatch_ingest::Record, Option<&'a ResolvedBroadcast>);
+/// A record, its received broadcast's names resolved where it was read
+/// (when they were), and the resolved names of the records
+/// [`PREFETCH_NEAR`] and [`PREFETCH_FAR`] after it in its batch, for the
+/// replay to ask for their state ahead ([`Replay::prefetch`]).
+struct Item<'a> {
+    record: &'a meshwatch_ingest::Record,
+    names: Option<&'a ResolvedBroadcast>,
+    near: Option<&'a ResolvedBroadcast>,
+    far: Option<&'a ResolvedBroadcast>,
+}
+
+/// How many records ahead the replay asks for a received broadcast's
+/// buffers and counts ([`PREFETCH_NEAR`]), and before that for its pair and
+/// histories: far enough for memory to answer (some 100 ns, a fifth of a
+/// record's replay), near enough that the lines are still in the cache.
+const PREFETCH_NEAR: usize = 4;
+const PREFETCH_FAR: usize = 8;
 
 /// Calls `f` on every record of `reader`, in order, reading into one
 /// [`Record`](meshwatch_ingest::Record) so that its buffers are reused;
@@ -541,7 +555,12 @@ fn for_each_record(
     let mut record = meshwatch_ingest::Record::default();
     while let Some(item) = reader.next_into(&mut record) {
         item?;
-        f((&record, None))?;
+        f(Item {
+            record: &record,
+            names: None,
+            near: None,
+            far: None,
+        })?;
     }
     Ok(reader)
 }
@@ -591,8 +610,14 @@ fn read_on(
     };
     let (reader, end) =
         crate::load::batches_on(lane, reader, AHEAD_BATCH, prepare, |records, resolved| {
-            for (record, (ok, names)) in records.iter().zip(resolved) {
-                f((record, ok.then_some(names)))?;
+            let names = |k: usize| resolved.get(k).and_then(|(ok, n)| ok.then_some(n));
+            for (k, record) in records.iter().enumerate() {
+                f(Item {
+                    record,
+                    names: names(k),
+                    near: names(k + PREFETCH_NEAR),
+                    far: names(k + PREFETCH_FAR),
+                })?;
             }
             Ok(true)
         })?;
@@ -646,7 +671,13 @@ fn replay(
     let mut drawn = Vec::new();
     let mut drawn_tracks: Vec<RobotTracks> = Vec::new();
     let mut log_times: Option<(u64, u64)> = None;
-    let reader = for_each_record(reader, read_lane.as_ref(), &robots, |(record, resolved)| {
+    let reader = for_each_record(reader, read_lane.as_ref(), &robots, |item| {
+        let Item {
+            record,
+            names: resolved,
+            near,
+            far,
+        } = item;
         read += 1;
         let t = record.log_time_ns;
         log_times = Some(log_times.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
@@ -662,6 +693,12 @@ fn replay(
                 options.clone(),
             )
         });
+        if let Some(names) = far {
+            replay.prefetch(names, false);
+        }
+        if let Some(names) = near {
+            replay.prefetch(names, true);
+        }
         match (resolved, &record.message) {
             (Some(names), meshwatch_ingest::Message::Broadcast(msg)) => {
                 replay.push_received_at(names, msg, record.log_time_ns)

@@ -91,6 +91,14 @@ impl OpeningStats {
         if self.n as usize >= cap {
             return false;
         }
+        if self.n == 0 {
+            // A hundred robots have ten thousand pairs in each bank: grown
+            // by doubling, the spreads would hold 512 of the 300 an opening
+            // keeps (BENCHMARKS.md, *Memory*).
+            for abs in &mut self.abs {
+                abs.reserve_exact(cap.min(OPENING));
+            }
+        }
         if (self.n as usize).is_multiple_of(BLOCK) {
             self.blocks.push([0; 4]);
             self.block_switches.push([0; 4]);

@@ -36,6 +36,7 @@ mod neighbor_fit;
 mod noise;
 mod observer;
 mod onboard;
+mod prefetch;
 mod probe;
 mod replay;
 mod report;

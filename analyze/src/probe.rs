@@ -24,7 +24,7 @@ use serde::Serialize;
 use crate::fit::MIN_SAMPLES;
 use crate::model::timing::Timing;
 use crate::noise::measured_spread;
-use crate::replay::{LogEvent, Profile, Replay, ReplayOptions, RobotTable};
+use crate::replay::{LogEvent, Profile, Replay, ReplayOptions, ResolvedBroadcast, RobotTable};
 use crate::setup::DetectorSetup;
 
 /// The opening replayed: this long from the first stamp, s...
@@ -70,6 +70,15 @@ pub struct TimingFit {
 /// The opening of a log replayed under every rule.
 pub struct TimingProbe {
     replays: Vec<(Timing, Replay)>,
+    /// The table the replays were made with, in which [`push_all`]
+    /// resolves each received broadcast's names once for every rule's
+    /// replay ([`Replay::push_received_at`]).
+    ///
+    /// [`push_all`]: TimingProbe::push_all
+    table: RobotTable,
+    /// Per record of the batch being pushed: whether its names resolved,
+    /// and the ids.
+    names: Vec<(bool, ResolvedBroadcast)>,
     first: Option<f64>,
     last: f64,
     /// Stamp at which the fit was last checked, s.
@@ -115,6 +124,8 @@ impl TimingProbe {
             .collect();
         TimingProbe {
             replays,
+            table: robots.clone(),
+            names: Vec::new(),
             first: None,
             last: 0.0,
             checked: 0.0,
@@ -149,27 +160,44 @@ impl TimingProbe {
     /// follow up to where it has come, so that the fit is checked where
     /// one record at a time would check it and the result is the same.
     pub fn push_all(&mut self, events: &[(LogEvent<'_>, u64)], threaded: bool) -> bool {
+        let mut names = std::mem::take(&mut self.names);
+        names.resize_with(events.len(), Default::default);
+        for ((event, _), (ok, n)) in events.iter().zip(names.iter_mut()) {
+            *ok = match *event {
+                LogEvent::Received { robot, msg } => n.resolve(&self.table, robot, msg),
+                _ => false,
+            };
+        }
         let mut at = 0;
+        let mut open = true;
         while at < events.len() {
             if self.complete() {
-                return false;
+                open = false;
+                break;
             }
             if !threaded || self.replays.len() < 2 {
-                let (event, t) = events[at];
-                self.push_one(event, t);
+                for (_, r) in &mut self.replays {
+                    feed(r, events[at], &names[at]);
+                }
+                self.pushed();
                 at += 1;
             } else {
-                at += self.segment(&events[at..]);
+                at += self.segment(&events[at..], &names[at..]);
             }
         }
-        true
+        self.names = names;
+        open
     }
 
     /// Feeds records to every replay up to the next one before which the
     /// fit is due to be checked (or the opening's longest window passes),
     /// the others' replays on a second thread; how many it fed (at least
     /// one: the first was not due, [`complete`](Self::complete) said so).
-    fn segment(&mut self, events: &[(LogEvent<'_>, u64)]) -> usize {
+    fn segment(
+        &mut self,
+        events: &[(LogEvent<'_>, u64)],
+        names: &[(bool, ResolvedBroadcast)],
+    ) -> usize {
         use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
         let (lead, rest) = self.replays.split_first_mut().expect("two replays or more");
         let lead = &mut lead.1;
@@ -188,9 +216,7 @@ impl TimingProbe {
                 let up_to = ready.load(Ordering::Acquire);
                 if done < up_to {
                     for (_, r) in theirs.iter_mut() {
-                        for &(event, t) in &events[done..up_to] {
-                            r.push_at(event, t);
-                        }
+                        feed_all(r, &events[done..up_to], &names[done..up_to]);
                     }
                     done = up_to;
                 } else if ended.load(Ordering::Acquire) {
@@ -212,8 +238,7 @@ impl TimingProbe {
                 if n > 0 && due(lead, *first, checked) != Due::No {
                     break;
                 }
-                let (event, t) = events[n];
-                lead.push_at(event, t);
+                feed(lead, events[n], &names[n]);
                 pushed(lead, first, last);
                 n += 1;
                 if n % 64 == 0 {
@@ -230,15 +255,11 @@ impl TimingProbe {
                 // No thread to be had: this one follows.
                 let mut theirs = theirs.lock().unwrap_or_else(|e| e.into_inner());
                 for (_, r) in theirs.iter_mut() {
-                    for &(event, t) in &events[..n] {
-                        r.push_at(event, t);
-                    }
+                    feed_all(r, &events[..n], &names[..n]);
                 }
             }
             for (_, r) in mine.iter_mut() {
-                for &(event, t) in &events[..n] {
-                    r.push_at(event, t);
-                }
+                feed_all(r, &events[..n], &names[..n]);
             }
             n
         })
@@ -358,6 +379,26 @@ impl TimingProbe {
             window_s: [self.first.unwrap_or(0.0), self.last],
             candidates,
         }
+    }
+}
+
+/// One record to `replay`: a received broadcast by its `names` when they
+/// resolved ([`Replay::push_received_at`]), else as it is.
+fn feed(replay: &mut Replay, (event, t): (LogEvent<'_>, u64), names: &(bool, ResolvedBroadcast)) {
+    match (event, names) {
+        (LogEvent::Received { msg, .. }, (true, names)) => replay.push_received_at(names, msg, t),
+        _ => replay.push_at(event, t),
+    }
+}
+
+/// [`feed`] of each record in turn.
+fn feed_all(
+    replay: &mut Replay,
+    events: &[(LogEvent<'_>, u64)],
+    names: &[(bool, ResolvedBroadcast)],
+) {
+    for (&event, names) in events.iter().zip(names) {
+        feed(replay, event, names);
     }
 }
 

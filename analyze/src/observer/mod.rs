@@ -50,6 +50,7 @@ use crate::model::springs::primary_control;
 use crate::model::timing::{History, Lookup};
 use crate::model::{State, Vec2};
 use crate::motion::Motion;
+use crate::prefetch;
 use crate::setup::DetectorSetup;
 use pair::{Pair, Pending};
 
@@ -215,6 +216,45 @@ impl Observer {
         }
     }
 
+    /// Asks for the state [`Observer::receive`] of a broadcast from
+    /// `sender` naming `neighbors` will read: the pair, the sender's history
+    /// and the neighbours' ([`crate::prefetch`]). `near`: the pair's lines
+    /// are loaded by now (asked for some records before), so the buffers
+    /// they point to are asked for too.
+    pub(crate) fn prefetch(&self, sender: RobotId, neighbors: &[RobotId], near: bool) {
+        if near {
+            let pending = self.pairs.get(sender as usize).and_then(|p| p.as_ref());
+            if let Some(n) = pending.and_then(|p| p.pending.neighbors.first()) {
+                prefetch::first_line_of(n);
+            }
+            return;
+        }
+        self.prefetch_judged_on(sender, neighbors, None);
+    }
+
+    /// [`Observer::prefetch`] of what [`Observer::receive_judged_on`] with
+    /// `inputs` will read, all of it at once.
+    pub(crate) fn prefetch_judged_on(
+        &self,
+        sender: RobotId,
+        neighbors: &[RobotId],
+        inputs: Option<&[History]>,
+    ) {
+        // The slot, not what it holds: reading it here would wait for it.
+        if let Some(slot) = self.pairs.get(sender as usize) {
+            prefetch::lines_of(slot);
+        }
+        if let Some(history) = self.heard.get(sender as usize) {
+            prefetch::lines_of(history);
+        }
+        let judged_on = inputs.unwrap_or(&self.heard);
+        for &h in neighbors {
+            if let Some(history) = judged_on.get(h as usize) {
+                prefetch::lines_of(history);
+            }
+        }
+    }
+
     /// Feeds one received broadcast.
     pub fn receive(&mut self, packet: &Packet, sink: &mut impl ObserverSink) {
         self.receive_judged_on(packet, sink, None);
@@ -237,16 +277,22 @@ impl Observer {
             self.own(packet);
             return;
         }
-        let setup = Arc::clone(&self.setup);
-        let me = self.me;
-        let decide = self.decide;
-        if Self::slot(&mut self.pairs, j).is_none() {
-            self.pairs[j as usize] = Some(Pair::new(&setup));
-        }
+        // Borrowed field by field: a clone of the shared `Arc` would be two
+        // atomic operations per broadcast on a line both banks' threads use.
+        let Observer {
+            me,
+            setup,
+            heard,
+            pairs,
+            neighbor_positions,
+            record_samples,
+            decide,
+            lookups,
+        } = self;
+        let (me, decide, record_samples) = (*me, *decide, *record_samples);
+        let setup: &DetectorSetup = setup;
+        let pair = Self::slot(pairs, j).get_or_insert_with(|| Pair::new(setup));
         let finite = packet.state.iter().all(|x| x.is_finite());
-        let pair = self.pairs[j as usize]
-            .as_mut()
-            .expect("the pair was created above");
 
         if let Some(last) = pair.last_stamp {
             if packet.stamp <= last {
@@ -260,7 +306,7 @@ impl Observer {
                     let ev = Evidence::LostContact { silent_s: gap };
                     transition(sink, pair, packet.stamp, me, j, Verdict::Trusted, ev);
                 }
-                pair.restart(&setup);
+                pair.restart(setup);
                 // What it was suspected of may be over (a task ended while out
                 // of range): the suspicion stands, to be settled by new evidence.
                 pair.reexamine = suspect && setup.mission.detector.no_way_back;
@@ -278,7 +324,7 @@ impl Observer {
                     pair,
                     (packet.stamp, me, j),
                     Evidence::NonFinite,
-                    &setup,
+                    setup,
                 );
             }
             // A non-finite position is no neighbour position: a control
@@ -301,10 +347,10 @@ impl Observer {
                 sink.no_residual(me, j, NoResidual::MissedBroadcast);
             } else {
                 match primary_control_of(
-                    &setup,
-                    inputs.unwrap_or(&self.heard),
-                    &mut self.neighbor_positions,
-                    &mut self.lookups,
+                    setup,
+                    inputs.unwrap_or(heard),
+                    neighbor_positions,
+                    lookups,
                     p,
                     packet.stamp,
                 ) {
@@ -360,7 +406,7 @@ impl Observer {
 
         if residual.is_some() {
             let out = if pair.samples > setup.mission.detector.warmup as u64 {
-                pair.out_of_bounds(&setup)
+                pair.out_of_bounds(setup)
             } else {
                 None
             };
@@ -373,18 +419,18 @@ impl Observer {
                 _ if !decide => {}
                 Verdict::Trusted => {
                     if let Some(evidence) = out {
-                        suspected(sink, pair, (packet.stamp, me, j), evidence, &setup);
+                        suspected(sink, pair, (packet.stamp, me, j), evidence, setup);
                     }
                 }
                 Verdict::Hidden
                     if out.is_some()
                         && pair
                             .hidden_since
-                            .is_some_and(|t| packet.stamp - t > task_overdue_s(&setup)) =>
+                            .is_some_and(|t| packet.stamp - t > task_overdue_s(setup)) =>
                 {
                     let hidden_s = packet.stamp - pair.hidden_since.unwrap_or(packet.stamp);
                     let evidence = Evidence::TaskOverdue { hidden_s };
-                    suspected(sink, pair, (packet.stamp, me, j), evidence, &setup);
+                    suspected(sink, pair, (packet.stamp, me, j), evidence, setup);
                 }
                 Verdict::Hidden | Verdict::Compromised => {
                     let may_return =
@@ -396,7 +442,7 @@ impl Observer {
                 Verdict::Suspect if pair.reexamine => {
                     if out.is_some() {
                         pair.reexamine = false;
-                        pair.start_signature_watch(&setup);
+                        pair.start_signature_watch(setup);
                     } else if pair.consistent as f64
                         >= (setup.mission.detector.recovery as f64).max(setup.mission.detector.ell)
                     {
@@ -442,7 +488,7 @@ impl Observer {
             }
         }
 
-        if let Some(r) = residual.filter(|_| self.record_samples) {
+        if let Some(r) = residual.filter(|_| record_samples) {
             let s = PairSample {
                 stamp: packet.stamp,
                 observer: me,
@@ -462,7 +508,7 @@ impl Observer {
         }
 
         pair.pending.set(packet);
-        Self::slot(&mut self.heard, j).push(packet.stamp, position(&packet.state));
+        Self::slot(heard, j).push(packet.stamp, position(&packet.state));
     }
 }
 

@@ -113,6 +113,27 @@ impl<T> PairTable<T> {
         &mut self.entries[slot - 1].1
     }
 
+    /// Asks for the pair's value to be loaded ([`crate::prefetch`]): its
+    /// slot when `near` is false, and the value, found by the slot (asked
+    /// for some records before), when it is true.
+    pub(super) fn prefetch(&self, (i, j): (RobotId, RobotId), near: bool) {
+        let Some(slot) = self
+            .slots
+            .get(i as usize)
+            .and_then(|row| row.get(j as usize))
+        else {
+            return;
+        };
+        if !near {
+            crate::prefetch::first_line_of(slot);
+        } else if let Some((_, value)) = (*slot as usize)
+            .checked_sub(1)
+            .and_then(|k| self.entries.get(k))
+        {
+            crate::prefetch::lines_of(value);
+        }
+    }
+
     /// The pair's value, if it has one.
     pub(super) fn get(&self, (i, j): (RobotId, RobotId)) -> Option<&T> {
         let slot = *self.slots.get(i as usize)?.get(j as usize)?;

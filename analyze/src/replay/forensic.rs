@@ -183,6 +183,9 @@ struct Item {
 /// Items handed to the lane at a time.
 const BATCH: usize = 2048;
 
+/// How many items ahead a received copy's state is asked for.
+const AHEAD: usize = 6;
+
 /// Batches beside the one being filled: up to this many are on the lane.
 const SPARE: usize = 3;
 
@@ -314,9 +317,7 @@ impl OnLane {
         self.spare.extend(self.back.try_iter());
         if self.spare.len() == SPARE && self.lane.queued() >= 1 {
             if let Ok(mut f) = self.forensic.lock() {
-                for item in &self.batch[..len] {
-                    f.feed(item);
-                }
+                f.feed_all(&self.batch[..len]);
             }
             return;
         }
@@ -331,15 +332,43 @@ impl OnLane {
         self.lane.run(move || {
             // Poisoned by a panic before: given back unfed.
             if let Ok(mut f) = forensic.lock() {
-                for item in &items.get_mut()[..len] {
-                    f.feed(item);
-                }
+                f.feed_all(&items.get_mut()[..len]);
             }
         });
     }
 }
 
 impl Forensic {
+    /// [`Forensic::feed`] of each item in turn, each received copy's state
+    /// asked for some items before it is replayed ([`crate::prefetch`]).
+    fn feed_all(&mut self, items: &[Item]) {
+        for (k, item) in items.iter().enumerate() {
+            if let Some(ahead) = items.get(k + AHEAD) {
+                if ahead.kind == Kind::Received {
+                    self.prefetch(ahead.receiver, &ahead.packet);
+                }
+            }
+            self.feed(item);
+        }
+    }
+
+    /// Asks for what [`Forensic::received`] of `packet` by `receiver` will
+    /// read: the pair, and the histories its control is judged on.
+    fn prefetch(&self, receiver: RobotId, packet: &Packet) {
+        let sender = packet.sender as usize;
+        let inputs = if self.receives.get(sender) == Some(&true) {
+            self.inputs.get(sender).map(|v| &v[..])
+        } else {
+            None
+        };
+        if let Some(o) = self.observers.get(receiver as usize) {
+            o.prefetch_judged_on(packet.sender, &packet.neighbors, inputs);
+        }
+        self.collector
+            .pairs
+            .prefetch((receiver, packet.sender), false);
+    }
+
     fn feed(&mut self, item: &Item) {
         match item.kind {
             Kind::Received => self.received(

@@ -272,6 +272,19 @@ impl Replay {
         self.deliver(names.receiver, sender, packet, msg);
     }
 
+    /// Asks for the state a received broadcast's replay will read, some
+    /// records before it comes ([`crate::prefetch`]): `near` for one a few
+    /// records ahead, whose first lines were asked for before, else one
+    /// further ahead. A hint only: nothing changes.
+    pub fn prefetch(&self, names: &ResolvedBroadcast, near: bool) {
+        if let Some(o) = self.observers.get(names.receiver as usize) {
+            o.prefetch(names.sender, &names.neighbors, near);
+        }
+        self.collector
+            .pairs
+            .prefetch((names.receiver, names.sender), near);
+    }
+
     /// Feeds one record, its stamp taken as it is.
     pub fn push(&mut self, event: LogEvent<'_>) {
         match event {

@@ -118,7 +118,8 @@ fn analyse(log: &Path) -> Analysed {
     });
     let (fit, spread) = probe.expect("a log with messages").finish();
     // The same opening in batches, its rules' replays on two threads
-    // (`analyze`'s default on two cores): the same fit and spread.
+    // (`analyze`'s default on two cores) and each received broadcast's
+    // names resolved once for all of them: the same fit and spread.
     let mut owned = Vec::new();
     each_event(log, |t, ev| {
         let robot: Arc<str> = match ev {
