@@ -534,8 +534,9 @@ struct Item<'a> {
 
 /// How many records ahead the replay asks for a received broadcast's
 /// buffers and counts ([`PREFETCH_NEAR`]), and before that for its pair and
-/// histories: far enough for memory to answer (some 100 ns, a fifth of a
-/// record's replay), near enough that the lines are still in the cache.
+/// histories: far enough for memory to answer (some 100 ns, where a
+/// record's replay takes 0.4 to 1.6 us), near enough that the lines are
+/// still in the cache.
 const PREFETCH_NEAR: usize = 4;
 const PREFETCH_FAR: usize = 8;
 

@@ -1,7 +1,7 @@
 //! Asking the memory for state before it is used: with a hundred robots a
 //! received broadcast's detector state (its pair, its sender's history, the
 //! pair's counts) is no longer in any cache, and each of them is a miss the
-//! replay waits on (BENCHMARKS.md, *Per message, by team size*). The reading
+//! replay waits on (BENCHMARKS.md, *Large fleets*). The reading
 //! lane has the next records' robots resolved already
 //! ([`crate::ResolvedBroadcast`]), so the replay asks for a record's state a
 //! few records ahead ([`crate::Replay::prefetch`]).

@@ -273,9 +273,9 @@ impl Replay {
     }
 
     /// Asks for the state a received broadcast's replay will read, some
-    /// records before it comes ([`crate::prefetch`]): `near` for one a few
-    /// records ahead, whose first lines were asked for before, else one
-    /// further ahead. A hint only: nothing changes.
+    /// records before it comes (a cache hint, `analyze/src/prefetch.rs`):
+    /// `near` for one a few records ahead, whose first lines were asked for
+    /// before, else one further ahead. A hint only: nothing changes.
     pub fn prefetch(&self, names: &ResolvedBroadcast, near: bool) {
         if let Some(o) = self.observers.get(names.receiver as usize) {
             o.prefetch(names.sender, &names.neighbors, near);
