@@ -141,14 +141,15 @@ impl TimingProbe {
         if self.complete() {
             return false;
         }
-        self.push_one(event, log_time_ns);
+        self.push_one((event, log_time_ns), &(false, ResolvedBroadcast::default()));
         true
     }
 
-    /// One record to every rule's replay, on this thread.
-    fn push_one(&mut self, event: LogEvent<'_>, log_time_ns: u64) {
+    /// One record to every rule's replay, on this thread, by its `names`
+    /// when they resolved ([`feed`]).
+    fn push_one(&mut self, event: (LogEvent<'_>, u64), names: &(bool, ResolvedBroadcast)) {
         for (_, r) in &mut self.replays {
-            r.push_at(event, log_time_ns);
+            feed(r, event, names);
         }
         self.pushed();
     }
@@ -176,10 +177,7 @@ impl TimingProbe {
                 break;
             }
             if !threaded || self.replays.len() < 2 {
-                for (_, r) in &mut self.replays {
-                    feed(r, events[at], &names[at]);
-                }
-                self.pushed();
+                self.push_one(events[at], &names[at]);
                 at += 1;
             } else {
                 at += self.segment(&events[at..], &names[at..]);

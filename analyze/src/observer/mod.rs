@@ -216,12 +216,19 @@ impl Observer {
         }
     }
 
-    /// Asks for the state [`Observer::receive`] of a broadcast from
-    /// `sender` naming `neighbors` will read: the pair, the sender's history
-    /// and the neighbours' ([`crate::prefetch`]). `near`: the pair's lines
-    /// are loaded by now (asked for some records before), so the buffers
-    /// they point to are asked for too.
-    pub(crate) fn prefetch(&self, sender: RobotId, neighbors: &[RobotId], near: bool) {
+    /// Asks for the state [`Observer::receive_judged_on`] of a broadcast
+    /// from `sender` naming `neighbors` will read ([`crate::prefetch`]):
+    /// the pair, the sender's history and the neighbours' (in `inputs` when
+    /// given, as there). `near`: the pair's lines are loaded by now (asked
+    /// for some records before), so the pending broadcast's neighbour list
+    /// they point to is asked for instead.
+    pub(crate) fn prefetch(
+        &self,
+        sender: RobotId,
+        neighbors: &[RobotId],
+        inputs: Option<&[History]>,
+        near: bool,
+    ) {
         if near {
             let pending = self.pairs.get(sender as usize).and_then(|p| p.as_ref());
             if let Some(n) = pending.and_then(|p| p.pending.neighbors.first()) {
@@ -229,17 +236,6 @@ impl Observer {
             }
             return;
         }
-        self.prefetch_judged_on(sender, neighbors, None);
-    }
-
-    /// [`Observer::prefetch`] of what [`Observer::receive_judged_on`] with
-    /// `inputs` will read, all of it at once.
-    pub(crate) fn prefetch_judged_on(
-        &self,
-        sender: RobotId,
-        neighbors: &[RobotId],
-        inputs: Option<&[History]>,
-    ) {
         // The slot, not what it holds: reading it here would wait for it.
         if let Some(slot) = self.pairs.get(sender as usize) {
             prefetch::lines_of(slot);

@@ -362,7 +362,7 @@ impl Forensic {
             None
         };
         if let Some(o) = self.observers.get(receiver as usize) {
-            o.prefetch_judged_on(packet.sender, &packet.neighbors, inputs);
+            o.prefetch(packet.sender, &packet.neighbors, inputs, false);
         }
         self.collector
             .pairs

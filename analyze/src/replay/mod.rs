@@ -278,7 +278,7 @@ impl Replay {
     /// before, else one further ahead. A hint only: nothing changes.
     pub fn prefetch(&self, names: &ResolvedBroadcast, near: bool) {
         if let Some(o) = self.observers.get(names.receiver as usize) {
-            o.prefetch(names.sender, &names.neighbors, near);
+            o.prefetch(names.sender, &names.neighbors, None, near);
         }
         self.collector
             .pairs
