@@ -573,7 +573,7 @@ const AHEAD_BATCH: usize = 512;
 /// lane, where the records are in its cache, in the table the replay is
 /// made with: the replay's thread then looks up no name.
 struct Resolver {
-    table: RobotTable,
+    table: Arc<RobotTable>,
     roles: Roles,
 }
 
@@ -584,6 +584,11 @@ impl Resolver {
     fn resolve(&mut self, records: &[meshwatch_ingest::Record], out: &mut Resolved) {
         out.resize_with(records.len(), Default::default);
         for (r, (ok, names)) in records.iter().zip(out.iter_mut()) {
+            if let Some(ids) = r.resolved_names() {
+                names.clone_from(ids);
+                *ok = true;
+                continue;
+            }
             *ok = match (self.roles.of(&r.topic), &r.message) {
                 (Some(TopicRole::Received(robot)), meshwatch_ingest::Message::Broadcast(m)) => {
                     names.resolve(&self.table, robot, m)
@@ -598,18 +603,22 @@ impl Resolver {
 /// to be refilled ([`crate::load::batches_on`]).
 fn read_on(
     lane: &Lane,
-    reader: LogReader,
+    mut reader: LogReader,
     robots: &RobotTable,
     f: &mut impl FnMut(Item<'_>) -> Result<()>,
 ) -> Result<LogReader> {
+    // The typed channels' received copies are decoded with their names as
+    // ids; the resolver resolves the others' (a mapping's, a ROS 1 bag's).
+    let table = Arc::new(robots.clone());
+    reader.resolve_names_in(Some(Arc::clone(&table)));
     let mut resolver = Resolver {
-        table: robots.clone(),
+        table,
         roles: Roles::default(),
     };
     let prepare = move |records: &[meshwatch_ingest::Record], out: &mut Resolved| {
         resolver.resolve(records, out)
     };
-    let (reader, end) =
+    let (mut reader, end) =
         crate::load::batches_on(lane, reader, AHEAD_BATCH, prepare, |records, resolved| {
             let names = |k: usize| resolved.get(k).and_then(|(ok, n)| ok.then_some(n));
             for (k, record) in records.iter().enumerate() {
@@ -622,6 +631,7 @@ fn read_on(
             }
             Ok(true)
         })?;
+    reader.resolve_names_in(None);
     match end {
         Some(e) => Err(e.into()),
         None => Ok(reader),

@@ -474,6 +474,34 @@ impl<'a> CdrReader<'a> {
         out: &mut String,
         field: &'static str,
     ) -> Result<(), CdrError> {
+        let text = match self.string_bytes(field) {
+            Ok(text) => text,
+            Err(e) => {
+                if matches!(e, CdrError::StringNotTerminated { .. }) {
+                    out.clear();
+                }
+                return Err(e);
+            }
+        };
+        // A reused `out` often holds this very string already (a frame id,
+        // a topic's receiver): then it is valid UTF-8 and already in place.
+        if same_bytes(out.as_bytes(), text) {
+            return Ok(());
+        }
+        out.clear();
+        let text = std::str::from_utf8(text).map_err(|_| CdrError::InvalidUtf8 {
+            field: field.into(),
+            // Where the string's bytes began: before them and their NUL.
+            offset: self.offset() - text.len() - 1,
+        })?;
+        out.push_str(text);
+        Ok(())
+    }
+
+    /// Reads a string's bytes, without its NUL, as the payload holds them:
+    /// its length and terminator checked as [`CdrReader::string_into`]
+    /// checks them, but not its UTF-8, for a caller that only looks it up.
+    pub(crate) fn string_bytes(&mut self, field: &'static str) -> Result<&'a [u8], CdrError> {
         let len = self.u32(field)?;
         let offset = self.offset();
         if len as u64 > self.remaining() as u64 {
@@ -485,30 +513,17 @@ impl<'a> CdrReader<'a> {
             });
         }
         if len == 0 {
-            out.clear();
-            return Ok(());
+            return Ok(&[]);
         }
         let bytes = self.take(len as usize, field)?;
         let (&nul, text) = bytes.split_last().expect("len >= 1 was checked");
         if nul != 0 {
-            out.clear();
             return Err(CdrError::StringNotTerminated {
                 field: field.into(),
                 offset,
             });
         }
-        // A reused `out` often holds this very string already (a frame id,
-        // a topic's receiver): then it is valid UTF-8 and already in place.
-        if same_bytes(out.as_bytes(), text) {
-            return Ok(());
-        }
-        out.clear();
-        let text = std::str::from_utf8(text).map_err(|_| CdrError::InvalidUtf8 {
-            field: field.into(),
-            offset,
-        })?;
-        out.push_str(text);
-        Ok(())
+        Ok(text)
     }
 
     /// Reads a sequence's element count and checks that `count` elements of

@@ -4,11 +4,14 @@
 
 use std::sync::Arc;
 
+use meshwatch_analyze::TopicRole;
+
 use crate::accounting::{SkipCounter, TopicInfo};
 use crate::cdr::CdrError;
 use crate::definition::{service_event_schema, DefError};
 use crate::dynamic::decode_value;
 use crate::mapping::{self, known_from_value, ChannelMapping, Latest};
+use crate::message::decode_broadcast_resolved;
 use crate::options::DecodeContext;
 use crate::record::{KnownType, Message, Record};
 use crate::registry::{DefinitionSource, MsgLayout, MsgRegistry};
@@ -45,6 +48,10 @@ pub(crate) struct ChannelDecoder {
     /// The mapping that reads this channel (`topics[i]`) and the schema
     /// topic its records carry.
     mapped_by: Option<(usize, Arc<str>)>,
+    /// The robot whose received copies of broadcasts the channel carries,
+    /// when it decodes them typed: their names can be read as ids
+    /// ([`crate::message::decode_broadcast_resolved`]).
+    received_by: Option<Box<str>>,
 }
 
 #[derive(Clone, Debug)]
@@ -261,6 +268,12 @@ impl ChannelDecoder {
             Some((_, t)) => t.clone(),
             None => topic.as_ref().into(),
         };
+        let received_by = match (&decoder, TopicRole::classify(&record_topic)) {
+            (Decoder::Known(KnownType::Broadcast), Some(TopicRole::Received(robot))) => {
+                Some(robot.into())
+            }
+            _ => None,
+        };
         let watched = match &resolved {
             Ok((layout, _)) if mapping::is_read_by_paths(&ctx.mappings, &topic) => {
                 Some((layout.clone(), wire, ctx.latest.clone()))
@@ -287,6 +300,7 @@ impl ChannelDecoder {
             starter_mapping,
             watched,
             mapped_by,
+            received_by,
         }
     }
 
@@ -331,6 +345,7 @@ impl ChannelDecoder {
             starter_mapping: None,
             watched: None,
             mapped_by: None,
+            received_by: None,
         }
     }
 
@@ -400,10 +415,22 @@ impl ChannelDecoder {
                 latest.put(&self.topic, log_time_ns, value);
             }
         }
+        record.names.resolved = false;
         let result = match &self.decoder {
             Decoder::Known(kind) => {
                 record.prepare(*kind);
-                kind.decode_into(data, &mut record.message)
+                let Record { message, names, .. } = &mut *record;
+                if let (Some(robot), Some(table), Message::Broadcast(msg)) =
+                    (&self.received_by, &names.table, &mut *message)
+                {
+                    names.resolved =
+                        decode_broadcast_resolved(data, msg, table, robot, &mut names.ids);
+                }
+                if names.resolved {
+                    Ok(())
+                } else {
+                    kind.decode_into(data, message)
+                }
             }
             Decoder::Converted { layout, kind } => match decode_ros1_value(layout, data) {
                 Ok(value) => match known_from_value(*kind, &value) {

@@ -7,7 +7,8 @@
 //! warm decode loop does not allocate per field.
 
 use meshwatch_analyze::{
-    Broadcast, Header, Odometry, Pose, PoseStamped, Status, TfMessage, Time, TransformStamped,
+    Broadcast, Header, Odometry, Pose, PoseStamped, ResolvedBroadcast, RobotTable, Status,
+    TfMessage, Time, TransformStamped,
 };
 
 use crate::cdr::{CdrError, CdrReader, CdrWriter};
@@ -96,19 +97,66 @@ impl RosMessage for Broadcast {
         read_header(&mut r, &mut self.header)?;
         r.string_into(&mut self.sender, "sender")?;
         r.string_into(&mut self.receiver, "receiver")?;
-        r.f64s(&mut self.position, "position")?;
-        r.f64s(&mut self.velocity, "velocity")?;
-        let n = r.seq_len(POINT_SIZE, "obstacles")?;
-        self.obstacles.clear();
-        self.obstacles.reserve(n);
-        for _ in 0..n {
-            let mut p = [0.0; 3];
-            r.f64s(&mut p, "obstacles[]")?;
-            self.obstacles.push(p);
-        }
+        read_motion(&mut r, self)?;
         r.strings_into(&mut self.neighbors, "neighbors")?;
         r.finish()
     }
+}
+
+/// A broadcast's estimate and obstacles, between its names.
+fn read_motion(r: &mut CdrReader<'_>, msg: &mut Broadcast) -> Result<(), CdrError> {
+    r.f64s(&mut msg.position, "position")?;
+    r.f64s(&mut msg.velocity, "velocity")?;
+    let n = r.seq_len(POINT_SIZE, "obstacles")?;
+    msg.obstacles.clear();
+    msg.obstacles.reserve(n);
+    for _ in 0..n {
+        let mut p = [0.0; 3];
+        r.f64s(&mut p, "obstacles[]")?;
+        msg.obstacles.push(p);
+    }
+    Ok(())
+}
+
+/// Decodes `robot`'s received copy of a broadcast with its robots' names
+/// as ids in `table` (into `ids`), where copying them as strings would be
+/// all that was done with them: `msg` gets the rest, its names empty.
+/// False (or an error) when a name is not in `table`, the copy would be
+/// set aside, or the payload is bad: then `msg` and `ids` hold a part of
+/// it, and [`RosMessage::decode_into`] decodes it the usual way, with the
+/// usual error. Names are looked up as bytes; bytes that are not UTF-8 are
+/// no robot's, and so go that way too.
+pub(crate) fn decode_broadcast_resolved(
+    bytes: &[u8],
+    msg: &mut Broadcast,
+    table: &RobotTable,
+    robot: &str,
+    ids: &mut ResolvedBroadcast,
+) -> bool {
+    let mut read = || -> Result<bool, CdrError> {
+        let mut r = CdrReader::new(bytes)?;
+        read_header(&mut r, &mut msg.header)?;
+        let sender = r.string_bytes("sender")?;
+        let receiver = r.string_bytes("receiver")?;
+        if !ids.start(table, robot, sender, receiver) {
+            return Ok(false);
+        }
+        read_motion(&mut r, msg)?;
+        for _ in 0..r.seq_len(4, "neighbors")? {
+            if !ids.add_neighbor(table, r.string_bytes("neighbors")?) {
+                return Ok(false);
+            }
+        }
+        r.finish()?;
+        Ok(true)
+    };
+    if !matches!(read(), Ok(true)) {
+        return false;
+    }
+    msg.sender.clear();
+    msg.receiver.clear();
+    msg.neighbors.clear();
+    true
 }
 
 impl RosMessage for Odometry {

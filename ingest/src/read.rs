@@ -14,6 +14,8 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::Arc;
 
+use meshwatch_analyze::RobotTable;
+
 use crate::accounting::{Accounting, Loss, SkipCounter, Skipped, TopicInfo, Warning};
 use crate::detect::{refuse, sniff, FileKind};
 use crate::error::ReadError;
@@ -48,6 +50,9 @@ pub struct LogReader {
     robot: Option<String>,
     /// The records still to come of the last message a mapping read.
     batch: Batch,
+    /// The robots whose names received broadcasts are read as
+    /// ([`LogReader::resolve_names_in`]).
+    names: Option<Arc<RobotTable>>,
 }
 
 /// Opens a recording: a rosbag2 directory (with `metadata.yaml`, or
@@ -89,6 +94,7 @@ pub fn open_many<S: AsLogSource>(
             yielded: 0,
             robot: None,
             batch: Batch::default(),
+            names: None,
         }),
     }
 }
@@ -115,6 +121,7 @@ fn open_in(src: &LogSource, ctx: &Arc<DecodeContext>) -> Result<LogReader, ReadE
         yielded: 0,
         robot: src.robot.clone(),
         batch: Batch::default(),
+        names: None,
     })
 }
 
@@ -143,6 +150,21 @@ fn open_compressed_file(path: &Path, ctx: &Arc<DecodeContext>) -> Result<Source,
 }
 
 impl LogReader {
+    /// Reads the names of the received broadcasts of the log schema's
+    /// typed channels as ids in `table`, where they would be copied as
+    /// strings ([`Record::resolved_names`]): for a replay that looks them
+    /// up in that table anyway. A copy whose names the table does not all
+    /// have, or that a replay sets aside, is decoded as before; so is
+    /// every record after `None`.
+    pub fn resolve_names_in(&mut self, table: Option<Arc<RobotTable>>) {
+        if let Source::Merged(m) = &mut self.source {
+            for r in &mut m.readers {
+                r.resolve_names_in(table.clone());
+            }
+        }
+        self.names = table;
+    }
+
     /// Metadata records by name (MCAP metadata, rosbag2 `custom_data`).
     pub fn metadata(&self) -> &BTreeMap<String, BTreeMap<String, String>> {
         match &self.source {
@@ -342,6 +364,13 @@ impl LogReader {
     /// sliced array) gives them one call each, with its topic and log time;
     /// one that gives none (an empty array) is counted as read and passed.
     pub fn next_into(&mut self, record: &mut Record) -> Option<Result<(), ReadError>> {
+        let same = match (&record.names.table, &self.names) {
+            (Some(a), Some(b)) => Arc::ptr_eq(a, b),
+            (a, b) => a.is_none() && b.is_none(),
+        };
+        if !same {
+            record.names.table = self.names.clone();
+        }
         if self.batch.next_into(record) {
             return Some(Ok(()));
         }

@@ -3,7 +3,9 @@
 
 use std::sync::Arc;
 
-use meshwatch_analyze::{Broadcast, Odometry, PoseStamped, Status, TfMessage, TopicRole};
+use meshwatch_analyze::{
+    Broadcast, Odometry, PoseStamped, ResolvedBroadcast, RobotTable, Status, TfMessage, TopicRole,
+};
 
 use crate::bundled::normalize_type_name;
 use crate::cdr::CdrError;
@@ -163,6 +165,32 @@ pub struct Record {
     /// The records after this one that the same message gave (a mapping's
     /// sliced array), last first; `None` when it gave none at all.
     rest: Option<Vec<Message>>,
+    /// Its received broadcast's robots as ids, when the reader resolved
+    /// them as it decoded ([`crate::LogReader::resolve_names_in`]).
+    pub(crate) names: Names,
+}
+
+/// Where a record's received broadcasts' names go as ids: the reader's
+/// table (`None`: they are decoded as strings), and the last broadcast's
+/// ids, which hold its names when `resolved`. A record is equal to another
+/// by its ids, not by the table it was read with.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Names {
+    pub(crate) table: Option<Arc<RobotTable>>,
+    pub(crate) ids: ResolvedBroadcast,
+    pub(crate) resolved: bool,
+}
+
+impl Names {
+    fn get(&self) -> Option<&ResolvedBroadcast> {
+        self.resolved.then_some(&self.ids)
+    }
+}
+
+impl PartialEq for Names {
+    fn eq(&self, other: &Self) -> bool {
+        self.get() == other.get()
+    }
 }
 
 /// Messages kept for their buffers, at most one per [`KnownType`]: a log
@@ -190,6 +218,18 @@ fn known_type(m: &Message) -> Option<KnownType> {
 }
 
 impl Record {
+    /// Its received broadcast's sender, receiver and neighbours as ids in
+    /// the table the reader was given ([`crate::LogReader::resolve_names_in`]),
+    /// when the reader resolved them as it decoded: then the message's
+    /// `sender`, `receiver` and `neighbors` are empty, and these are its
+    /// names. `None` for every other record, and for a broadcast whose
+    /// names the table did not all have, or that a replay sets aside (no
+    /// sender, the receiver's own, another robot's copy): its names are in
+    /// the message, as strings.
+    pub fn resolved_names(&self) -> Option<&ResolvedBroadcast> {
+        self.names.get()
+    }
+
     /// Fills the record with what `mapping` reads from `value`: the first
     /// record, the others kept for [`Batch::take_from`].
     pub(crate) fn fill_mapped(
@@ -263,6 +303,7 @@ impl Batch {
             return false;
         };
         record.message = m;
+        record.names.resolved = false;
         if let Some(t) = &self.topic {
             record.topic = t.clone();
         }
@@ -284,6 +325,7 @@ impl Default for Record {
             },
             spares: Spares::default(),
             rest: Some(Vec::new()),
+            names: Names::default(),
         }
     }
 }

@@ -801,10 +801,19 @@ fn unreachable(robot: &str, unplaced: Unplaced) -> Unused {
 /// Why `robot`'s copy of `msg` is set aside, if it is: it names another
 /// receiver, or no sender other than `robot`.
 pub(super) fn set_aside(robot: &str, msg: &Broadcast) -> Option<Unused> {
-    if !msg.receiver.is_empty() && msg.receiver != robot {
+    aside(
+        robot.as_bytes(),
+        msg.sender.as_bytes(),
+        msg.receiver.as_bytes(),
+    )
+}
+
+/// [`set_aside`] of the names' bytes, as a payload holds them.
+fn aside(robot: &[u8], sender: &[u8], receiver: &[u8]) -> Option<Unused> {
+    if !receiver.is_empty() && receiver != robot {
         return Some(Unused::ReceiverMismatch);
     }
-    if msg.sender.is_empty() || msg.sender == robot {
+    if sender.is_empty() || sender == robot {
         return Some(Unused::NoSender);
     }
     None

@@ -41,8 +41,7 @@ impl ShortNames {
     /// The name as two overlapping little-endian words, the first and the
     /// last bytes of it: with the length, that fixes every byte. `None` past
     /// 16 bytes.
-    fn key(name: &str) -> Option<(u128, u8)> {
-        let b = name.as_bytes();
+    fn key(b: &[u8]) -> Option<(u128, u8)> {
         let n = b.len();
         let word = |at: usize, w: usize| -> u64 {
             let mut x = 0u64;
@@ -152,7 +151,7 @@ impl RobotTable {
 
     /// The id of `name`, adding it when new.
     pub fn id(&mut self, name: &str) -> RobotId {
-        let key = ShortNames::key(name);
+        let key = ShortNames::key(name.as_bytes());
         let known = match key {
             Some(k) => self.short.get(k),
             None => self.index.get(name).copied(),
@@ -173,9 +172,18 @@ impl RobotTable {
 
     /// The id of `name`, if the table has it.
     pub fn get(&self, name: &str) -> Option<RobotId> {
+        self.get_bytes(name.as_bytes())
+    }
+
+    /// The id of the name whose UTF-8 bytes are `name`, if the table has
+    /// it: a name as a payload holds it, found without checking or copying
+    /// it first (bytes that are not UTF-8 are no name of the table's).
+    pub fn get_bytes(&self, name: &[u8]) -> Option<RobotId> {
         match ShortNames::key(name) {
             Some(k) => self.short.get(k),
-            None => self.index.get(name).copied(),
+            None => std::str::from_utf8(name)
+                .ok()
+                .and_then(|s| self.index.get(s).copied()),
         }
     }
 
@@ -225,9 +233,11 @@ pub(crate) fn natural_cmp(a: &str, b: &str) -> std::cmp::Ordering {
 }
 
 /// A received broadcast's robots as ids, resolved from its names where the
-/// record was read ([`ResolvedBroadcast::resolve`]), so that the replay's
-/// thread looks up no name ([`Replay::push_received_at`](super::Replay::push_received_at)).
-#[derive(Clone, Debug, Default)]
+/// record was read ([`ResolvedBroadcast::resolve`]; as the payload is
+/// decoded, [`ResolvedBroadcast::start`] and
+/// [`ResolvedBroadcast::add_neighbor`]), so that the replay's thread looks
+/// up no name ([`Replay::push_received_at`](super::Replay::push_received_at)).
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct ResolvedBroadcast {
     pub(super) receiver: RobotId,
     pub(super) sender: RobotId,
@@ -240,21 +250,60 @@ impl ResolvedBroadcast {
     /// itself, when a name is not in it, or when the replay sets the copy
     /// aside (no sender, the receiver's own, another robot's copy).
     pub fn resolve(&mut self, table: &RobotTable, robot: &str, msg: &Broadcast) -> bool {
-        if super::set_aside(robot, msg).is_some() {
+        self.start(table, robot, msg.sender.as_bytes(), msg.receiver.as_bytes())
+            && msg
+                .neighbors
+                .iter()
+                .all(|n| self.add_neighbor(table, n.as_bytes()))
+    }
+
+    /// Starts [`ResolvedBroadcast::resolve`] from a payload's names, as
+    /// UTF-8 bytes (unchecked: bytes that are not UTF-8 resolve to no
+    /// robot): `robot`'s copy of `sender`'s broadcast addressed to
+    /// `receiver`, with no neighbours yet. False as `resolve` is.
+    pub fn start(
+        &mut self,
+        table: &RobotTable,
+        robot: &str,
+        sender: &[u8],
+        receiver: &[u8],
+    ) -> bool {
+        if super::aside(robot.as_bytes(), sender, receiver).is_some() {
             return false;
         }
-        let (Some(receiver), Some(sender)) = (table.get(robot), table.get(&msg.sender)) else {
+        let (Some(receiver), Some(sender)) = (table.get(robot), table.get_bytes(sender)) else {
             return false;
         };
-        self.neighbors.clear();
-        for n in &msg.neighbors {
-            match table.get(n) {
-                Some(id) => self.neighbors.push(id),
-                None => return false,
-            }
-        }
         (self.receiver, self.sender) = (receiver, sender);
+        self.neighbors.clear();
         true
+    }
+
+    /// The robot that received the copy.
+    pub fn receiver(&self) -> RobotId {
+        self.receiver
+    }
+
+    /// The robot that broadcast it.
+    pub fn sender(&self) -> RobotId {
+        self.sender
+    }
+
+    /// The sender's control neighbours, in the broadcast's order.
+    pub fn neighbors(&self) -> &[RobotId] {
+        &self.neighbors
+    }
+
+    /// Adds the next of the sender's neighbours, by its name's bytes: false
+    /// when `table` does not have it.
+    pub fn add_neighbor(&mut self, table: &RobotTable, name: &[u8]) -> bool {
+        match table.get_bytes(name) {
+            Some(id) => {
+                self.neighbors.push(id);
+                true
+            }
+            None => false,
+        }
     }
 }
 
@@ -312,5 +361,59 @@ mod tests {
         ] {
             assert_eq!(t.get(absent), None, "{absent:?}");
         }
+        // By their bytes, as a payload holds them: the same ids, and bytes
+        // that are not UTF-8 are no name, short or long.
+        for (i, n) in names.iter().enumerate() {
+            assert_eq!(t.get_bytes(n.as_bytes()), t.get(n), "{i}: {n:?}");
+        }
+        let mut bad = b"robot1".to_vec();
+        bad[5] = 0xff;
+        assert_eq!(t.get_bytes(&bad), None);
+        let mut bad_long = long.as_bytes().to_vec();
+        bad_long[20] = 0xc3;
+        assert_eq!(t.get_bytes(&bad_long), None);
+    }
+
+    #[test]
+    fn a_copy_resolves_from_bytes_as_from_its_names_and_is_set_aside_alike() {
+        let t = RobotTable::new(&["r1", "r2", "r3"]);
+        let copy = |sender: &str, receiver: &str, neighbors: &[&str]| Broadcast {
+            sender: sender.into(),
+            receiver: receiver.into(),
+            neighbors: neighbors.iter().map(|n| n.to_string()).collect(),
+            ..Broadcast::default()
+        };
+        let mut names = ResolvedBroadcast::default();
+        assert!(names.resolve(&t, "r2", &copy("r1", "r2", &["r3", "r2"])));
+        let ids = |n: &[&str]| -> Vec<RobotId> { n.iter().map(|n| t.get(n).unwrap()).collect() };
+        assert_eq!(
+            (names.receiver(), names.sender(), names.neighbors()),
+            (
+                t.get("r2").unwrap(),
+                t.get("r1").unwrap(),
+                &ids(&["r3", "r2"])[..]
+            )
+        );
+        // Off the air (no receiver named) it is the robot's own copy.
+        assert!(names.resolve(&t, "r2", &copy("r1", "", &[])));
+        assert!(names.neighbors().is_empty());
+        for (sender, receiver, neighbors) in [
+            ("r1", "r3", &[][..]), // another robot's copy
+            ("r2", "r2", &[]),     // the receiver's own
+            ("", "r2", &[]),       // no sender
+            ("r4", "r2", &[]),     // a sender the table lacks
+            ("r1", "r2", &["r4"]), // a neighbour it lacks
+        ] {
+            let msg = copy(sender, receiver, neighbors);
+            let aside = super::super::set_aside("r2", &msg).is_some();
+            assert!(!names.resolve(&t, "r2", &msg), "{msg:?}");
+            assert_eq!(
+                names.start(&t, "r2", sender.as_bytes(), receiver.as_bytes()),
+                !aside && sender != "r4",
+                "{msg:?}"
+            );
+        }
+        // A robot the table lacks receives nothing resolved.
+        assert!(!names.resolve(&t, "r9", &copy("r1", "", &[])));
     }
 }

@@ -16,6 +16,7 @@ mod info;
 mod mappings;
 mod mcap_losses;
 mod mcap_round_trip;
+mod names_as_ids;
 mod python_peer;
 mod realdata;
 mod ros1_losses;
