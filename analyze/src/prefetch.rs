@@ -8,6 +8,19 @@
 //!
 //! A prefetch is a hint: it reads nothing and changes no result.
 
+/// From this many robots a team's detector state no longer stays in the
+/// caches, and asking for it ahead pays; with fewer it stays there, and the
+/// hints only cost (BENCHMARKS.md, *Large fleets*: alternating A/Bs with and
+/// without them, 10 robots slower with them, 30 the same, 100 over 600 s
+/// faster).
+const FROM_ROBOTS: usize = 50;
+
+/// Whether a team of `robots` is asked for its state ahead.
+#[inline]
+pub(crate) fn pays(robots: usize) -> bool {
+    robots >= FROM_ROBOTS
+}
+
 /// Asks for every cache line of `value` to be loaded.
 #[inline]
 pub(crate) fn lines_of<T>(value: &T) {
@@ -41,4 +54,26 @@ fn line(at: usize) {
     }
     #[cfg(not(target_arch = "x86_64"))]
     let _ = at;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hints_on_any_value_read_and_change_nothing() {
+        let lines = [7u64; 100];
+        lines_of(&lines);
+        first_line_of(&lines);
+        lines_of(&());
+        lines_of(&lines[99]);
+        assert_eq!(lines, [7u64; 100]);
+    }
+
+    #[test]
+    fn large_teams_only_are_asked_for_ahead() {
+        // The team sizes BENCHMARKS.md's A/Bs measured.
+        assert!(!pays(10) && !pays(30));
+        assert!(pays(100));
+    }
 }

@@ -340,10 +340,12 @@ impl OnLane {
 
 impl Forensic {
     /// [`Forensic::feed`] of each item in turn, each received copy's state
-    /// asked for some items before it is replayed ([`crate::prefetch`]).
+    /// asked for some items before it is replayed on a large team
+    /// ([`crate::prefetch`]).
     fn feed_all(&mut self, items: &[Item]) {
+        let ahead = crate::prefetch::pays(self.observers.len());
         for (k, item) in items.iter().enumerate() {
-            if let Some(ahead) = items.get(k + AHEAD) {
+            if let Some(ahead) = items.get(k + AHEAD).filter(|_| ahead) {
                 if ahead.kind == Kind::Received {
                     self.prefetch(ahead.receiver, &ahead.packet);
                 }

@@ -275,8 +275,12 @@ impl Replay {
     /// Asks for the state a received broadcast's replay will read, some
     /// records before it comes (a cache hint, `analyze/src/prefetch.rs`):
     /// `near` for one a few records ahead, whose first lines were asked for
-    /// before, else one further ahead. A hint only: nothing changes.
+    /// before, else one further ahead. A hint only: nothing changes. Asked
+    /// for on large teams only, whose state the caches do not hold.
     pub fn prefetch(&self, names: &ResolvedBroadcast, near: bool) {
+        if !crate::prefetch::pays(self.observers.len()) {
+            return;
+        }
         if let Some(o) = self.observers.get(names.receiver as usize) {
             o.prefetch(names.sender, &names.neighbors, None, near);
         }
