@@ -466,29 +466,54 @@ fn probe_opening(
 /// clocks, one (or two) for the timing rule and the noise (each stops as
 /// soon as it knows). With `threaded`, the timing rules' replays share two
 /// threads ([`TimingProbe::push_all`]), and with a `lane` the records are
-/// read there; the opening found is the same.
+/// read there; the opening found is the same. The opening is probed with
+/// the detector set-up `setup` gives, which is resolved beside the clocks'
+/// pass when `threaded` (most of it is the MRE distribution, a computation
+/// of tens of milliseconds that needs no log); it is given back with the
+/// opening, which has not been applied to it.
 pub fn opening_of_files(
     sources: &[LogSource],
     decoding: &Decoding,
-    setup: &DetectorSetup,
+    setup: impl Fn() -> Result<DetectorSetup> + Sync,
     profile: Profile,
     info: &LogInfo,
     (threaded, lane): (bool, Option<&Lane>),
-) -> Result<Opening> {
-    let mut probe = ClockProbe::default();
-    let mut start_ns = None;
-    // A short pass: read here, where a lane would read batches ahead for
-    // nothing.
-    each_event(sources, decoding, |log_time_ns, event| {
-        start_ns = Some(start_ns.map_or(log_time_ns, |s: u64| s.min(log_time_ns)));
-        Ok(match event.clock() {
-            Some((owner, stamp)) => {
-                probe.push(owner, stamp.as_nanos(), log_time_ns, CLOCK_MESSAGES)
+) -> Result<(DetectorSetup, Opening)> {
+    let clock_pass = || -> Result<(ClockMap, Option<u64>)> {
+        let mut probe = ClockProbe::default();
+        let mut start_ns = None;
+        // A short pass: read here, where a lane would read batches ahead
+        // for nothing.
+        each_event(sources, decoding, |log_time_ns, event| {
+            start_ns = Some(start_ns.map_or(log_time_ns, |s: u64| s.min(log_time_ns)));
+            Ok(match event.clock() {
+                Some((owner, stamp)) => {
+                    probe.push(owner, stamp.as_nanos(), log_time_ns, CLOCK_MESSAGES)
+                }
+                None => true,
+            })
+        })?;
+        Ok((probe.finish(), start_ns))
+    };
+    let resolve = &setup;
+    let (setup, first) = std::thread::scope(|s| {
+        let beside = threaded.then(|| {
+            (std::thread::Builder::new().name("meshwatch-setup".into()))
+                .spawn_scoped(s, resolve)
+                .ok()
+        });
+        match beside.flatten() {
+            Some(handle) => {
+                let first = clock_pass();
+                let setup = (handle.join()).unwrap_or_else(|p| std::panic::resume_unwind(p));
+                (setup, first)
             }
-            None => true,
-        })
-    })?;
-    let clocks = probe.finish();
+            // One thread, or none to be had: one after the other.
+            None => (resolve(), clock_pass()),
+        }
+    });
+    let setup = setup?;
+    let (clocks, start_ns) = first?;
     let robots = RobotTable::new(&info.robots);
     let log = ReplayOptions {
         clocks: clocks.clone(),
@@ -496,7 +521,7 @@ pub fn opening_of_files(
         ..ReplayOptions::default()
     };
     let (timing, noise) = match start_ns {
-        Some(start) => probe_opening(setup, profile, &robots, start, &log, |mut p| {
+        Some(start) => probe_opening(&setup, profile, &robots, start, &log, |mut p| {
             each_batch(sources, decoding, lane, |events| {
                 Ok(p.push_all(events, threaded))
             })?;
@@ -504,12 +529,13 @@ pub fn opening_of_files(
         })?,
         None => (None, NoiseFit::resolve(&setup.mission, None)),
     };
-    Ok(Opening {
+    let opening = Opening {
         clocks,
         timing,
         noise: Some(noise),
         start_ns,
-    })
+    };
+    Ok((setup, opening))
 }
 
 /// The opening of a recording decoded into memory.

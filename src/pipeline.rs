@@ -302,14 +302,14 @@ fn analyze_inner(
     if let Some(d) = drawing.as_deref() {
         d.check_observer(&info.robots)?;
     }
-    let mut setup = options.mission.setup(&info, &[])?;
     let profile = options.mission.profile(&info)?;
     // What the replay must know first: the robots' clocks, and the timing
-    // rule when the mission leaves it to the log.
-    let opening = opening_of_files(
+    // rule when the mission leaves it to the log; the detectors' set-up is
+    // resolved meanwhile.
+    let (mut setup, opening) = opening_of_files(
         logs,
         &decoding,
-        &setup,
+        || options.mission.setup(&info, &[]),
         profile,
         &info,
         (options.threaded(), lanes.read.as_ref()),
