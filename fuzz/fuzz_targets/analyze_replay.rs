@@ -68,9 +68,16 @@ fn analyze(path: &Path) -> anyhow::Result<()> {
     let logs = [LogSource::path(path)];
     let decoding = load::Decoding::default();
     let (mut reader, info) = load::open_log(&logs, &decoding)?;
-    let mut setup = setup_of(&info)?;
+    let resolved = setup_of(&info)?;
     let profile = mission::MissionOptions::default().profile(&info)?;
-    let opening = load::opening_of_files(&logs, &decoding, &setup, profile, &info, (true, None))?;
+    let (mut setup, opening) = load::opening_of_files(
+        &logs,
+        &decoding,
+        || Ok(resolved.clone()),
+        profile,
+        &info,
+        (true, None),
+    )?;
     opening.apply(&mut setup);
     let opening_start = opening.start_ns;
     let setup = Arc::new(setup);
