@@ -222,10 +222,11 @@ impl Record {
     /// the table the reader was given ([`crate::LogReader::resolve_names_in`]),
     /// when the reader resolved them as it decoded: then the message's
     /// `sender`, `receiver` and `neighbors` are empty, and these are its
-    /// names. `None` for every other record, and for a broadcast whose
-    /// names the table did not all have, or that a replay sets aside (no
-    /// sender, the receiver's own, another robot's copy): its names are in
-    /// the message, as strings.
+    /// names. `None` for every other record, for a broadcast whose names
+    /// the table did not all have or that a replay sets aside (no sender,
+    /// the receiver's own, another robot's copy), and for one read through
+    /// a mapping or from a ROS 1 bag: its names are in the message, as
+    /// strings.
     pub fn resolved_names(&self) -> Option<&ResolvedBroadcast> {
         self.names.get()
     }
