@@ -26,6 +26,12 @@ pub(crate) struct VizArgs {
     /// Also draw every pair's residuals r_ij (a larger file).
     #[arg(long)]
     pub residuals: bool,
+    /// Write the .rrd without its footer (the manifest of its chunks, which
+    /// is held in memory until the end): memory flat in the log's length,
+    /// for very long logs; `rerun rrd optimize` adds the manifest afterwards,
+    /// which the viewer needs to read the file at random.
+    #[arg(long, requires = "rrd")]
+    pub rrd_without_footer: bool,
 }
 
 impl VizArgs {
@@ -60,6 +66,7 @@ impl VizArgs {
         let options = DrawOptions {
             observer: self.observer.clone(),
             residuals: self.residuals,
+            without_footer: self.rrd_without_footer,
         };
         Some(Drawing::new(
             self.sinks(),

@@ -161,6 +161,7 @@ pub(crate) fn analyze(req: AnalyzeRequest) -> Result<Analyzed> {
             DrawOptions {
                 observer: req.observer.clone(),
                 residuals: req.residuals,
+                ..DrawOptions::default()
             },
         )
     });

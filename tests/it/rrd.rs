@@ -222,6 +222,46 @@ fn rerun_rrd_verify_accepts_the_rrd_of_every_sample_log() {
 }
 
 #[test]
+fn an_rrd_without_its_footer_holds_the_same_drawing_and_verifies_once_optimized() {
+    let dir = scratch("rrd_without_footer");
+    let log = sample("paper_sim_n10");
+    let (with, _) = analyze_to_rrd(&dir, "with", &log);
+    let (without, _) = analyze_to_rrd_with(&dir, "without", &log, &["--rrd-without-footer"]);
+    let Some(python) = python() else { return };
+    let drawn = digest(&python, &with);
+    assert!(!drawn.is_empty());
+    assert_eq!(drawn, digest(&python, &without), "the drawing differs");
+    let rerun = python.with_file_name("rerun");
+    let rrd = |args: &[&str], file: &Path| {
+        Command::new(&rerun)
+            .arg("rrd")
+            .args(args)
+            .arg(file)
+            .output()
+            .expect("rerun runs")
+    };
+    // Without its manifest, `rerun rrd verify` refuses the file, saying so...
+    let refused = rrd(&["verify"], &without);
+    let said = String::from_utf8_lossy(&refused.stderr) + String::from_utf8_lossy(&refused.stdout);
+    assert!(
+        !refused.status.success() && said.contains("footer"),
+        "{said}"
+    );
+    // ...and `rerun rrd optimize` (what --help says to run) writes it back.
+    let optimized = dir.join("optimized.rrd");
+    let out = rrd(&["optimize"], &without);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    std::fs::write(&optimized, &out.stdout).unwrap();
+    run_ok(Command::new(&rerun).args(["rrd", "verify"]).arg(&optimized));
+    // Its chunks compacted, its drawing the same.
+    assert_eq!(drawn, digest(&python, &optimized), "optimized, it differs");
+}
+
+#[test]
 fn view_without_a_viewer_on_path_says_how_to_install_one() {
     let dir = scratch("rrd_no_viewer");
     let out = meshwatch()

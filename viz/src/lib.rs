@@ -21,7 +21,7 @@
 //! ```no_run
 //! # fn demo(input: &meshwatch_viz::DrawInput<'_>) -> Result<(), meshwatch_viz::VizError> {
 //! use meshwatch_viz::{draw, DrawOptions, Sink};
-//! let options = DrawOptions { observer: Some("robot7".into()), residuals: false };
+//! let options = DrawOptions { observer: Some("robot7".into()), ..DrawOptions::default() };
 //! let stats = draw(input, Sink::Rrd("run.rrd".into()), &options)?;
 //! println!("{} entities, first view: {}'s alarm rates", stats.entities, stats.observer);
 //! # Ok(()) }
@@ -142,6 +142,12 @@ pub struct DrawOptions {
     pub observer: Option<String>,
     /// Also draw every pair's residuals `r_ij` (a larger file).
     pub residuals: bool,
+    /// Write an `.rrd` without its footer, the manifest of every chunk that
+    /// Rerun's file sink holds in memory until the file is finished: the
+    /// drawing's memory then stays flat in the log's length (BENCHMARKS.md,
+    /// *Memory*), but the viewer cannot read the file at random until
+    /// `rerun rrd optimize` adds the manifest. Only for [`Sink::Rrd`].
+    pub without_footer: bool,
 }
 
 /// What a drawing sent.
@@ -331,6 +337,7 @@ impl Drawing {
             name: &self.name,
             start_ns,
             robots: robots.names(),
+            footer: !self.options.without_footer,
         };
         let mut streams = Vec::with_capacity(self.sinks.len());
         for s in &self.sinks {

@@ -6,6 +6,7 @@ use std::time::Duration;
 
 use meshwatch_ingest::AtomicFile;
 
+use rerun::sink::{FileSink, FileSinkOptions};
 use rerun::{RecordingStream, RecordingStreamBuilder, RecordingStreamError, SpawnError};
 
 use crate::VizError;
@@ -58,7 +59,17 @@ impl Sink {
         match self {
             Sink::Rrd(dest) => {
                 let file = AtomicFile::new(dest);
-                let rec = builder.save(file.path()).map_err(|e| match e {
+                let saved = if head.footer {
+                    builder.save(file.path())
+                } else {
+                    let options = FileSinkOptions {
+                        write_footer: false,
+                    };
+                    FileSink::with_options(file.path(), options)
+                        .map_err(RecordingStreamError::from)
+                        .and_then(|sink| builder.set_sinks((sink,)))
+                };
+                let rec = saved.map_err(|e| match e {
                     RecordingStreamError::FileSink(source) => VizError::Io {
                         what: format!("creating {}", file.path().display()),
                         source: std::io::Error::other(source.to_string()),
@@ -151,6 +162,8 @@ pub(crate) struct Head<'a> {
     /// Log time of the log's first message, ns since the epoch.
     pub start_ns: u64,
     pub robots: &'a [String],
+    /// Whether an `.rrd` ends with its footer ([`crate::DrawOptions::without_footer`]).
+    pub footer: bool,
 }
 
 /// A recording id that is a function of the log: the same log gives the
