@@ -569,9 +569,10 @@ fn for_each_record(
 /// Records a reading lane hands over at a time.
 const AHEAD_BATCH: usize = 512;
 
-/// The received broadcasts' names of a batch, resolved on the reading
-/// lane, where the records are in its cache, in the table the replay is
-/// made with: the replay's thread then looks up no name.
+/// The received broadcasts' names of a batch that the reader did not read
+/// as ids (a mapping's, a ROS 1 bag's), resolved on the reading lane, where
+/// the records are in its cache, in the table the replay is made with: the
+/// replay's thread then looks up no name.
 struct Resolver {
     table: Arc<RobotTable>,
     roles: Roles,
@@ -584,9 +585,9 @@ impl Resolver {
     fn resolve(&mut self, records: &[meshwatch_ingest::Record], out: &mut Resolved) {
         out.resize_with(records.len(), Default::default);
         for (r, (ok, names)) in records.iter().zip(out.iter_mut()) {
-            if let Some(ids) = r.resolved_names() {
-                names.clone_from(ids);
-                *ok = true;
+            // Read as ids already: the record holds them.
+            if r.resolved_names().is_some() {
+                *ok = false;
                 continue;
             }
             *ok = match (self.roles.of(&r.topic), &r.message) {
@@ -620,7 +621,10 @@ fn read_on(
     };
     let (mut reader, end) =
         crate::load::batches_on(lane, reader, AHEAD_BATCH, prepare, |records, resolved| {
-            let names = |k: usize| resolved.get(k).and_then(|(ok, n)| ok.then_some(n));
+            let names = |k: usize| {
+                let read = records.get(k).and_then(|r| r.resolved_names());
+                read.or_else(|| resolved.get(k).and_then(|(ok, n)| ok.then_some(n)))
+            };
             for (k, record) in records.iter().enumerate() {
                 f(Item {
                     record,
