@@ -422,15 +422,16 @@ fn candidate_rules(setup: &DetectorSetup) -> Vec<Timing> {
     }
 }
 
-/// The opening found by replaying it under the candidate rules with
-/// `replay_opening` (a probe in, the probe fed out), twice when the noise
+/// The opening found by replaying it under the candidate rules, in up to
+/// `replays` replays ([`TimingProbe::new`]), with `replay_opening` (a
+/// probe in, the probe fed out), twice when the noise
 /// measured is far from the noise the first probe ran under: the odometry
 /// profile's neighbour sets are inferred against the velocity spread.
 fn probe_opening(
     setup: &DetectorSetup,
     profile: Profile,
     robots: &RobotTable,
-    start_ns: u64,
+    (start_ns, replays): (u64, usize),
     log: &ReplayOptions,
     mut replay_opening: impl FnMut(TimingProbe) -> Result<TimingProbe>,
 ) -> Result<(Option<TimingFit>, NoiseFit)> {
@@ -439,7 +440,7 @@ fn probe_opening(
     let mut probed = setup.clone();
     let mut result = None;
     for _ in 0..2 {
-        let probe = TimingProbe::new(&probed, profile, robots, start_ns, log, &rules);
+        let probe = TimingProbe::new(&probed, profile, robots, start_ns, log, (&rules, replays));
         let (fit, spread) = replay_opening(probe)?.finish();
         let noise = NoiseFit::resolve(&setup.mission, spread);
         let far = {
@@ -464,8 +465,9 @@ fn probe_opening(
 
 /// The opening of recordings read from their files: one short pass for the
 /// clocks, one (or two) for the timing rule and the noise (each stops as
-/// soon as it knows). With `threaded`, the timing rules' replays share two
-/// threads ([`TimingProbe::push_all`]), and with a `lane` the records are
+/// soon as it knows). With `threaded`, the timing rules are formed in two
+/// replays on two threads ([`TimingProbe::push_all`]), else in one; with a
+/// `lane` the records are
 /// read there; the opening found is the same. The opening is probed with
 /// the detector set-up `setup` gives, which is resolved beside the clocks'
 /// pass when `threaded` (most of it is the MRE distribution, a computation
@@ -521,12 +523,15 @@ pub fn opening_of_files(
         ..ReplayOptions::default()
     };
     let (timing, noise) = match start_ns {
-        Some(start) => probe_opening(&setup, profile, &robots, start, &log, |mut p| {
-            each_batch(sources, decoding, lane, |events| {
-                Ok(p.push_all(events, threaded))
-            })?;
-            Ok(p)
-        })?,
+        Some(start) => {
+            let replays = if threaded { 2 } else { 1 };
+            probe_opening(&setup, profile, &robots, (start, replays), &log, |mut p| {
+                each_batch(sources, decoding, lane, |events| {
+                    Ok(p.push_all(events, threaded))
+                })?;
+                Ok(p)
+            })?
+        }
         None => (None, NoiseFit::resolve(&setup.mission, None)),
     };
     let opening = Opening {
@@ -555,8 +560,13 @@ pub fn opening_in_memory(log: &Loaded, setup: &DetectorSetup, profile: Profile) 
         transforms: log.info.has_transforms,
         ..ReplayOptions::default()
     };
-    let (timing, noise) =
-        probe_opening(setup, profile, &robots, log.start_ns, &options, |mut p| {
+    let (timing, noise) = probe_opening(
+        setup,
+        profile,
+        &robots,
+        (log.start_ns, 1),
+        &options,
+        |mut p| {
             for (e, &t) in log.events.iter().zip(&log.log_times) {
                 if let Some(e) = e.event() {
                     if !p.push(e, t) {
@@ -565,8 +575,9 @@ pub fn opening_in_memory(log: &Loaded, setup: &DetectorSetup, profile: Profile) 
                 }
             }
             Ok(p)
-        })
-        .expect("an in-memory opening cannot fail");
+        },
+    )
+    .expect("an in-memory opening cannot fail");
     Opening {
         clocks,
         timing,

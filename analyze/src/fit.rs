@@ -18,7 +18,7 @@
 
 use serde::Serialize;
 
-use crate::observer::{PairSample, ELEMENTS};
+use crate::observer::ELEMENTS;
 
 /// Residuals of a pair's opening that are kept: 30 s at 10 Hz.
 pub(crate) const OPENING: usize = 300;
@@ -75,19 +75,31 @@ pub struct OpeningStats {
     /// CUSIGN alarms (both signs).
     pub alarms: [u64; 4],
     last_sign: [i8; 4],
-    /// `|r|` per element, for a spread that a few wild residuals (a filter
-    /// still converging) do not move.
-    abs: [Vec<f64>; 4],
-    /// Positive residuals and sign switches per element in each block of
-    /// [`BLOCK`].
-    blocks: Vec<[u16; 4]>,
-    block_switches: Vec<[u16; 4]>,
-    block_alarms: Vec<[u16; 4]>,
+    /// `|r|` of the four elements of each residual, for a spread that a few
+    /// wild residuals (a filter still converging) do not move. A residual's
+    /// four side by side, and the block's counts together, so that adding
+    /// one writes two lines besides the pair's own: a probe of a hundred
+    /// robots adds to thousands of pairs' openings, which no cache holds.
+    abs: Vec<[f64; 4]>,
+    /// Each block of [`BLOCK`] residuals' counts.
+    blocks: Vec<Block>,
+}
+
+/// One block's counts per element.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Block {
+    /// Positive residuals.
+    positive: [u16; 4],
+    /// Sign switches.
+    switches: [u16; 4],
+    /// CUSIGN alarms.
+    alarms: [u16; 4],
 }
 
 impl OpeningStats {
-    /// Adds a residual, up to `cap` of them; false once the opening is full.
-    pub fn add(&mut self, s: &PairSample, cap: usize) -> bool {
+    /// Adds a residual, with whether CUSIGN alarmed (either sign) on each
+    /// element, up to `cap` of them; false once the opening is full.
+    pub fn add(&mut self, residual: &[f64; 4], alarms: [bool; 4], cap: usize) -> bool {
         if self.n as usize >= cap {
             return false;
         }
@@ -95,37 +107,31 @@ impl OpeningStats {
             // A hundred robots have ten thousand pairs in each bank: grown
             // by doubling, the spreads would hold 512 of the 300 an opening
             // keeps (BENCHMARKS.md, *Memory*).
-            for abs in &mut self.abs {
-                abs.reserve_exact(cap.min(OPENING));
-            }
+            self.abs.reserve_exact(cap.min(OPENING));
         }
         if (self.n as usize).is_multiple_of(BLOCK) {
-            self.blocks.push([0; 4]);
-            self.block_switches.push([0; 4]);
-            self.block_alarms.push([0; 4]);
+            self.blocks.push(Block::default());
         }
         self.n += 1;
         let block = self.blocks.last_mut().expect("pushed above");
-        let block_switches = self.block_switches.last_mut().expect("pushed above");
-        let block_alarms = self.block_alarms.last_mut().expect("pushed above");
         for q in 0..4 {
-            let r = s.residual[q];
+            let r = residual[q];
             let sign = (r > 0.0) as i8 - (r < 0.0) as i8;
             self.positive[q] += (sign > 0) as u64;
-            block[q] += (sign > 0) as u16;
+            block.positive[q] += (sign > 0) as u16;
             if sign != 0 {
                 let switched = self.last_sign[q] == -sign;
                 self.switches[q] += switched as u64;
-                block_switches[q] += switched as u16;
+                block.switches[q] += switched as u16;
                 self.last_sign[q] = sign;
             }
             self.sum[q] += r;
             self.sum_sq[q] += r * r;
-            let alarm = s.alarm_plus[q] || s.alarm_minus[q];
+            let alarm = alarms[q];
             self.alarms[q] += alarm as u64;
-            block_alarms[q] += alarm as u16;
-            self.abs[q].push(r.abs());
+            block.alarms[q] += alarm as u16;
         }
+        self.abs.push(residual.map(f64::abs));
         true
     }
 
@@ -141,16 +147,22 @@ impl OpeningStats {
     /// when that block is complete.
     pub fn block_sign_z2(&self, b: usize, q: usize) -> Option<f64> {
         let complete = (self.n as usize) >= (b + 1) * BLOCK;
-        let positive = self.blocks.get(b).filter(|_| complete)?[q] as f64;
+        let positive = self.blocks.get(b).filter(|_| complete)?.positive[q] as f64;
         let n = BLOCK as f64;
         Some((2.0 * positive - n).powi(2) / n)
     }
 
-    /// The share of residuals of element `q` that `counts` (one of the
-    /// per-block counts) counted over the blocks `from..to` (the last
+    /// The share of residuals of element `q` that `count` (one of a
+    /// block's counts) counted over the blocks `from..to` (the last
     /// possibly incomplete), with the number of residuals.
-    fn block_share(&self, counts: &[[u16; 4]], from: usize, to: usize, q: usize) -> (f64, f64) {
-        let counted: u64 = counts[from..to].iter().map(|b| b[q] as u64).sum();
+    fn block_share(
+        &self,
+        count: fn(&Block) -> &[u16; 4],
+        (from, to): (usize, usize),
+        q: usize,
+    ) -> (f64, f64) {
+        let blocks = &self.blocks[from..to];
+        let counted: u64 = blocks.iter().map(|b| count(b)[q] as u64).sum();
         let n = ((to * BLOCK).min(self.n as usize) - from * BLOCK) as f64;
         (counted as f64 / n.max(1.0), n)
     }
@@ -158,23 +170,23 @@ impl OpeningStats {
     /// The share of positive residuals of element `q` over the blocks
     /// `from..to`, with its count.
     fn share(&self, from: usize, to: usize, q: usize) -> (f64, f64) {
-        self.block_share(&self.blocks, from, to, q)
+        self.block_share(|b| &b.positive, (from, to), q)
     }
 
     /// The share of sign switches of element `q` over the blocks `from..to`.
     fn switch_share(&self, from: usize, to: usize, q: usize) -> (f64, f64) {
-        self.block_share(&self.block_switches, from, to, q)
+        self.block_share(|b| &b.switches, (from, to), q)
     }
 
     /// CUSIGN alarms per residual of element `q` over the blocks `from..to`.
     fn alarm_share(&self, from: usize, to: usize, q: usize) -> (f64, f64) {
-        self.block_share(&self.block_alarms, from, to, q)
+        self.block_share(|b| &b.alarms, (from, to), q)
     }
 
     /// The median `|r|` of element `q` over `0.6745`: the standard deviation
     /// of a normal residual, robust to outliers.
     pub fn robust_sd(&self, q: usize) -> f64 {
-        robust_sd(&self.abs[q])
+        median_over_normal(self.abs.iter().map(|a| a[q]).collect())
     }
 
     /// The mean of element `q`.
@@ -186,10 +198,14 @@ impl OpeningStats {
 /// The median of `abs` (absolute residuals) over `0.6745`: the standard
 /// deviation of a normal residual, robust to outliers; NaN for none.
 pub(crate) fn robust_sd(abs: &[f64]) -> f64 {
-    if abs.is_empty() {
+    median_over_normal(abs.to_vec())
+}
+
+/// [`robust_sd`] of the values `v`, reordered.
+fn median_over_normal(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
         return f64::NAN;
     }
-    let mut v = abs.to_vec();
     let mid = v.len() / 2;
     v.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
     v[mid] / 0.674_489_75

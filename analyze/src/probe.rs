@@ -1,8 +1,12 @@
 //! Which timing rule a log follows, found from the residuals of its opening
 //! (docs/model.md, *Prediction and residual*).
 //!
-//! The opening of the log is replayed once per candidate rule
-//! ([`Timing::ALL`]), detectors running but deciding nothing. Under the rule
+//! The opening of the log is replayed under every candidate rule
+//! ([`Timing::ALL`]), detectors running but deciding nothing. The rules
+//! change nothing but the residuals there, so one replay forms them under
+//! several rules at once ([`ReplayOptions::also_under`]): the opening is
+//! replayed once per thread the probe runs on, not once per rule (once per
+//! rule in the odometry profile, whose broadcasts the rule builds). Under the rule
 //! the robots really followed, the residuals are the Kalman filter's
 //! innovations (eq:update_residual_distribution), so their signs are fair
 //! (eq:binomial_probs); under a wrong one the prediction misses what the
@@ -21,7 +25,7 @@ use std::sync::Arc;
 
 use serde::Serialize;
 
-use crate::fit::MIN_SAMPLES;
+use crate::fit::{OpeningStats, MIN_SAMPLES};
 use crate::model::timing::Timing;
 use crate::noise::measured_spread;
 use crate::replay::{LogEvent, Profile, Replay, ReplayOptions, ResolvedBroadcast, RobotTable};
@@ -69,7 +73,11 @@ pub struct TimingFit {
 
 /// The opening of a log replayed under every rule.
 pub struct TimingProbe {
-    replays: Vec<(Timing, Replay)>,
+    /// The replays the rules are formed in; the first one's own rule is the
+    /// first rule, whose replay times the opening.
+    replays: Vec<Replay>,
+    /// Each candidate rule, and the replay it is formed in.
+    rules: Vec<(Timing, usize)>,
     /// The table the replays were made with, in which [`push_all`]
     /// resolves each received broadcast's names once for every rule's
     /// replay ([`Replay::push_received_at`]).
@@ -91,39 +99,49 @@ pub struct TimingProbe {
 impl TimingProbe {
     /// A probe of a log whose first message was logged at `start_ns`, under
     /// the candidate `rules` (every rule, [`Timing::ALL`], when the mission
-    /// leaves it to the log). Of `log`, the replay options the log asks for
-    /// (its clocks, whether it has transforms) are taken.
+    /// leaves it to the log), formed in up to `replays` replays of the
+    /// opening (the threads [`push_all`](Self::push_all) may use: two
+    /// share the rules between two threads; as many as there are rules
+    /// give each its own replay, which is the same fit). Of `log`, the
+    /// replay options the log asks for (its clocks, whether it has
+    /// transforms) are taken.
     pub fn new(
         setup: &DetectorSetup,
         profile: Profile,
         robots: &RobotTable,
         start_ns: u64,
         log: &ReplayOptions,
-        rules: &[Timing],
+        (rules, replays): (&[Timing], usize),
     ) -> Self {
-        let options = ReplayOptions {
-            probe: true,
-            clocks: log.clocks.clone(),
-            transforms: log.transforms,
-            ..ReplayOptions::default()
+        // The odometry profile's broadcasts are built by the rule: one
+        // replay each.
+        let groups = match profile {
+            Profile::Received => replays.clamp(1, rules.len().max(1)),
+            Profile::Odometry => rules.len(),
         };
-        let replays = rules
-            .iter()
-            .map(|&rule| {
+        let mut formed_in = Vec::with_capacity(rules.len());
+        let replays = (0..groups)
+            .map(|g| {
+                // Contiguous shares, the larger ones last: the first
+                // replay's thread also reads the records and checks the fit.
+                let share = |g: usize| g * rules.len() / groups;
+                let group = &rules[share(g)..share(g + 1)];
+                formed_in.extend(group.iter().map(|&rule| (rule, g)));
                 let mut s = setup.clone();
-                s.timing = rule;
-                let replay = Replay::new(
-                    Arc::new(s),
-                    profile,
-                    robots.clone(),
-                    start_ns,
-                    options.clone(),
-                );
-                (rule, replay)
+                s.timing = group[0];
+                let options = ReplayOptions {
+                    probe: true,
+                    clocks: log.clocks.clone(),
+                    transforms: log.transforms,
+                    also_under: group[1..].to_vec(),
+                    ..ReplayOptions::default()
+                };
+                Replay::new(Arc::new(s), profile, robots.clone(), start_ns, options)
             })
             .collect();
         TimingProbe {
             replays,
+            rules: formed_in,
             table: robots.clone(),
             names: Vec::new(),
             first: None,
@@ -148,7 +166,7 @@ impl TimingProbe {
     /// One record to every rule's replay, on this thread, by its `names`
     /// when they resolved ([`feed`]).
     fn push_one(&mut self, event: (LogEvent<'_>, u64), names: &(bool, ResolvedBroadcast)) {
-        for (_, r) in &mut self.replays {
+        for r in &mut self.replays {
             feed(r, event, names);
         }
         self.pushed();
@@ -198,7 +216,6 @@ impl TimingProbe {
     ) -> usize {
         use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
         let (lead, rest) = self.replays.split_first_mut().expect("two replays or more");
-        let lead = &mut lead.1;
         // The lead, and reading the records, are this thread's share: the
         // follower takes the larger half of the others.
         let (mine, theirs) = rest.split_at_mut(rest.len().saturating_sub(1) / 2);
@@ -213,7 +230,7 @@ impl TimingProbe {
             loop {
                 let up_to = ready.load(Ordering::Acquire);
                 if done < up_to {
-                    for (_, r) in theirs.iter_mut() {
+                    for r in theirs.iter_mut() {
                         feed_all(r, &events[done..up_to], &names[done..up_to]);
                     }
                     done = up_to;
@@ -245,6 +262,12 @@ impl TimingProbe {
             }
             ready.store(n, Ordering::Release);
             ended.store(true, Ordering::Release);
+            // This thread's other replays while the follower catches up:
+            // waiting for it first would leave one core idle for as long
+            // as these take (a quarter of the opening with five rules).
+            for r in mine.iter_mut() {
+                feed_all(r, &events[..n], &names[..n]);
+            }
             if let Ok(f) = follower {
                 if let Err(panic) = f.join() {
                     std::panic::resume_unwind(panic);
@@ -252,12 +275,9 @@ impl TimingProbe {
             } else {
                 // No thread to be had: this one follows.
                 let mut theirs = theirs.lock().unwrap_or_else(|e| e.into_inner());
-                for (_, r) in theirs.iter_mut() {
+                for r in theirs.iter_mut() {
                     feed_all(r, &events[..n], &names[..n]);
                 }
-            }
-            for (_, r) in mine.iter_mut() {
-                feed_all(r, &events[..n], &names[..n]);
             }
             n
         })
@@ -269,14 +289,14 @@ impl TimingProbe {
         if self.settled {
             return true;
         }
-        match due(&self.replays[0].1, self.first, self.checked) {
+        match due(&self.replays[0], self.first, self.checked) {
             Due::No => false,
             Due::Stop => {
                 self.settled = true;
                 true
             }
             Due::Check => {
-                self.checked = self.replays[0].1.latest_s();
+                self.checked = self.replays[0].latest_s();
                 self.settled = self.fit().decided;
                 self.settled
             }
@@ -285,7 +305,7 @@ impl TimingProbe {
 
     /// After a record: the opening's window, by the first rule's replay.
     fn pushed(&mut self) {
-        pushed(&self.replays[0].1, &mut self.first, &mut self.last);
+        pushed(&self.replays[0], &mut self.first, &mut self.last);
     }
 
     /// The rule that fits best, with every rule's numbers; and the
@@ -293,41 +313,40 @@ impl TimingProbe {
     /// measured over ([`crate::measured_spread`]).
     pub fn finish(self) -> (TimingFit, Option<([f64; 2], usize)>) {
         let fit = self.fit();
-        let spread = self
-            .replays
-            .iter()
-            .find(|(rule, _)| *rule == fit.chosen)
-            .or(self.replays.first())
-            .and_then(|(_, replay)| measured_spread(replay.openings(), self.expected_alarms));
+        let k = (self.rules.iter().position(|(rule, _)| *rule == fit.chosen)).unwrap_or(0);
+        let spread = measured_spread(self.openings(k), self.expected_alarms);
         (fit, spread)
     }
 
+    /// The `k`-th rule's opening, pair by pair (none without rules).
+    fn openings(&self, k: usize) -> impl Iterator<Item = &OpeningStats> + '_ {
+        let replay = |&(rule, g): &(Timing, usize)| self.replays[g].openings_under(rule);
+        self.rules.get(k).and_then(replay).into_iter().flatten()
+    }
+
+    /// Each rule's fit ([`rule_fit`]) over `block`, in the rules' order.
+    fn rule_fits(&self, block: Option<usize>) -> Vec<RuleFit> {
+        (self.rules.iter().enumerate())
+            .map(|(k, (rule, _))| rule_fit(*rule, self.openings(k), block))
+            .collect()
+    }
+
     fn fit(&self) -> TimingFit {
-        let coinciding = self
-            .replays
-            .iter()
+        let coinciding = (self.rules.iter())
             .find(|(r, _)| *r == Timing::SameStep)
-            .is_some_and(|(_, replay)| {
-                let (all, coincident) = replay.lookups();
-                2 * coincident > all
-            });
+            .and_then(|&(rule, g)| self.replays[g].lookups_under(rule))
+            .is_some_and(|(all, coincident)| 2 * coincident > all);
         // The first block decides when the mesh moved in it; a later one
         // when it did not.
-        let blocks = self
-            .replays
-            .iter()
-            .flat_map(|(_, r)| r.openings())
+        let blocks = (0..self.rules.len())
+            .flat_map(|k| self.openings(k))
             .map(|s| s.n as usize / crate::fit::BLOCK)
             .max()
             .unwrap_or(0)
             .max(1);
         // The whole opening first: the most residuals, a filter's first
         // seconds diluted, an attack's pairs outvoted by the median.
-        let whole: Vec<RuleFit> = self
-            .replays
-            .iter()
-            .map(|(rule, replay)| rule_fit(*rule, replay, None))
-            .collect();
+        let whole = self.rule_fits(None);
         if let (rule, true) = choose(&whole, coinciding) {
             return TimingFit {
                 chosen: rule,
@@ -344,11 +363,7 @@ impl TimingProbe {
         let mut votes: Vec<(Timing, usize, Vec<RuleFit>)> = Vec::new();
         let mut first = None;
         for block in 0..blocks {
-            let fits: Vec<RuleFit> = self
-                .replays
-                .iter()
-                .map(|(rule, replay)| rule_fit(*rule, replay, Some(block)))
-                .collect();
+            let fits = self.rule_fits(Some(block));
             let (rule, settled) = choose(&fits, coinciding);
             if block == 0 {
                 first = Some((rule, fits.clone()));
@@ -440,10 +455,14 @@ fn pushed(lead: &Replay, first: &mut Option<f64>, last: &mut f64) {
 /// ([`crate::fit::BLOCK`] of them: the pairs' first seconds for block 0,
 /// before nearly any attack or task can have begun), or over each pair's
 /// whole opening (`None`).
-fn rule_fit(rule: Timing, replay: &Replay, block: Option<usize>) -> RuleFit {
+fn rule_fit<'a>(
+    rule: Timing,
+    openings: impl Iterator<Item = &'a OpeningStats>,
+    block: Option<usize>,
+) -> RuleFit {
     let mut z2 = Vec::new();
     let (mut n, mut positive) = (0u64, [0u64; 4]);
-    for stats in replay.openings() {
+    for stats in openings {
         for q in 0..4 {
             let z = match block {
                 Some(b) => stats.block_sign_z2(b, q),

@@ -44,10 +44,11 @@ use std::sync::Arc;
 pub use sink::{NoResidual, ObserverSink, PairSample};
 pub use verdict::{Evidence, Transition, Verdict, ELEMENTS};
 
+use crate::detect::cusign::Cusign;
 use crate::model::dynamics::DoubleIntegrator;
 use crate::model::position;
 use crate::model::springs::primary_control;
-use crate::model::timing::{History, Lookup};
+use crate::model::timing::{History, Lookup, Timing};
 use crate::model::{State, Vec2};
 use crate::motion::Motion;
 use crate::prefetch;
@@ -119,6 +120,24 @@ pub struct Observer {
     /// Neighbour look-ups made, and those that found a broadcast stamped at
     /// the very stamp of the vehicle predicted (coinciding stamps).
     lookups: (u64, u64),
+    /// The timing rules its residuals are also formed under, beside the
+    /// setup's ([`Observer::also_under`]).
+    beside: Vec<Beside>,
+}
+
+/// The residuals of one more timing rule, formed beside the setup's rule's
+/// in a probe ([`Observer::also_under`]): what differs between the replays
+/// of two rules when neither decides anything, the broadcasts being the
+/// same.
+#[derive(Clone, Debug)]
+struct Beside {
+    rule: Timing,
+    /// Per sender, CUSIGN per element under `rule`, as a replay under it
+    /// alone holds it: none before the pair's first residual under the rule
+    /// and after the pair restarts.
+    cusign: Vec<Option<[Cusign; 4]>>,
+    /// Neighbour look-ups under `rule`, as [`Observer::lookups`].
+    lookups: (u64, u64),
 }
 
 impl Observer {
@@ -133,7 +152,33 @@ impl Observer {
             record_samples: false,
             decide: true,
             lookups: (0, 0),
+            beside: Vec::new(),
         }
+    }
+
+    /// Also forms every residual under each of `rules`, beside the setup's
+    /// rule: each one's samples go to [`ObserverSink::sample_beside`] with
+    /// its index in `rules`, the same residuals and CUSIGN alarms as an
+    /// observer under that rule alone would emit. For a probe that scores
+    /// several rules in one replay ([`crate::TimingProbe`]): only with
+    /// `decide` off, where the residuals change nothing else, and only
+    /// where the rule does not change the broadcasts themselves (the
+    /// received profile: the odometry profile's are built by the rule).
+    pub fn also_under(&mut self, rules: &[Timing]) {
+        self.beside = rules
+            .iter()
+            .map(|&rule| Beside {
+                rule,
+                cusign: Vec::new(),
+                lookups: (0, 0),
+            })
+            .collect();
+    }
+
+    /// [`Observer::lookups`] under the `k`-th rule of
+    /// [`Observer::also_under`].
+    pub fn lookups_beside(&self, k: usize) -> Option<(u64, u64)> {
+        self.beside.get(k).map(|b| b.lookups)
     }
 
     /// The observing vehicle.
@@ -284,6 +329,7 @@ impl Observer {
             record_samples,
             decide,
             lookups,
+            beside,
         } = self;
         let (me, decide, record_samples) = (*me, *decide, *record_samples);
         let setup: &DetectorSetup = setup;
@@ -303,6 +349,11 @@ impl Observer {
                     transition(sink, pair, packet.stamp, me, j, Verdict::Trusted, ev);
                 }
                 pair.restart(setup);
+                for b in beside.iter_mut() {
+                    if let Some(c) = b.cusign.get_mut(j as usize) {
+                        *c = None;
+                    }
+                }
                 // What it was suspected of may be over (a task ended while out
                 // of range): the suspicion stands, to be settled by new evidence.
                 pair.reexamine = suspect && setup.mission.detector.no_way_back;
@@ -342,22 +393,20 @@ impl Observer {
             if dt > 1.5 * setup.dynamics.dt {
                 sink.no_residual(me, j, NoResidual::MissedBroadcast);
             } else {
+                let judged_on = inputs.unwrap_or(heard);
+                let (now, rule) = (packet.stamp, setup.timing);
                 match primary_control_of(
                     setup,
-                    inputs.unwrap_or(heard),
+                    rule,
+                    judged_on,
                     neighbor_positions,
                     lookups,
                     p,
-                    packet.stamp,
+                    now,
                 ) {
                     Err(why) => sink.no_residual(me, j, why),
                     Ok(control) => {
-                        let predicted = if (dt - setup.dynamics.dt).abs() < 1e-9 {
-                            setup.dynamics.step(&p.state, &control)
-                        } else {
-                            DoubleIntegrator::new(dt).step(&p.state, &control)
-                        };
-                        let r = packet.state - predicted;
+                        let r = packet.state - predict(setup, p, dt, &control);
                         for q in 0..4 {
                             let alarm = pair.cusign[q].update(r[q]);
                             pair.plus[q].update(alarm.plus);
@@ -367,6 +416,31 @@ impl Observer {
                         }
                         pair.samples += 1;
                         residual = Some([r[0], r[1], r[2], r[3]]);
+                    }
+                }
+                for (k, b) in beside.iter_mut().enumerate() {
+                    let positions = &mut *neighbor_positions;
+                    let Ok(control) = primary_control_of(
+                        setup,
+                        b.rule,
+                        judged_on,
+                        positions,
+                        &mut b.lookups,
+                        p,
+                        now,
+                    ) else {
+                        continue;
+                    };
+                    let r = packet.state - predict(setup, p, dt, &control);
+                    let d = &setup.mission.detector;
+                    let cusign = (Self::slot(&mut b.cusign, j))
+                        .get_or_insert_with(|| std::array::from_fn(|_| Cusign::new(d.tau)));
+                    let alarms = std::array::from_fn(|q| {
+                        let alarm = cusign[q].update(r[q]);
+                        alarm.plus || alarm.minus
+                    });
+                    if record_samples {
+                        sink.sample_beside(k, (me, j), &[r[0], r[1], r[2], r[3]], alarms);
                     }
                 }
             }
@@ -510,12 +584,13 @@ impl Observer {
 
 /// `u_ij(k)` of eq:neighbor_predict for the pending broadcast `p`: the
 /// primary control (eq:spring_force) from its neighbour set, the positions
-/// of those neighbours in the broadcasts its control used (by the setup's
-/// timing rule), its obstacles and the goal, as of `now` (the stamp of the
+/// of those neighbours in the broadcasts its control used (by the timing
+/// `rule`), its obstacles and the goal, as of `now` (the stamp of the
 /// broadcast that arrived). Why not, when one of them was not heard, or the
 /// log does not hold the one its control used ([`History::select_known`]).
 fn primary_control_of(
     setup: &DetectorSetup,
+    rule: Timing,
     heard: &[History],
     positions: &mut Vec<Vec2>,
     lookups: &mut (u64, u64),
@@ -523,7 +598,7 @@ fn primary_control_of(
     now: f64,
 ) -> Result<Vec2, NoResidual> {
     let dt = setup.dynamics.dt;
-    let window = setup.timing.window(p.stamp, dt);
+    let window = rule.window(p.stamp, dt);
     let eps = dt * 1e-3;
     positions.clear();
     for &h in &p.neighbors {
@@ -546,6 +621,16 @@ fn primary_control_of(
         positions.iter().copied(),
         p.obstacles.iter().copied(),
     ))
+}
+
+/// The state eq:neighbor_predict predicts from the pending broadcast `p`
+/// with `control`, `dt` s later (the model's own step at its period).
+fn predict(setup: &DetectorSetup, p: &Pending, dt: f64, control: &Vec2) -> State {
+    if (dt - setup.dynamics.dt).abs() < 1e-9 {
+        setup.dynamics.step(&p.state, control)
+    } else {
+        DoubleIntegrator::new(dt).step(&p.state, control)
+    }
 }
 
 /// How long a vehicle may be hidden with its alarm rates outside their

@@ -45,6 +45,20 @@ pub trait ObserverSink {
     fn sample(&mut self, _s: &PairSample) {}
     /// A broadcast that could not be used, with the reason.
     fn no_residual(&mut self, _observer: RobotId, _subject: RobotId, _reason: NoResidual) {}
+    /// A residual formed under the `k`-th of the rules the observer also
+    /// forms them under ([`Observer::also_under`]), of the pair
+    /// `(observer, subject)`, with whether CUSIGN alarmed (either sign) on
+    /// each element.
+    ///
+    /// [`Observer::also_under`]: super::Observer::also_under
+    fn sample_beside(
+        &mut self,
+        _k: usize,
+        _pair: (RobotId, RobotId),
+        _residual: &[f64; 4],
+        _alarms: [bool; 4],
+    ) {
+    }
 }
 
 /// Collects transitions only.

@@ -1,6 +1,8 @@
 //! The verdict state machine, scripted (see `crate::script`): each case is
 //! a few lines of broadcasts and the transitions the observer must make,
-//! checked both on [`super::Observer`] and through the replay.
+//! checked both on [`super::Observer`] and through the replay; and the
+//! residuals a probe forms under several timing rules at once, against an
+//! observer under each rule alone.
 
 use crate::script::{check, MISSION, NO_SIGNATURE};
 
@@ -166,4 +168,115 @@ fn two_observers_of_the_same_broadcasts_decide_alike_in_the_order_they_received_
         1.2 h j suspect->hidden signature
         ",
     );
+}
+
+/// Every residual an observer forms, by rule: the setup's first, then each
+/// one it also forms them under. Residuals as bits, to be compared exactly.
+#[derive(Default)]
+struct ByRule(Vec<Vec<([u64; 4], [bool; 4])>>);
+
+impl ByRule {
+    fn rule(&mut self, k: usize) -> &mut Vec<([u64; 4], [bool; 4])> {
+        if self.0.len() <= k {
+            self.0.resize_with(k + 1, Vec::new);
+        }
+        &mut self.0[k]
+    }
+}
+
+impl super::ObserverSink for ByRule {
+    fn sample(&mut self, s: &super::PairSample) {
+        let alarms = std::array::from_fn(|q| s.alarm_plus[q] || s.alarm_minus[q]);
+        self.rule(0).push((s.residual.map(f64::to_bits), alarms));
+    }
+
+    fn sample_beside(
+        &mut self,
+        k: usize,
+        _pair: (super::RobotId, super::RobotId),
+        residual: &[f64; 4],
+        alarms: [bool; 4],
+    ) {
+        self.rule(k + 1).push((residual.map(f64::to_bits), alarms));
+    }
+}
+
+#[test]
+fn residuals_formed_beside_the_setups_rule_are_an_observer_under_each_rule_alone() {
+    use super::{Observer, Packet};
+    use crate::model::timing::Timing;
+    use crate::{DetectorSetup, Mission};
+    use std::sync::Arc;
+
+    // Vehicle 0 observes 1, whose control used 2. Vehicle 2 ticks at a
+    // phase of its own with some jitter, so that each rule picks another of
+    // its broadcasts; one of them is lost (a missing record); 1 drifts off
+    // the model, so CUSIGN's test variables build up, and then falls silent
+    // past the restart gap, which restarts the pair.
+    let mut packets = Vec::new();
+    for k in 0..400u32 {
+        let t = k as f64 * 0.1;
+        let wobble = (k as f64 * 0.37).sin();
+        if k != 120 {
+            let t2 = t + 0.04 + 0.01 * wobble;
+            let p2 = [1.0 + 0.3 * (t2 * 0.5).sin(), 2.0 + 0.2 * t2, 0.15, 0.2];
+            packets.push((t2, 2, p2, vec![]));
+        }
+        if !(200..218).contains(&k) {
+            let drift = if k < 150 { 0.02 * t } else { 0.01 * wobble };
+            let p1 = [drift, 0.5 * (t * 0.3).cos(), 0.05 * wobble, -0.04];
+            packets.push((t, 1, p1, vec![2]));
+        }
+    }
+    packets.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let observe = |rule: Timing, also: &[Timing]| {
+        let mut setup = DetectorSetup::new(&Mission::default());
+        setup.timing = rule;
+        let mut o = Observer::new(0, Arc::new(setup));
+        o.decide = false;
+        o.record_samples = true;
+        o.also_under(also);
+        let mut sink = ByRule::default();
+        for (stamp, sender, state, neighbors) in &packets {
+            let packet = Packet {
+                sender: *sender,
+                stamp: *stamp,
+                state: (*state).into(),
+                neighbors: neighbors.clone(),
+                ..Packet::default()
+            };
+            o.receive(&packet, &mut sink);
+        }
+        let lookups = (0..=also.len())
+            .map(|k| match k {
+                0 => o.lookups(),
+                k => o.lookups_beside(k - 1).expect("one per rule"),
+            })
+            .collect::<Vec<_>>();
+        (sink.0, lookups)
+    };
+    let (together, lookups) = observe(Timing::ALL[0], &Timing::ALL[1..]);
+    assert_eq!(
+        together.len(),
+        Timing::ALL.len(),
+        "every rule formed residuals"
+    );
+    for (k, &rule) in Timing::ALL.iter().enumerate() {
+        let (alone, alone_lookups) = observe(rule, &[]);
+        assert_eq!(alone.len(), 1);
+        assert!(
+            alone[0].len() > 100,
+            "{rule:?}: {} residuals",
+            alone[0].len()
+        );
+        assert_eq!(together[k], alone[0], "{rule:?}: the residuals and alarms");
+        assert_eq!(lookups[k], alone_lookups[0], "{rule:?}: the look-ups");
+    }
+    let distinct: std::collections::BTreeSet<_> = together.iter().collect();
+    assert!(distinct.len() >= 4, "the rules picked different broadcasts");
+    let alarms = together[0]
+        .iter()
+        .filter(|(_, a)| a.contains(&true))
+        .count();
+    assert!(alarms > 0, "CUSIGN alarmed before the silence");
 }

@@ -54,6 +54,10 @@ pub(super) struct Collector {
     /// Residuals of a pair's opening kept (`fit::OPENING`; longer in a
     /// probe, which may replay up to two minutes).
     pub(super) opening_cap: usize,
+    /// A probe's: per rule its observers also form residuals under
+    /// ([`super::ReplayOptions::also_under`]), each pair's opening under it.
+    /// A probe decides nothing, so every residual is of the opening.
+    pub(super) beside: Vec<PairTable<OpeningStats>>,
 }
 
 /// Values per (observer, subject) pair, found by two indexings where a
@@ -229,7 +233,8 @@ impl ObserverSink for Collector {
         let counts = self.pairs.entry((s.observer, s.subject));
         counts.monitored += 1;
         if !counts.changed {
-            counts.opening.add(s, self.opening_cap);
+            let alarms = std::array::from_fn(|q| s.alarm_plus[q] || s.alarm_minus[q]);
+            counts.opening.add(&s.residual, alarms, self.opening_cap);
         }
         let n = counts.monitored;
         if let Some((from, to)) = self.window {
@@ -300,6 +305,18 @@ impl ObserverSink for Collector {
 
     fn no_residual(&mut self, _observer: RobotId, _subject: RobotId, reason: NoResidual) {
         *self.no_residual.entry(reason).or_default() += 1;
+    }
+
+    fn sample_beside(
+        &mut self,
+        k: usize,
+        pair: (RobotId, RobotId),
+        residual: &[f64; 4],
+        alarms: [bool; 4],
+    ) {
+        if let Some(table) = self.beside.get_mut(k) {
+            table.entry(pair).add(residual, alarms, self.opening_cap);
+        }
     }
 }
 

@@ -39,7 +39,7 @@ use crate::clock::ClockMap;
 use crate::fit::{OpeningStats, OPENING};
 use crate::frames::{FrameTree, Planar, Unplaced};
 use crate::lane::Lane;
-use crate::model::timing::History;
+use crate::model::timing::{History, Timing};
 use crate::model::{State, Vec2};
 use crate::neighbor_fit::NeighborFit;
 use crate::observer::{Evidence, Observer, Packet, RobotId, Transition};
@@ -80,6 +80,12 @@ pub struct ReplayOptions {
     /// Run the forensic view on this lane, beside the replay (the same
     /// result: it is fed the same broadcasts in the same order).
     pub lane: Option<Lane>,
+    /// In a probe of the received profile, the timing rules the observers
+    /// also form every residual under, beside the setup's
+    /// ([`Observer::also_under`]): each rule's openings are then those of
+    /// a probe under it alone ([`Replay::openings_under`]), for the cost of
+    /// its residuals instead of a replay. Ignored elsewhere.
+    pub also_under: Vec<Timing>,
 }
 
 /// The replay of one log.
@@ -145,6 +151,10 @@ impl Replay {
         let frames = FrameTree::new(&setup.mission.map.world_frame, options.transforms);
         let forensic = (options.forensic && !options.probe && profile == Profile::Received)
             .then(|| Bank::new(Arc::clone(&setup), start_ns as i64, options.lane.as_ref()));
+        let mut options = options;
+        if !options.probe || profile != Profile::Received {
+            options.also_under.clear();
+        }
         let mut r = Replay {
             collector: Collector {
                 record_series: options.series,
@@ -152,6 +162,11 @@ impl Replay {
                 window: options.window,
                 settle: (3.0 * setup.mission.detector.ell) as u64,
                 opening_cap: if options.probe { 4 * OPENING } else { OPENING },
+                beside: options
+                    .also_under
+                    .iter()
+                    .map(|_| Default::default())
+                    .collect(),
                 ..Collector::default()
             },
             forensic,
@@ -192,6 +207,7 @@ impl Replay {
             let mut o = Observer::new(self.observers.len() as RobotId, Arc::clone(&self.setup));
             o.record_samples = true;
             o.decide = !self.options.probe;
+            o.also_under(&self.options.also_under);
             self.observers.push(o);
             self.tracks.push(RobotTracks::default());
             self.last_track_stamp.push(f64::NEG_INFINITY);
@@ -640,6 +656,32 @@ impl Replay {
     /// The residual statistics of every pair's opening so far.
     pub fn openings(&self) -> impl Iterator<Item = &OpeningStats> + '_ {
         self.collector.pairs.values().map(|c| &c.opening)
+    }
+
+    /// [`Replay::openings`] under `rule`: the setup's, or one of
+    /// [`ReplayOptions::also_under`] (none for another).
+    pub fn openings_under(
+        &self,
+        rule: Timing,
+    ) -> Option<Box<dyn Iterator<Item = &OpeningStats> + '_>> {
+        if rule == self.setup.timing {
+            return Some(Box::new(self.openings()));
+        }
+        let k = self.options.also_under.iter().position(|&r| r == rule)?;
+        Some(Box::new(self.collector.beside[k].values()))
+    }
+
+    /// [`Replay::lookups`] under `rule`: the setup's, or one of
+    /// [`ReplayOptions::also_under`] (none for another).
+    pub fn lookups_under(&self, rule: Timing) -> Option<(u64, u64)> {
+        if rule == self.setup.timing {
+            return Some(self.lookups());
+        }
+        let k = self.options.also_under.iter().position(|&r| r == rule)?;
+        Some(self.observers.iter().fold((0, 0), |(a, b), o| {
+            let (x, y) = o.lookups_beside(k).unwrap_or_default();
+            (a + x, b + y)
+        }))
     }
 
     /// Neighbour look-ups so far, and those at coinciding stamps.

@@ -105,21 +105,25 @@ fn analyse(log: &Path) -> Analysed {
     each_event(log, |t, ev| {
         probe
             .get_or_insert_with(|| {
+                // A replay per rule: the rules formed apart, as the
+                // reference the one that forms them together must equal.
                 TimingProbe::new(
                     &setup,
                     Profile::Received,
                     &robots,
                     t,
                     &options,
-                    &Timing::ALL,
+                    (&Timing::ALL, Timing::ALL.len()),
                 )
             })
             .push(ev, t)
     });
     let (fit, spread) = probe.expect("a log with messages").finish();
-    // The same opening in batches, its rules' replays on two threads
-    // (`analyze`'s default on two cores) and each received broadcast's
-    // names resolved once for all of them: the same fit and spread.
+    // The same opening in batches, its rules formed in two replays on two
+    // threads (`analyze`'s default on two cores: every rule but the first
+    // formed beside another's, `ReplayOptions::also_under`) and each
+    // received broadcast's names resolved once for all of them: the same
+    // fit and spread as a replay per rule, one record at a time.
     let mut owned = Vec::new();
     each_event(log, |t, ev| {
         let robot: Arc<str> = match ev {
@@ -142,7 +146,7 @@ fn analyse(log: &Path) -> Analysed {
         &robots,
         events[0].1,
         &options,
-        &Timing::ALL,
+        (&Timing::ALL, 2),
     );
     for chunk in events.chunks(777) {
         if !batched.push_all(chunk, true) {
