@@ -13,7 +13,7 @@ use meshwatch_analyze::{
     OwnedEvent, Profile, Replay, ReplayOptions, RobotTable, Timing, TimingFit, TimingProbe, Unused,
 };
 use meshwatch_analyze::{GiveBack, GroundTruth, Lane};
-use meshwatch_analyze::{TopicMapping, TopicRole};
+use meshwatch_analyze::{Mission, TopicMapping, TopicRole};
 use meshwatch_ingest::{KnownType, LogReader, LogSource, Message, OpenOptions, ReadError};
 
 /// What a recording says about itself before its messages are read.
@@ -458,7 +458,10 @@ fn probe_opening(
         if !far {
             break;
         }
-        with_noise(&mut probed, &noise);
+        // A probe decides nothing: no bounds needed.
+        let timing = probed.timing;
+        probed = DetectorSetup::unbounded(&setup.mission, noise.used.as_array());
+        probed.timing = timing;
     }
     Ok(result.expect("probed at least once"))
 }
@@ -467,16 +470,16 @@ fn probe_opening(
 /// clocks, one (or two) for the timing rule and the noise (each stops as
 /// soon as it knows). With `threaded`, the timing rules are formed in two
 /// replays on two threads ([`TimingProbe::push_all`]), else in one; with a
-/// `lane` the records are
-/// read there; the opening found is the same. The opening is probed with
-/// the detector set-up `setup` gives, which is resolved beside the clocks'
-/// pass when `threaded` (most of it is the MRE distribution, a computation
-/// of tens of milliseconds that needs no log); it is given back with the
-/// opening, which has not been applied to it.
+/// `lane` the records are read there; the opening found is the same. The
+/// detectors' set-up under `mission` is given back with the opening, which
+/// has not been applied to it. Its alarm-rate bounds, from the exact law of
+/// the MRE (tens of milliseconds, and no log needed: most of the set-up),
+/// are computed beside both passes when `threaded`: the probe, which
+/// decides nothing, runs without them ([`DetectorSetup::unbounded`]).
 pub fn opening_of_files(
     sources: &[LogSource],
     decoding: &Decoding,
-    setup: impl Fn() -> Result<DetectorSetup> + Sync,
+    mission: &Mission,
     profile: Profile,
     info: &LogInfo,
     (threaded, lane): (bool, Option<&Lane>),
@@ -497,50 +500,47 @@ pub fn opening_of_files(
         })?;
         Ok((probe.finish(), start_ns))
     };
-    let resolve = &setup;
-    let (setup, first) = std::thread::scope(|s| {
+    let law = || meshwatch_analyze::mre_distribution(&mission.detector);
+    std::thread::scope(|s| {
         let beside = threaded.then(|| {
             (std::thread::Builder::new().name("meshwatch-setup".into()))
-                .spawn_scoped(s, resolve)
+                .spawn_scoped(s, law)
                 .ok()
         });
-        match beside.flatten() {
-            Some(handle) => {
-                let first = clock_pass();
-                let setup = (handle.join()).unwrap_or_else(|p| std::panic::resume_unwind(p));
-                (setup, first)
+        let (clocks, start_ns) = clock_pass()?;
+        let mut setup = DetectorSetup::unbounded(mission, mission.noise.levels_or_default());
+        let robots = RobotTable::new(&info.robots);
+        let log = ReplayOptions {
+            clocks: clocks.clone(),
+            transforms: info.has_transforms,
+            ..ReplayOptions::default()
+        };
+        let (timing, noise) = match start_ns {
+            Some(start) => {
+                let replays = if threaded { 2 } else { 1 };
+                probe_opening(&setup, profile, &robots, (start, replays), &log, |mut p| {
+                    each_batch(sources, decoding, lane, |events| {
+                        Ok(p.push_all(events, threaded))
+                    })?;
+                    Ok(p)
+                })?
             }
-            // One thread, or none to be had: one after the other.
-            None => (resolve(), clock_pass()),
-        }
-    });
-    let setup = setup?;
-    let (clocks, start_ns) = first?;
-    let robots = RobotTable::new(&info.robots);
-    let log = ReplayOptions {
-        clocks: clocks.clone(),
-        transforms: info.has_transforms,
-        ..ReplayOptions::default()
-    };
-    let (timing, noise) = match start_ns {
-        Some(start) => {
-            let replays = if threaded { 2 } else { 1 };
-            probe_opening(&setup, profile, &robots, (start, replays), &log, |mut p| {
-                each_batch(sources, decoding, lane, |events| {
-                    Ok(p.push_all(events, threaded))
-                })?;
-                Ok(p)
-            })?
-        }
-        None => (None, NoiseFit::resolve(&setup.mission, None)),
-    };
-    let opening = Opening {
-        clocks,
-        timing,
-        noise: Some(noise),
-        start_ns,
-    };
-    Ok((setup, opening))
+            None => (None, NoiseFit::resolve(&setup.mission, None)),
+        };
+        // One thread, or none to be had: computed now.
+        let distribution = match beside.flatten() {
+            Some(h) => h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)),
+            None => law(),
+        };
+        setup.bound(&distribution);
+        let opening = Opening {
+            clocks,
+            timing,
+            noise: Some(noise),
+            start_ns,
+        };
+        Ok((setup, opening))
+    })
 }
 
 /// The opening of a recording decoded into memory.

@@ -73,8 +73,14 @@ impl MissionOptions {
     /// The detectors' numbers under the mission of `info`'s log, the mission
     /// file and `sets` (then `extra`).
     pub fn setup(&self, info: &LogInfo, extra: &[(String, String)]) -> Result<DetectorSetup> {
+        Ok(DetectorSetup::new(&self.mission(info, extra)?))
+    }
+
+    /// The mission of `info`'s log, then the mission file, then `sets`
+    /// (then `extra`), validated.
+    pub fn mission(&self, info: &LogInfo, extra: &[(String, String)]) -> Result<Mission> {
         let text = self.file_text()?;
-        let mission = Mission::layered(
+        Mission::layered(
             info.embedded_mission.as_deref(),
             text.as_deref(),
             &self.sets_with(extra),
@@ -86,8 +92,7 @@ impl MissionOptions {
                 f.name()
             ),
             None => format!("mission (embedded in {}, then --set)", info.path),
-        })?;
-        Ok(DetectorSetup::new(&mission))
+        })
     }
 
     /// The `[[topics]]` mappings of the mission file and `sets`: what the

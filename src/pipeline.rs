@@ -39,8 +39,8 @@ pub struct AnalyzeOptions {
     pub keep_series: bool,
     /// Threads to use: 1 keeps the analysis on one. With 2 the reader
     /// (decompression, decoding, hashing) and the forensic view's
-    /// observers share a lane beside the replay, and half of the opening's
-    /// timing probe runs beside it; with 3 or more the reader and the
+    /// observers share a lane beside the replay, and the opening's timing
+    /// probe forms half of its rules' residuals beside it; with 3 or more the reader and the
     /// forensic view have a lane each. 0 (the default) takes as many as
     /// the machine has cores, up to 3. The result is the same.
     pub jobs: usize,
@@ -304,12 +304,13 @@ fn analyze_inner(
     }
     let profile = options.mission.profile(&info)?;
     // What the replay must know first: the robots' clocks, and the timing
-    // rule when the mission leaves it to the log; the detectors' set-up is
+    // rule when the mission leaves it to the log; the detectors' bounds are
     // resolved meanwhile.
+    let mission = options.mission.mission(&info, &[])?;
     let (mut setup, opening) = opening_of_files(
         logs,
         &decoding,
-        || options.mission.setup(&info, &[]),
+        &mission,
         profile,
         &info,
         (options.threaded(), lanes.read.as_ref()),

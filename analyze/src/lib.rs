@@ -98,7 +98,7 @@ pub use schema::{
     Broadcast, Header, Odometry, Pose, PoseStamped, Status, TfMessage, Time, TopicRole,
     TransformStamped, MOCAP_BRIDGES,
 };
-pub use setup::{DetectorSetup, SetupSummary};
+pub use setup::{mre_distribution, DetectorSetup, SetupSummary};
 pub use sweep::{
     measure, rank, settings, to_csv, Grid, RateBounds, RateDistribution, Row, RATE_BINS,
 };

@@ -3,13 +3,15 @@
 //! tables and the calibrated switch rate. Computed once per analysis and
 //! shared by every observer.
 
+use std::sync::{Arc, Mutex};
+
 use serde::Serialize;
 
 use crate::detect::bounds::{corollary2_bounds, switch_bounds, AlarmBounds};
 use crate::detect::chain;
 use crate::detect::mre_distribution::MreDistribution;
 use crate::detect::sign_switch::{paper_switch_rate, paper_switch_variance};
-use crate::mission::{Computed, Mission};
+use crate::mission::{Computed, DetectorParams, Mission};
 use crate::model::dynamics::DoubleIntegrator;
 use crate::model::hidden::HiddenProfile;
 use crate::model::kalman::SteadyKalman;
@@ -148,6 +150,18 @@ impl DetectorSetup {
     /// the Kalman theory, the calibrations and the speed floor use them; the
     /// mission is kept as it was stated.
     pub fn with_noise(stated: &Mission, noise: [f64; 2]) -> Self {
+        let mut setup = Self::unbounded(stated, noise);
+        setup.bound(&mre_distribution(&stated.detector));
+        setup
+    }
+
+    /// [`DetectorSetup::with_noise`] but for the alarm-rate bounds, which
+    /// come from the exact law of the MRE (tens of milliseconds;
+    /// [`DetectorSetup::bound`] adds them): what a probe of a log's opening
+    /// runs on, since it decides nothing, while that law is computed. Until
+    /// then the bounds in force are the paper's, and the exit rates unknown
+    /// (NaN).
+    pub fn unbounded(stated: &Mission, noise: [f64; 2]) -> Self {
         let mut resolved = stated.clone();
         resolved.noise = stated.noise.with_levels(noise);
         let mission = &resolved;
@@ -167,25 +181,7 @@ impl DetectorSetup {
             Computed::Value(v) => (v, "mission"),
             Computed::Method(_) => (chain::theta(d.tau, 0.5, d.ell), "renewal"),
         };
-        // Exits per sample of one MRE -> exits per pair-hour: every element
-        // and sign of a pair is watched (8 MREs). Elements whose signs agree
-        // (position and velocity of one axis under a Kalman filter) make this
-        // an upper bound.
-        let mres_per_pair = 8.0;
-        let samples_per_hour = 3600.0 / m.dt;
-        let per_hour = |per_sample: f64| per_sample * mres_per_pair * samples_per_hour;
         let paper_bounds = corollary2_bounds(expected_plus, theta, d.ell, d.alpha);
-        let distribution = MreDistribution::new(d.tau, 0.5, d.ell);
-        let paper_rate = per_hour(distribution.exit_rate(paper_bounds.lower, paper_bounds.upper));
-        let (bounds_plus, bounds_source, rate) = if d.bounds == "paper" {
-            (paper_bounds, "paper", paper_rate)
-        } else {
-            let budget = d.false_isolations_per_hour / (mres_per_pair * samples_per_hour);
-            let b = distribution.bounds_for_exit_rate(budget);
-            (b.bounds, "budget", per_hour(b.exit_rate))
-        };
-        // p+ = p- = 1/2: the chain of S- is the mirror of S+'s.
-        let bounds_minus = bounds_plus;
         let start = mission.hidden.follow_range.max(m.delta_r) + m.delta_c;
         let profile = HiddenProfile::simulate(&mission.hidden, m.dt, start);
         let s = &mission.signature;
@@ -219,12 +215,12 @@ impl DetectorSetup {
             expected_minus,
             theta,
             theta_source,
-            bounds_plus,
-            bounds_minus,
-            bounds_source,
+            bounds_plus: paper_bounds,
+            bounds_minus: paper_bounds,
+            bounds_source: "paper",
             paper_bounds,
-            false_isolations_per_hour: rate,
-            paper_false_isolations_per_hour: paper_rate,
+            false_isolations_per_hour: f64::NAN,
+            paper_false_isolations_per_hour: f64::NAN,
             profile,
             switch_rate,
             switch_variance,
@@ -236,6 +232,35 @@ impl DetectorSetup {
             travel_margin,
             timing: mission.model.timing.rule().unwrap_or(Timing::SameStep),
         }
+    }
+
+    /// Resolves the alarm-rate bounds in force (`detector.bounds`) and the
+    /// exit rates, from `distribution`: the exact law of the MRE under the
+    /// mission's `tau` and `ell` ([`mre_distribution`]).
+    pub fn bound(&mut self, distribution: &MreDistribution) {
+        let d = &self.mission.detector;
+        // Exits per sample of one MRE -> exits per pair-hour: every element
+        // and sign of a pair is watched (8 MREs). Elements whose signs agree
+        // (position and velocity of one axis under a Kalman filter) make this
+        // an upper bound.
+        let mres_per_pair = 8.0;
+        let samples_per_hour = 3600.0 / self.mission.model.dt;
+        let per_hour = |per_sample: f64| per_sample * mres_per_pair * samples_per_hour;
+        let paper = self.paper_bounds;
+        let paper_rate = per_hour(distribution.exit_rate(paper.lower, paper.upper));
+        let (bounds_plus, bounds_source, rate) = if d.bounds == "paper" {
+            (paper, "paper", paper_rate)
+        } else {
+            let budget = d.false_isolations_per_hour / (mres_per_pair * samples_per_hour);
+            let b = distribution.bounds_for_exit_rate(budget);
+            (b.bounds, "budget", per_hour(b.exit_rate))
+        };
+        self.bounds_plus = bounds_plus;
+        // p+ = p- = 1/2: the chain of S- is the mirror of S+'s.
+        self.bounds_minus = bounds_plus;
+        self.bounds_source = bounds_source;
+        self.false_isolations_per_hour = rate;
+        self.paper_false_isolations_per_hour = paper_rate;
     }
 
     /// What a signature's motion is held to ([`crate::Motion`]).
@@ -279,6 +304,35 @@ impl DetectorSetup {
     }
 }
 
+/// The exact law of the MRE at `p+ = 1/2` under `detector`'s `tau` and
+/// `ell` ([`MreDistribution::new`]), computed once per process for each:
+/// it depends on nothing else, and a set-up resolved again (the noise
+/// measured from a log, a sweep's settings, the Python package's analyses)
+/// would compute it anew.
+pub fn mre_distribution(detector: &DetectorParams) -> Arc<MreDistribution> {
+    type Key = (u32, u64);
+    static KNOWN: Mutex<Vec<(Key, Arc<MreDistribution>)>> = Mutex::new(Vec::new());
+    let key = (detector.tau, detector.ell.to_bits());
+    let known = |k: &Key| {
+        let known = KNOWN.lock().unwrap_or_else(|e| e.into_inner());
+        known.iter().find(|(x, _)| x == k).map(|(_, d)| d.clone())
+    };
+    if let Some(d) = known(&key) {
+        return d;
+    }
+    // Computed unlocked: two threads asking at once compute it twice, and
+    // the first one kept is the one both go on with.
+    let d = Arc::new(MreDistribution::new(detector.tau, 0.5, detector.ell));
+    let mut all = KNOWN.lock().unwrap_or_else(|e| e.into_inner());
+    match all.iter().find(|(x, _)| *x == key) {
+        Some((_, first)) => first.clone(),
+        None => {
+            all.push((key, d.clone()));
+            d
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -300,6 +354,31 @@ mod tests {
             "{}",
             setup.paper_false_isolations_per_hour
         );
+    }
+
+    #[test]
+    fn a_set_up_bounded_after_is_the_set_up_resolved_at_once() {
+        for bounds in ["budget", "paper"] {
+            let mut m = Mission::default();
+            m.set(&format!("detector.bounds={bounds}")).unwrap();
+            let noise = [0.02, 0.05];
+            let mut later = DetectorSetup::unbounded(&m, noise);
+            assert!(later.false_isolations_per_hour.is_nan(), "{bounds}");
+            later.bound(&mre_distribution(&m.detector));
+            let at_once = DetectorSetup::with_noise(&m, noise);
+            assert_eq!(format!("{later:?}"), format!("{at_once:?}"), "{bounds}");
+        }
+    }
+
+    #[test]
+    fn the_law_of_the_mre_is_computed_once_for_each_tau_and_ell() {
+        let mut m = Mission::default();
+        let first = mre_distribution(&m.detector);
+        assert!(Arc::ptr_eq(&first, &mre_distribution(&m.detector)));
+        m.detector.tau += 1;
+        let other = mre_distribution(&m.detector);
+        assert!(!Arc::ptr_eq(&first, &other));
+        assert_ne!(first.mean(), other.mean());
     }
 
     #[test]

@@ -28,11 +28,11 @@ mod load;
 mod mission;
 
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex, OnceLock};
+use std::sync::{Arc, OnceLock};
 
 use libfuzzer_sys::fuzz_target;
 use meshwatch_analyze::{
-    DetectorSetup, MessageUse, Replay, ReplayOptions, Report, ReportInput, RobotTable, TopicRole,
+    MessageUse, Mission, Replay, ReplayOptions, Report, ReportInput, RobotTable, TopicRole,
 };
 use meshwatch_ingest::{LogSource, Record};
 
@@ -47,37 +47,21 @@ fn path() -> &'static PathBuf {
 /// drawing takes them (small, so that every input crosses a few pieces).
 const PIECE: usize = 256;
 
-/// The detectors' numbers under the log's mission, as the CLI finds them;
-/// kept for the next input with the same mission (they are a function of
-/// it, and the exact law of the MRE behind the bounds is most of an
-/// execution's time).
-fn setup_of(info: &load::LogInfo) -> anyhow::Result<DetectorSetup> {
-    static LAST: Mutex<Option<(Option<String>, DetectorSetup)>> = Mutex::new(None);
-    let mut last = LAST.lock().expect("one fuzzing thread");
-    if let Some((mission, setup)) = last.as_ref() {
-        if *mission == info.embedded_mission {
-            return Ok(setup.clone());
-        }
-    }
-    let setup = mission::MissionOptions::default().setup(info, &[])?;
-    *last = Some((info.embedded_mission.clone(), setup.clone()));
-    Ok(setup)
+/// The log's mission, as the CLI finds it (the exact law of the MRE behind
+/// its bounds, most of an execution's time, is computed once per process:
+/// `meshwatch_analyze::mre_distribution`).
+fn mission_of(info: &load::LogInfo) -> anyhow::Result<Mission> {
+    mission::MissionOptions::default().mission(info, &[])
 }
 
 fn analyze(path: &Path) -> anyhow::Result<()> {
     let logs = [LogSource::path(path)];
     let decoding = load::Decoding::default();
     let (mut reader, info) = load::open_log(&logs, &decoding)?;
-    let resolved = setup_of(&info)?;
+    let resolved = mission_of(&info)?;
     let profile = mission::MissionOptions::default().profile(&info)?;
-    let (mut setup, opening) = load::opening_of_files(
-        &logs,
-        &decoding,
-        || Ok(resolved.clone()),
-        profile,
-        &info,
-        (true, None),
-    )?;
+    let (mut setup, opening) =
+        load::opening_of_files(&logs, &decoding, &resolved, profile, &info, (true, None))?;
     opening.apply(&mut setup);
     let opening_start = opening.start_ns;
     let setup = Arc::new(setup);
