@@ -104,7 +104,7 @@ impl TimingProbe {
     /// share the rules between two threads; as many as there are rules
     /// give each its own replay, which is the same fit). Of `log`, the
     /// replay options the log asks for (its clocks, whether it has
-    /// transforms) are taken.
+    /// transforms) are taken. Panics without a rule.
     pub fn new(
         setup: &DetectorSetup,
         profile: Profile,
@@ -113,10 +113,11 @@ impl TimingProbe {
         log: &ReplayOptions,
         (rules, replays): (&[Timing], usize),
     ) -> Self {
+        assert!(!rules.is_empty(), "a timing probe needs a rule to try");
         // The odometry profile's broadcasts are built by the rule: one
         // replay each.
         let groups = match profile {
-            Profile::Received => replays.clamp(1, rules.len().max(1)),
+            Profile::Received => replays.clamp(1, rules.len()),
             Profile::Odometry => rules.len(),
         };
         let mut formed_in = Vec::with_capacity(rules.len());
