@@ -308,7 +308,9 @@ impl DetectorSetup {
 /// `ell` ([`MreDistribution::new`]), computed once per process for each:
 /// it depends on nothing else, and a set-up resolved again (the noise
 /// measured from a log, a sweep's settings, the Python package's analyses)
-/// would compute it anew.
+/// would compute it anew. Each is kept for the process's life, about
+/// 160 KB at the default grid: a sweep over a hundred `(tau, ell)` holds
+/// some 16 MB.
 pub fn mre_distribution(detector: &DetectorParams) -> Arc<MreDistribution> {
     type Key = (u32, u64);
     static KNOWN: Mutex<Vec<(Key, Arc<MreDistribution>)>> = Mutex::new(Vec::new());
