@@ -40,9 +40,10 @@ pub struct AnalyzeOptions {
     /// Threads to use: 1 keeps the analysis on one. With 2 the reader
     /// (decompression, decoding, hashing) and the forensic view's
     /// observers share a lane beside the replay, and the opening's timing
-    /// probe forms half of its rules' residuals beside it; with 3 or more the reader and the
-    /// forensic view have a lane each. 0 (the default) takes as many as
-    /// the machine has cores, up to 3. The result is the same.
+    /// probe forms half of its rules' residuals beside it; with 3 or more
+    /// the reader and the forensic view have a lane each. 0 (the default)
+    /// takes as many as the machine has cores, up to 3. The result is the
+    /// same.
     pub jobs: usize,
 }
 

@@ -53,7 +53,7 @@ use crate::model::{State, Vec2};
 use crate::motion::Motion;
 use crate::prefetch;
 use crate::setup::DetectorSetup;
-use pair::{Pair, Pending};
+use pair::{fresh_cusign, Pair, Pending};
 
 /// A robot, by its index in the recording's robot table.
 pub type RobotId = u16;
@@ -432,9 +432,8 @@ impl Observer {
                         continue;
                     };
                     let r = packet.state - predict(setup, p, dt, &control);
-                    let d = &setup.mission.detector;
-                    let cusign = (Self::slot(&mut b.cusign, j))
-                        .get_or_insert_with(|| std::array::from_fn(|_| Cusign::new(d.tau)));
+                    let cusign =
+                        (Self::slot(&mut b.cusign, j)).get_or_insert_with(|| fresh_cusign(setup));
                     let alarms = std::array::from_fn(|q| {
                         let alarm = cusign[q].update(r[q]);
                         alarm.plus || alarm.minus

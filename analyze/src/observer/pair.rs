@@ -61,13 +61,18 @@ pub(super) struct Pair {
     pub(super) reexamine: bool,
 }
 
+/// CUSIGN per element as a pair starts (or restarts) it.
+pub(super) fn fresh_cusign(setup: &DetectorSetup) -> [Cusign; 4] {
+    std::array::from_fn(|_| Cusign::new(setup.mission.detector.tau))
+}
+
 impl Pair {
     pub(super) fn new(setup: &DetectorSetup) -> Self {
         let d = &setup.mission.detector;
         let s = &setup.mission.signature;
         Pair {
             verdict: Verdict::Trusted,
-            cusign: std::array::from_fn(|_| Cusign::new(d.tau)),
+            cusign: fresh_cusign(setup),
             plus: std::array::from_fn(|_| Mre::new(d.ell, setup.expected_plus)),
             minus: std::array::from_fn(|_| Mre::new(d.ell, setup.expected_minus)),
             samples: 0,

@@ -678,16 +678,18 @@ impl Replay {
             return Some(self.lookups());
         }
         let k = self.options.also_under.iter().position(|&r| r == rule)?;
-        Some(self.observers.iter().fold((0, 0), |(a, b), o| {
-            let (x, y) = o.lookups_beside(k).unwrap_or_default();
-            (a + x, b + y)
-        }))
+        Some(self.total_lookups(|o| o.lookups_beside(k).unwrap_or_default()))
     }
 
     /// Neighbour look-ups so far, and those at coinciding stamps.
     pub fn lookups(&self) -> (u64, u64) {
+        self.total_lookups(Observer::lookups)
+    }
+
+    /// The look-ups `of` each observer gives, summed over them.
+    fn total_lookups(&self, of: impl Fn(&Observer) -> (u64, u64)) -> (u64, u64) {
         self.observers.iter().fold((0, 0), |(a, b), o| {
-            let (x, y) = o.lookups();
+            let (x, y) = of(o);
             (a + x, b + y)
         })
     }
